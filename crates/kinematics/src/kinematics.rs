@@ -1,0 +1,283 @@
+//! Forward kinematics, frame Jacobians and the Jacobian's time variation.
+//!
+//! Every algorithm takes the immutable [`Model`] and writes into a [`Data`] allocated once
+//! by [`Data::new`]; none allocates.
+
+use nalgebra::{Matrix6xX, Vector3, Vector6};
+
+use crate::error::{Error, check_vector};
+use crate::model::{FrameId, JointType, Model, joint_placement};
+use crate::spatial::Se3;
+
+/// The kinematic workspace of one [`Model`]: joint and frame placements, world joint axes,
+/// body velocities. Allocated once; the algorithms overwrite it.
+#[derive(Clone, Debug)]
+pub struct Data {
+    local: Vec<Se3>,
+    world: Vec<Se3>,
+    frames: Vec<Se3>,
+    axes: Vec<Vector3<f64>>,
+    omega: Vec<Vector3<f64>>,
+    origin_velocity: Vec<Vector3<f64>>,
+    has_velocity: bool,
+}
+
+impl Data {
+    /// Allocates the workspace for `model`.
+    pub fn new(model: &Model) -> Self {
+        let n = model.nv();
+        Self {
+            local: vec![Se3::identity(); n],
+            world: vec![Se3::identity(); n],
+            frames: vec![Se3::identity(); model.frames().len()],
+            axes: vec![Vector3::zeros(); n],
+            omega: vec![Vector3::zeros(); n],
+            origin_velocity: vec![Vector3::zeros(); n],
+            has_velocity: false,
+        }
+    }
+
+    /// Placement of joint `j`'s frame in its parent joint's frame, at the last `q`.
+    #[inline]
+    pub fn parent_from_joint(&self, j: usize) -> &Se3 {
+        &self.local[j]
+    }
+
+    /// World placement of joint `j`'s frame, at the last `q`.
+    #[inline]
+    pub fn world_from_joint(&self, j: usize) -> &Se3 {
+        &self.world[j]
+    }
+
+    /// World placement of frame `f`, at the last `q`.
+    #[inline]
+    pub fn world_from_frame(&self, f: FrameId) -> &Se3 {
+        &self.frames[f.0]
+    }
+
+    /// Joint `j`'s unit axis in world coordinates, at the last `q`.
+    #[inline]
+    pub fn world_axis(&self, j: usize) -> &Vector3<f64> {
+        &self.axes[j]
+    }
+
+    /// Angular velocity of body `j` in world axes (after [`forward_kinematics_with_velocity`]).
+    #[inline]
+    pub fn body_angular_velocity(&self, j: usize) -> &Vector3<f64> {
+        &self.omega[j]
+    }
+
+    /// Velocity of joint `j`'s frame origin in world axes (after
+    /// [`forward_kinematics_with_velocity`]).
+    #[inline]
+    pub fn joint_origin_velocity(&self, j: usize) -> &Vector3<f64> {
+        &self.origin_velocity[j]
+    }
+
+    /// Whether the last update computed velocities.
+    #[inline]
+    pub fn has_velocity(&self) -> bool {
+        self.has_velocity
+    }
+}
+
+/// Joint placements from `q` (no checks; `q.len() == model.nv()`).
+#[inline]
+pub(crate) fn placements_unchecked(model: &Model, data: &mut Data, q: &[f64]) {
+    for (i, joint) in model.joints().iter().enumerate() {
+        let local = joint_placement(joint, q[i]);
+        let world = match joint.parent {
+            Some(p) => data.world[p.0].compose(&local),
+            None => local,
+        };
+        data.axes[i] = world.rotation * joint.axis.vector();
+        data.local[i] = local;
+        data.world[i] = world;
+    }
+    for (k, f) in model.frames().iter().enumerate() {
+        data.frames[k] = match f.parent {
+            Some(j) => data.world[j.0].compose(&f.joint_from_frame),
+            None => f.joint_from_frame,
+        };
+    }
+    data.has_velocity = false;
+}
+
+/// Computes every joint and frame placement for configuration `q` (length `model.nq()`).
+pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) -> Result<(), Error> {
+    check_vector("q", q, model.nq())?;
+    placements_unchecked(model, data, q);
+    Ok(())
+}
+
+/// Velocities from `v` after placements (no checks).
+#[inline]
+pub(crate) fn velocities_unchecked(model: &Model, data: &mut Data, v: &[f64]) {
+    for (i, joint) in model.joints().iter().enumerate() {
+        let (w_p, v_p) = match joint.parent {
+            Some(p) => {
+                let p = p.0;
+                let lever = data.world[i].translation - data.world[p].translation;
+                (data.omega[p], data.origin_velocity[p] + data.omega[p].cross(&lever))
+            }
+            None => (Vector3::zeros(), Vector3::zeros()),
+        };
+        let a = data.axes[i] * v[i];
+        match joint.kind {
+            JointType::Prismatic => {
+                data.omega[i] = w_p;
+                data.origin_velocity[i] = v_p + a;
+            }
+            _ => {
+                data.omega[i] = w_p + a;
+                data.origin_velocity[i] = v_p;
+            }
+        }
+    }
+    data.has_velocity = true;
+}
+
+/// Computes placements for `q` and world body velocities for `v` (both length `model.nv()`),
+/// as needed by [`frame_jacobian_time_variation`] and [`frame_acceleration_bias`].
+pub fn forward_kinematics_with_velocity(
+    model: &Model,
+    data: &mut Data,
+    q: &[f64],
+    v: &[f64],
+) -> Result<(), Error> {
+    check_vector("q", q, model.nq())?;
+    check_vector("v", v, model.nv())?;
+    placements_unchecked(model, data, q);
+    velocities_unchecked(model, data, v);
+    Ok(())
+}
+
+/// World placement of frame `f` from the last [`forward_kinematics`].
+#[inline]
+pub fn frame_placement<'a>(data: &'a Data, f: FrameId) -> &'a Se3 {
+    data.world_from_frame(f)
+}
+
+fn check_jacobian_shape(model: &Model, out: &Matrix6xX<f64>) -> Result<(), Error> {
+    if out.ncols() != model.nv() {
+        return Err(Error::DimensionMismatch { what: "jacobian columns", expected: model.nv(), got: out.ncols() });
+    }
+    Ok(())
+}
+
+/// The frame Jacobian of `f` (6 × nv, rows `[linear; angular]`, world-aligned axes at the
+/// frame origin: Pinocchio's `LOCAL_WORLD_ALIGNED`), from the last [`forward_kinematics`].
+pub fn frame_jacobian(model: &Model, data: &Data, f: FrameId, out: &mut Matrix6xX<f64>) -> Result<(), Error> {
+    check_jacobian_shape(model, out)?;
+    frame_jacobian_unchecked(model, data, f, out);
+    Ok(())
+}
+
+/// [`frame_jacobian`] without the shape check (`out` must be 6 × nv).
+#[inline]
+pub fn frame_jacobian_unchecked(model: &Model, data: &Data, f: FrameId, out: &mut Matrix6xX<f64>) {
+    out.fill(0.0);
+    let Some(jf) = model.frame(f).parent else { return };
+    let p = data.frames[f.0].translation;
+    for &j in model.support(jf) {
+        let a = &data.axes[j];
+        let mut col = out.column_mut(j);
+        if model.joints()[j].kind == JointType::Prismatic {
+            col.fixed_rows_mut::<3>(0).copy_from(a);
+        } else {
+            let lin = a.cross(&(p - data.world[j].translation));
+            col.fixed_rows_mut::<3>(0).copy_from(&lin);
+            col.fixed_rows_mut::<3>(3).copy_from(a);
+        }
+    }
+}
+
+/// Linear and angular velocity `[ṗ; ω]` of frame `f` in world axes (= `J v`), after
+/// [`forward_kinematics_with_velocity`].
+pub fn frame_velocity(model: &Model, data: &Data, f: FrameId) -> Result<Vector6<f64>, Error> {
+    if !data.has_velocity {
+        return Err(Error::MissingVelocity);
+    }
+    let (w, v) = frame_point_velocity(model, data, f);
+    Ok(Vector6::new(v.x, v.y, v.z, w.x, w.y, w.z))
+}
+
+#[inline]
+fn frame_point_velocity(model: &Model, data: &Data, f: FrameId) -> (Vector3<f64>, Vector3<f64>) {
+    match model.frame(f).parent {
+        Some(jf) => {
+            let jf = jf.0;
+            let lever = data.frames[f.0].translation - data.world[jf].translation;
+            (data.omega[jf], data.origin_velocity[jf] + data.omega[jf].cross(&lever))
+        }
+        None => (Vector3::zeros(), Vector3::zeros()),
+    }
+}
+
+/// The time derivative `J̇` of [`frame_jacobian`] along the current velocity (6 × nv, same
+/// convention), after [`forward_kinematics_with_velocity`].
+pub fn frame_jacobian_time_variation(
+    model: &Model,
+    data: &Data,
+    f: FrameId,
+    out: &mut Matrix6xX<f64>,
+) -> Result<(), Error> {
+    check_jacobian_shape(model, out)?;
+    if !data.has_velocity {
+        return Err(Error::MissingVelocity);
+    }
+    frame_jacobian_time_variation_unchecked(model, data, f, out);
+    Ok(())
+}
+
+/// [`frame_jacobian_time_variation`] without checks (`out` 6 × nv, velocities computed).
+#[inline]
+pub fn frame_jacobian_time_variation_unchecked(model: &Model, data: &Data, f: FrameId, out: &mut Matrix6xX<f64>) {
+    out.fill(0.0);
+    let Some(jf) = model.frame(f).parent else { return };
+    let p = data.frames[f.0].translation;
+    let (_, pdot) = frame_point_velocity(model, data, f);
+    for &j in model.support(jf) {
+        let a = &data.axes[j];
+        let adot = data.omega[j].cross(a);
+        let mut col = out.column_mut(j);
+        if model.joints()[j].kind == JointType::Prismatic {
+            col.fixed_rows_mut::<3>(0).copy_from(&adot);
+        } else {
+            let lin = adot.cross(&(p - data.world[j].translation)) + a.cross(&(pdot - data.origin_velocity[j]));
+            col.fixed_rows_mut::<3>(0).copy_from(&lin);
+            col.fixed_rows_mut::<3>(3).copy_from(&adot);
+        }
+    }
+}
+
+/// The classical acceleration bias `J̇ q̇` of frame `f` (`[p̈; ω̇]` at `q̈ = 0`, world axes),
+/// after [`forward_kinematics_with_velocity`]; `[p̈; ω̇] = J q̈ + J̇ q̇`.
+pub fn frame_acceleration_bias(model: &Model, data: &Data, f: FrameId, v: &[f64]) -> Result<Vector6<f64>, Error> {
+    if !data.has_velocity {
+        return Err(Error::MissingVelocity);
+    }
+    check_vector("v", v, model.nv())?;
+    Ok(frame_acceleration_bias_unchecked(model, data, f, v))
+}
+
+/// [`frame_acceleration_bias`] without checks.
+#[inline]
+pub fn frame_acceleration_bias_unchecked(model: &Model, data: &Data, f: FrameId, v: &[f64]) -> Vector6<f64> {
+    let Some(jf) = model.frame(f).parent else { return Vector6::zeros() };
+    let p = data.frames[f.0].translation;
+    let (_, pdot) = frame_point_velocity(model, data, f);
+    let mut lin = Vector3::zeros();
+    let mut ang = Vector3::zeros();
+    for &j in model.support(jf) {
+        let a = &data.axes[j];
+        let adot = data.omega[j].cross(a) * v[j];
+        if model.joints()[j].kind == JointType::Prismatic {
+            lin += adot;
+        } else {
+            lin += adot.cross(&(p - data.world[j].translation)) + a.cross(&(pdot - data.origin_velocity[j])) * v[j];
+            ang += adot;
+        }
+    }
+    Vector6::new(lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)
+}

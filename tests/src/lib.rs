@@ -1,0 +1,116 @@
+//! Helpers shared by the integration tests: where the repository and `../shared` are, and
+//! the Pinocchio reference files.
+
+#![allow(clippy::print_stdout)]
+
+use std::path::{Path, PathBuf};
+
+use nalgebra::{DMatrix, DVector};
+use serde::Deserialize;
+
+/// The repository root.
+pub fn repo_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().map(Path::to_path_buf).unwrap_or_default()
+}
+
+/// A bundled model file under `models/`.
+pub fn model_path(file: &str) -> PathBuf {
+    repo_root().join("models").join(file)
+}
+
+/// `../shared/reference` from the repository root, or `None` (with a printed notice) when
+/// it is absent, so that tests needing it skip on a fresh clone.
+pub fn reference_dir(test: &str) -> Option<PathBuf> {
+    let dir = repo_root().join("..").join("shared").join("reference");
+    if dir.is_dir() {
+        Some(dir)
+    } else {
+        println!("SKIP {test}: {} not found (Pinocchio references are not in the repository)", dir.display());
+        None
+    }
+}
+
+/// One sample of a reference file (fields that may be null are options).
+#[derive(Debug, Deserialize)]
+#[allow(missing_docs)]
+pub struct Sample {
+    pub q: Vec<f64>,
+    pub v: Vec<f64>,
+    pub a: Vec<f64>,
+    pub tau: Vec<f64>,
+    #[serde(rename = "M")]
+    pub m: Vec<Vec<f64>>,
+    #[serde(rename = "C")]
+    pub c: Vec<Vec<f64>>,
+    pub g: Vec<f64>,
+    pub ee_placement: Vec<Vec<f64>>,
+    pub ee_jacobian_lwa: Vec<Vec<f64>>,
+    #[serde(rename = "ee_dJdt_lwa")]
+    pub ee_djdt_lwa: Vec<Vec<f64>>,
+    #[serde(rename = "ee_dJdt_v_lwa")]
+    pub ee_djdt_v_lwa: Vec<f64>,
+    pub lambda: Option<Vec<Vec<f64>>>,
+    pub aba_tau: Vec<f64>,
+    pub aba_ddq: Vec<f64>,
+    pub regressor: Vec<Vec<f64>>,
+    pub task_mu: Option<Vec<Vec<f64>>>,
+    pub task_p: Option<Vec<f64>>,
+    pub link_placements: std::collections::BTreeMap<String, Vec<Vec<f64>>>,
+}
+
+/// A whole reference file.
+#[derive(Debug, Deserialize)]
+#[allow(missing_docs)]
+pub struct Reference {
+    pub robot: String,
+    pub urdf_file: String,
+    pub joint_names: Vec<String>,
+    pub ee_frame: String,
+    pub dynamic_parameters: Vec<f64>,
+    pub samples: Vec<Sample>,
+}
+
+impl Reference {
+    /// Reads `<dir>/<robot>.json`.
+    pub fn load(dir: &Path, robot: &str) -> Reference {
+        let text = std::fs::read_to_string(dir.join(format!("{robot}.json"))).unwrap_or_else(|e| panic!("reading {robot}.json: {e}"));
+        serde_json::from_str(&text).unwrap_or_else(|e| panic!("parsing {robot}.json: {e}"))
+    }
+}
+
+/// Rows → matrix.
+pub fn matrix(rows: &[Vec<f64>]) -> DMatrix<f64> {
+    let r = rows.len();
+    let c = rows.first().map_or(0, Vec::len);
+    DMatrix::from_fn(r, c, |i, j| rows[i][j])
+}
+
+/// Slice → vector.
+pub fn vector(x: &[f64]) -> DVector<f64> {
+    DVector::from_column_slice(x)
+}
+
+/// Permutation `perm[k]` = index in the model of the reference's k-th joint.
+pub fn permutation(model_names: &[&str], reference_names: &[String]) -> Vec<usize> {
+    reference_names
+        .iter()
+        .map(|n| model_names.iter().position(|m| m == n).unwrap_or_else(|| panic!("joint {n} missing from the model")))
+        .collect()
+}
+
+/// Reorders a reference vector into model order.
+pub fn to_model_order(perm: &[usize], x: &[f64]) -> Vec<f64> {
+    let mut out = vec![0.0; x.len()];
+    for (k, &i) in perm.iter().enumerate() {
+        out[i] = x[k];
+    }
+    out
+}
+
+/// Relative agreement: `|a - b|_max <= tol * max(1, |b|_max)`.
+pub fn assert_close(what: &str, a: &DMatrix<f64>, b: &DMatrix<f64>, tol: f64) {
+    assert_eq!(a.shape(), b.shape(), "{what}: shapes differ");
+    let scale = b.abs().max().max(1.0);
+    let err = (a - b).abs().max();
+    assert!(err <= tol * scale, "{what}: max abs error {err:e} exceeds {tol:e} x {scale}\n ours {a}\n ref {b}");
+}

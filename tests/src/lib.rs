@@ -3,6 +3,8 @@
 
 #![allow(clippy::print_stdout)]
 
+pub mod alloc;
+
 use std::path::{Path, PathBuf};
 
 use nalgebra::{DMatrix, DVector};
@@ -10,7 +12,10 @@ use serde::Deserialize;
 
 /// The repository root.
 pub fn repo_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().map(Path::to_path_buf).unwrap_or_default()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_default()
 }
 
 /// A bundled model file under `models/`.
@@ -25,7 +30,10 @@ pub fn reference_dir(test: &str) -> Option<PathBuf> {
     if dir.is_dir() {
         Some(dir)
     } else {
-        println!("SKIP {test}: {} not found (Pinocchio references are not in the repository)", dir.display());
+        println!(
+            "SKIP {test}: {} not found (Pinocchio references are not in the repository)",
+            dir.display()
+        );
         None
     }
 }
@@ -73,7 +81,8 @@ pub struct Reference {
 impl Reference {
     /// Reads `<dir>/<robot>.json`.
     pub fn load(dir: &Path, robot: &str) -> Reference {
-        let text = std::fs::read_to_string(dir.join(format!("{robot}.json"))).unwrap_or_else(|e| panic!("reading {robot}.json: {e}"));
+        let text = std::fs::read_to_string(dir.join(format!("{robot}.json")))
+            .unwrap_or_else(|e| panic!("reading {robot}.json: {e}"));
         serde_json::from_str(&text).unwrap_or_else(|e| panic!("parsing {robot}.json: {e}"))
     }
 }
@@ -94,7 +103,12 @@ pub fn vector(x: &[f64]) -> DVector<f64> {
 pub fn permutation(model_names: &[&str], reference_names: &[String]) -> Vec<usize> {
     reference_names
         .iter()
-        .map(|n| model_names.iter().position(|m| m == n).unwrap_or_else(|| panic!("joint {n} missing from the model")))
+        .map(|n| {
+            model_names
+                .iter()
+                .position(|m| m == n)
+                .unwrap_or_else(|| panic!("joint {n} missing from the model"))
+        })
         .collect()
 }
 
@@ -112,5 +126,57 @@ pub fn assert_close(what: &str, a: &DMatrix<f64>, b: &DMatrix<f64>, tol: f64) {
     assert_eq!(a.shape(), b.shape(), "{what}: shapes differ");
     let scale = b.abs().max().max(1.0);
     let err = (a - b).abs().max();
-    assert!(err <= tol * scale, "{what}: max abs error {err:e} exceeds {tol:e} x {scale}\n ours {a}\n ref {b}");
+    assert!(
+        err <= tol * scale,
+        "{what}: max abs error {err:e} exceeds {tol:e} x {scale}\n ours {a}\n ref {b}"
+    );
+}
+
+/// Every URDF under `models/`, with a sensible tip frame (the last frame of the deepest
+/// chain: the frame attached to the highest joint index).
+pub fn bundled_models() -> Vec<(String, rac_kinematics::Model)> {
+    let mut out = Vec::new();
+    let mut paths: Vec<_> = std::fs::read_dir(repo_root().join("models"))
+        .map(|d| d.filter_map(Result::ok).map(|e| e.path()).collect())
+        .unwrap_or_default();
+    paths.sort();
+    for p in paths {
+        if p.extension().is_some_and(|e| e == "urdf") {
+            let name = p
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let model = rac_kinematics::Model::from_urdf_path(&p)
+                .unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+            out.push((name, model));
+        }
+    }
+    assert!(!out.is_empty(), "no models found");
+    out
+}
+
+/// Uniform random configuration within limits (±π for unlimited joints).
+pub fn random_q(model: &rac_kinematics::Model, rng: &mut impl rand::Rng) -> Vec<f64> {
+    model
+        .joints()
+        .iter()
+        .map(|j| {
+            let lo = if j.limits.lower.is_finite() {
+                j.limits.lower
+            } else {
+                -std::f64::consts::PI
+            };
+            let hi = if j.limits.upper.is_finite() {
+                j.limits.upper
+            } else {
+                std::f64::consts::PI
+            };
+            rng.random_range(lo..=hi)
+        })
+        .collect()
+}
+
+/// Uniform random vector in `[-r, r]^n`.
+pub fn random_vec(n: usize, r: f64, rng: &mut impl rand::Rng) -> Vec<f64> {
+    (0..n).map(|_| rng.random_range(-r..=r)).collect()
 }

@@ -5,12 +5,16 @@ use rac_kinematics::{
     Data, Model, forward_kinematics, forward_kinematics_with_velocity, frame_acceleration_bias,
     frame_jacobian, frame_jacobian_time_variation,
 };
-use rac_tests::{Reference, assert_close, matrix, permutation, reference_dir, to_model_order, vector};
+use rac_tests::{
+    Reference, assert_close, matrix, permutation, reference_dir, to_model_order, vector,
+};
 
 const TOL: f64 = 1e-9;
 
 fn check_robot(robot: &str) {
-    let Some(dir) = reference_dir("reference_kinematics") else { return };
+    let Some(dir) = reference_dir("reference_kinematics") else {
+        return;
+    };
     let r = Reference::load(&dir, robot);
     let model = Model::from_urdf_path(dir.join("urdf").join(&r.urdf_file)).expect("load");
     let names = model.joint_names();
@@ -28,17 +32,45 @@ fn check_robot(robot: &str) {
         forward_kinematics(&model, &mut data, &q).expect("fk");
         for (link, pl) in &s.link_placements {
             let f = model.frame_id(link).expect("link frame");
-            let ours = DMatrix::from_iterator(4, 4, data.world_from_frame(f).to_homogeneous().iter().copied());
-            assert_close(&format!("{robot} sample {k} link {link}"), &ours, &matrix(pl), TOL);
+            let ours = DMatrix::from_iterator(
+                4,
+                4,
+                data.world_from_frame(f).to_homogeneous().iter().copied(),
+            );
+            assert_close(
+                &format!("{robot} sample {k} link {link}"),
+                &ours,
+                &matrix(pl),
+                TOL,
+            );
         }
-        let tip_h = DMatrix::from_iterator(4, 4, data.world_from_frame(tip).to_homogeneous().iter().copied());
-        assert_close(&format!("{robot} sample {k} ee placement"), &tip_h, &matrix(&s.ee_placement), TOL);
+        let tip_h = DMatrix::from_iterator(
+            4,
+            4,
+            data.world_from_frame(tip).to_homogeneous().iter().copied(),
+        );
+        assert_close(
+            &format!("{robot} sample {k} ee placement"),
+            &tip_h,
+            &matrix(&s.ee_placement),
+            TOL,
+        );
         frame_jacobian(&model, &data, tip, &mut j).expect("jacobian");
-        assert_close(&format!("{robot} sample {k} J"), &reorder_cols(&j), &matrix(&s.ee_jacobian_lwa), TOL);
+        assert_close(
+            &format!("{robot} sample {k} J"),
+            &reorder_cols(&j),
+            &matrix(&s.ee_jacobian_lwa),
+            TOL,
+        );
 
         forward_kinematics_with_velocity(&model, &mut data, &q, &v).expect("fk v");
         frame_jacobian_time_variation(&model, &data, tip, &mut dj).expect("dJ");
-        assert_close(&format!("{robot} sample {k} dJ"), &reorder_cols(&dj), &matrix(&s.ee_djdt_lwa), TOL);
+        assert_close(
+            &format!("{robot} sample {k} dJ"),
+            &reorder_cols(&dj),
+            &matrix(&s.ee_djdt_lwa),
+            TOL,
+        );
         let bias = frame_acceleration_bias(&model, &data, tip, &v).expect("bias");
         let bias = DMatrix::from_column_slice(6, 1, bias.as_slice());
         let want = DMatrix::from_column_slice(6, 1, vector(&s.ee_djdt_v_lwa).as_slice());

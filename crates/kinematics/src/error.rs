@@ -49,7 +49,9 @@ pub enum Error {
     #[error("the kinematic graph is not a tree: {0}")]
     NotATree(String),
     /// The joint type is not supported (floating, planar, spherical).
-    #[error("joint `{joint}`: joint type `{kind}` is not supported (fixed-base serial or tree arms only)")]
+    #[error(
+        "joint `{joint}`: joint type `{kind}` is not supported (fixed-base serial or tree arms only)"
+    )]
     UnsupportedJoint {
         /// The joint.
         joint: String,
@@ -144,6 +146,14 @@ pub enum Error {
     /// A velocity-dependent quantity was asked of a [`crate::Data`] updated without velocity.
     #[error("velocities not computed: call forward_kinematics_with_velocity first")]
     MissingVelocity,
+    /// A line of a `.rac` sidecar file is malformed.
+    #[error("sidecar line {line}: {reason}")]
+    Sidecar {
+        /// 1-based line number.
+        line: usize,
+        /// What is wrong.
+        reason: String,
+    },
     /// A mesh file named by the URDF could not be found.
     #[error("mesh `{filename}` not found (searched: {})", searched.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "))]
     MeshNotFound {
@@ -157,7 +167,11 @@ pub enum Error {
 /// Checks that a slice has length `expected` and finite entries.
 pub fn check_vector(what: &'static str, x: &[f64], expected: usize) -> Result<(), Error> {
     if x.len() != expected {
-        return Err(Error::DimensionMismatch { what, expected, got: x.len() });
+        return Err(Error::DimensionMismatch {
+            what,
+            expected,
+            got: x.len(),
+        });
     }
     check_finite(what, x)
 }
@@ -165,7 +179,11 @@ pub fn check_vector(what: &'static str, x: &[f64], expected: usize) -> Result<()
 /// Checks that every entry of a slice is finite.
 pub fn check_finite(what: &'static str, x: &[f64]) -> Result<(), Error> {
     match x.iter().position(|v| !v.is_finite()) {
-        Some(index) => Err(Error::NonFiniteInput { what, index, value: x[index] }),
+        Some(index) => Err(Error::NonFiniteInput {
+            what,
+            index,
+            value: x[index],
+        }),
         None => Ok(()),
     }
 }

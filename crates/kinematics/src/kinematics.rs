@@ -118,7 +118,10 @@ pub(crate) fn velocities_unchecked(model: &Model, data: &mut Data, v: &[f64]) {
             Some(p) => {
                 let p = p.0;
                 let lever = data.world[i].translation - data.world[p].translation;
-                (data.omega[p], data.origin_velocity[p] + data.omega[p].cross(&lever))
+                (
+                    data.omega[p],
+                    data.origin_velocity[p] + data.omega[p].cross(&lever),
+                )
             }
             None => (Vector3::zeros(), Vector3::zeros()),
         };
@@ -154,20 +157,29 @@ pub fn forward_kinematics_with_velocity(
 
 /// World placement of frame `f` from the last [`forward_kinematics`].
 #[inline]
-pub fn frame_placement<'a>(data: &'a Data, f: FrameId) -> &'a Se3 {
+pub fn frame_placement(data: &Data, f: FrameId) -> &Se3 {
     data.world_from_frame(f)
 }
 
 fn check_jacobian_shape(model: &Model, out: &Matrix6xX<f64>) -> Result<(), Error> {
     if out.ncols() != model.nv() {
-        return Err(Error::DimensionMismatch { what: "jacobian columns", expected: model.nv(), got: out.ncols() });
+        return Err(Error::DimensionMismatch {
+            what: "jacobian columns",
+            expected: model.nv(),
+            got: out.ncols(),
+        });
     }
     Ok(())
 }
 
 /// The frame Jacobian of `f` (6 × nv, rows `[linear; angular]`, world-aligned axes at the
 /// frame origin: Pinocchio's `LOCAL_WORLD_ALIGNED`), from the last [`forward_kinematics`].
-pub fn frame_jacobian(model: &Model, data: &Data, f: FrameId, out: &mut Matrix6xX<f64>) -> Result<(), Error> {
+pub fn frame_jacobian(
+    model: &Model,
+    data: &Data,
+    f: FrameId,
+    out: &mut Matrix6xX<f64>,
+) -> Result<(), Error> {
     check_jacobian_shape(model, out)?;
     frame_jacobian_unchecked(model, data, f, out);
     Ok(())
@@ -177,7 +189,9 @@ pub fn frame_jacobian(model: &Model, data: &Data, f: FrameId, out: &mut Matrix6x
 #[inline]
 pub fn frame_jacobian_unchecked(model: &Model, data: &Data, f: FrameId, out: &mut Matrix6xX<f64>) {
     out.fill(0.0);
-    let Some(jf) = model.frame(f).parent else { return };
+    let Some(jf) = model.frame(f).parent else {
+        return;
+    };
     let p = data.frames[f.0].translation;
     for &j in model.support(jf) {
         let a = &data.axes[j];
@@ -208,7 +222,10 @@ fn frame_point_velocity(model: &Model, data: &Data, f: FrameId) -> (Vector3<f64>
         Some(jf) => {
             let jf = jf.0;
             let lever = data.frames[f.0].translation - data.world[jf].translation;
-            (data.omega[jf], data.origin_velocity[jf] + data.omega[jf].cross(&lever))
+            (
+                data.omega[jf],
+                data.origin_velocity[jf] + data.omega[jf].cross(&lever),
+            )
         }
         None => (Vector3::zeros(), Vector3::zeros()),
     }
@@ -232,9 +249,16 @@ pub fn frame_jacobian_time_variation(
 
 /// [`frame_jacobian_time_variation`] without checks (`out` 6 × nv, velocities computed).
 #[inline]
-pub fn frame_jacobian_time_variation_unchecked(model: &Model, data: &Data, f: FrameId, out: &mut Matrix6xX<f64>) {
+pub fn frame_jacobian_time_variation_unchecked(
+    model: &Model,
+    data: &Data,
+    f: FrameId,
+    out: &mut Matrix6xX<f64>,
+) {
     out.fill(0.0);
-    let Some(jf) = model.frame(f).parent else { return };
+    let Some(jf) = model.frame(f).parent else {
+        return;
+    };
     let p = data.frames[f.0].translation;
     let (_, pdot) = frame_point_velocity(model, data, f);
     for &j in model.support(jf) {
@@ -244,7 +268,8 @@ pub fn frame_jacobian_time_variation_unchecked(model: &Model, data: &Data, f: Fr
         if model.joints()[j].kind == JointType::Prismatic {
             col.fixed_rows_mut::<3>(0).copy_from(&adot);
         } else {
-            let lin = adot.cross(&(p - data.world[j].translation)) + a.cross(&(pdot - data.origin_velocity[j]));
+            let lin = adot.cross(&(p - data.world[j].translation))
+                + a.cross(&(pdot - data.origin_velocity[j]));
             col.fixed_rows_mut::<3>(0).copy_from(&lin);
             col.fixed_rows_mut::<3>(3).copy_from(&adot);
         }
@@ -253,7 +278,12 @@ pub fn frame_jacobian_time_variation_unchecked(model: &Model, data: &Data, f: Fr
 
 /// The classical acceleration bias `J̇ q̇` of frame `f` (`[p̈; ω̇]` at `q̈ = 0`, world axes),
 /// after [`forward_kinematics_with_velocity`]; `[p̈; ω̇] = J q̈ + J̇ q̇`.
-pub fn frame_acceleration_bias(model: &Model, data: &Data, f: FrameId, v: &[f64]) -> Result<Vector6<f64>, Error> {
+pub fn frame_acceleration_bias(
+    model: &Model,
+    data: &Data,
+    f: FrameId,
+    v: &[f64],
+) -> Result<Vector6<f64>, Error> {
     if !data.has_velocity {
         return Err(Error::MissingVelocity);
     }
@@ -263,8 +293,15 @@ pub fn frame_acceleration_bias(model: &Model, data: &Data, f: FrameId, v: &[f64]
 
 /// [`frame_acceleration_bias`] without checks.
 #[inline]
-pub fn frame_acceleration_bias_unchecked(model: &Model, data: &Data, f: FrameId, v: &[f64]) -> Vector6<f64> {
-    let Some(jf) = model.frame(f).parent else { return Vector6::zeros() };
+pub fn frame_acceleration_bias_unchecked(
+    model: &Model,
+    data: &Data,
+    f: FrameId,
+    v: &[f64],
+) -> Vector6<f64> {
+    let Some(jf) = model.frame(f).parent else {
+        return Vector6::zeros();
+    };
     let p = data.frames[f.0].translation;
     let (_, pdot) = frame_point_velocity(model, data, f);
     let mut lin = Vector3::zeros();
@@ -275,7 +312,8 @@ pub fn frame_acceleration_bias_unchecked(model: &Model, data: &Data, f: FrameId,
         if model.joints()[j].kind == JointType::Prismatic {
             lin += adot;
         } else {
-            lin += adot.cross(&(p - data.world[j].translation)) + a.cross(&(pdot - data.origin_velocity[j])) * v[j];
+            lin += adot.cross(&(p - data.world[j].translation))
+                + a.cross(&(pdot - data.origin_velocity[j])) * v[j];
             ang += adot;
         }
     }

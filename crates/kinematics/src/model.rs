@@ -377,7 +377,10 @@ impl Model {
     /// The same model with a rigid payload attached to frame `frame` (`inertia` expressed in
     /// that frame). Attaching to a base frame changes nothing dynamic.
     pub fn with_payload(mut self, frame: FrameId, inertia: &Inertia) -> Result<Model, Error> {
-        let f = self.frames.get(frame.0).ok_or_else(|| Error::UnknownFrame(format!("#{}", frame.0)))?;
+        let f = self
+            .frames
+            .get(frame.0)
+            .ok_or_else(|| Error::UnknownFrame(format!("#{}", frame.0)))?;
         crate::urdf::check_inertia(&format!("payload on `{}`", f.name), inertia)?;
         let in_joint = inertia.transformed(&f.joint_from_frame);
         match f.parent {
@@ -423,19 +426,34 @@ pub(crate) fn joint_placement(joint: &Joint, q: f64) -> Se3 {
             let rotation = match joint.axis {
                 Axis::X => {
                     let (c1, c2) = (r0.column(1), r0.column(2));
-                    Matrix3::from_columns(&[r0.column(0).into_owned(), c1 * c + c2 * s, c2 * c - c1 * s])
+                    Matrix3::from_columns(&[
+                        r0.column(0).into_owned(),
+                        c1 * c + c2 * s,
+                        c2 * c - c1 * s,
+                    ])
                 }
                 Axis::Y => {
                     let (c0, c2) = (r0.column(0), r0.column(2));
-                    Matrix3::from_columns(&[c0 * c - c2 * s, r0.column(1).into_owned(), c0 * s + c2 * c])
+                    Matrix3::from_columns(&[
+                        c0 * c - c2 * s,
+                        r0.column(1).into_owned(),
+                        c0 * s + c2 * c,
+                    ])
                 }
                 Axis::Z => {
                     let (c0, c1) = (r0.column(0), r0.column(1));
-                    Matrix3::from_columns(&[c0 * c + c1 * s, c1 * c - c0 * s, r0.column(2).into_owned()])
+                    Matrix3::from_columns(&[
+                        c0 * c + c1 * s,
+                        c1 * c - c0 * s,
+                        r0.column(2).into_owned(),
+                    ])
                 }
                 Axis::Other(u) => r0 * axis_rotation(&u, s, c),
             };
-            Se3 { rotation, translation: p.translation }
+            Se3 {
+                rotation,
+                translation: p.translation,
+            }
         }
         JointType::Prismatic => Se3 {
             rotation: p.rotation,

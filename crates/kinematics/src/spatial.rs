@@ -31,20 +31,29 @@ impl Se3 {
     /// The identity transform.
     #[inline]
     pub fn identity() -> Self {
-        Self { rotation: Matrix3::identity(), translation: Vector3::zeros() }
+        Self {
+            rotation: Matrix3::identity(),
+            translation: Vector3::zeros(),
+        }
     }
 
     /// Builds a transform from a rotation matrix and a translation.
     #[inline]
     pub fn new(rotation: Matrix3<f64>, translation: Vector3<f64>) -> Self {
-        Self { rotation, translation }
+        Self {
+            rotation,
+            translation,
+        }
     }
 
     /// Builds a transform from URDF's `xyz` and `rpy` (fixed-axis roll about x, then pitch
     /// about y, then yaw about z: `R = Rz(yaw) Ry(pitch) Rx(roll)`).
     pub fn from_xyz_rpy(xyz: [f64; 3], rpy: [f64; 3]) -> Self {
         let r = Rotation3::from_euler_angles(rpy[0], rpy[1], rpy[2]);
-        Self { rotation: *r.matrix(), translation: Vector3::new(xyz[0], xyz[1], xyz[2]) }
+        Self {
+            rotation: *r.matrix(),
+            translation: Vector3::new(xyz[0], xyz[1], xyz[2]),
+        }
     }
 
     /// The 4×4 homogeneous matrix `[[R, p], [0, 1]]`.
@@ -68,7 +77,10 @@ impl Se3 {
     #[inline]
     pub fn inverse(&self) -> Se3 {
         let rt = self.rotation.transpose();
-        Se3 { rotation: rt, translation: -(rt * self.translation) }
+        Se3 {
+            rotation: rt,
+            translation: -(rt * self.translation),
+        }
     }
 
     /// Transforms a point of `b` into `a`.
@@ -81,7 +93,10 @@ impl Se3 {
     #[inline]
     pub fn act_motion(&self, m: &Motion) -> Motion {
         let angular = self.rotation * m.angular;
-        Motion { linear: self.rotation * m.linear + self.translation.cross(&angular), angular }
+        Motion {
+            linear: self.rotation * m.linear + self.translation.cross(&angular),
+            angular,
+        }
     }
 
     /// Moves a motion vector expressed in `a` into `b` (the inverse action, without forming
@@ -99,7 +114,10 @@ impl Se3 {
     #[inline]
     pub fn act_force(&self, f: &Force) -> Force {
         let linear = self.rotation * f.linear;
-        Force { linear, angular: self.rotation * f.angular + self.translation.cross(&linear) }
+        Force {
+            linear,
+            angular: self.rotation * f.angular + self.translation.cross(&linear),
+        }
     }
 
     /// Moves a force vector expressed in `a` into `b`.
@@ -117,7 +135,8 @@ impl Se3 {
         let mut x = Matrix6::zeros();
         x.fixed_view_mut::<3, 3>(0, 0).copy_from(&self.rotation);
         x.fixed_view_mut::<3, 3>(3, 3).copy_from(&self.rotation);
-        x.fixed_view_mut::<3, 3>(0, 3).copy_from(&(skew(&self.translation) * self.rotation));
+        x.fixed_view_mut::<3, 3>(0, 3)
+            .copy_from(&(skew(&self.translation) * self.rotation));
         x
     }
 
@@ -126,13 +145,17 @@ impl Se3 {
         let mut x = Matrix6::zeros();
         x.fixed_view_mut::<3, 3>(0, 0).copy_from(&self.rotation);
         x.fixed_view_mut::<3, 3>(3, 3).copy_from(&self.rotation);
-        x.fixed_view_mut::<3, 3>(3, 0).copy_from(&(skew(&self.translation) * self.rotation));
+        x.fixed_view_mut::<3, 3>(3, 0)
+            .copy_from(&(skew(&self.translation) * self.rotation));
         x
     }
 
     /// True when every entry is finite.
     pub fn is_finite(&self) -> bool {
-        self.rotation.iter().chain(self.translation.iter()).all(|x| x.is_finite())
+        self.rotation
+            .iter()
+            .chain(self.translation.iter())
+            .all(|x| x.is_finite())
     }
 }
 
@@ -157,7 +180,10 @@ impl Motion {
     /// The zero motion.
     #[inline]
     pub fn zero() -> Self {
-        Self { linear: Vector3::zeros(), angular: Vector3::zeros() }
+        Self {
+            linear: Vector3::zeros(),
+            angular: Vector3::zeros(),
+        }
     }
 
     /// Builds a motion from its parts.
@@ -218,7 +244,10 @@ impl std::ops::Add for Motion {
     type Output = Motion;
     #[inline]
     fn add(self, o: Motion) -> Motion {
-        Motion { linear: self.linear + o.linear, angular: self.angular + o.angular }
+        Motion {
+            linear: self.linear + o.linear,
+            angular: self.angular + o.angular,
+        }
     }
 }
 
@@ -226,7 +255,10 @@ impl std::ops::Sub for Motion {
     type Output = Motion;
     #[inline]
     fn sub(self, o: Motion) -> Motion {
-        Motion { linear: self.linear - o.linear, angular: self.angular - o.angular }
+        Motion {
+            linear: self.linear - o.linear,
+            angular: self.angular - o.angular,
+        }
     }
 }
 
@@ -234,7 +266,10 @@ impl std::ops::Mul<f64> for Motion {
     type Output = Motion;
     #[inline]
     fn mul(self, s: f64) -> Motion {
-        Motion { linear: self.linear * s, angular: self.angular * s }
+        Motion {
+            linear: self.linear * s,
+            angular: self.angular * s,
+        }
     }
 }
 
@@ -251,7 +286,10 @@ impl Force {
     /// The zero force.
     #[inline]
     pub fn zero() -> Self {
-        Self { linear: Vector3::zeros(), angular: Vector3::zeros() }
+        Self {
+            linear: Vector3::zeros(),
+            angular: Vector3::zeros(),
+        }
     }
 
     /// Builds a force from its parts.
@@ -287,7 +325,10 @@ impl std::ops::Add for Force {
     type Output = Force;
     #[inline]
     fn add(self, o: Force) -> Force {
-        Force { linear: self.linear + o.linear, angular: self.angular + o.angular }
+        Force {
+            linear: self.linear + o.linear,
+            angular: self.angular + o.angular,
+        }
     }
 }
 
@@ -303,7 +344,10 @@ impl std::ops::Sub for Force {
     type Output = Force;
     #[inline]
     fn sub(self, o: Force) -> Force {
-        Force { linear: self.linear - o.linear, angular: self.angular - o.angular }
+        Force {
+            linear: self.linear - o.linear,
+            angular: self.angular - o.angular,
+        }
     }
 }
 
@@ -311,7 +355,10 @@ impl std::ops::Mul<f64> for Force {
     type Output = Force;
     #[inline]
     fn mul(self, s: f64) -> Force {
-        Force { linear: self.linear * s, angular: self.angular * s }
+        Force {
+            linear: self.linear * s,
+            angular: self.angular * s,
+        }
     }
 }
 
@@ -337,18 +384,30 @@ impl Inertia {
     /// The inertia of nothing.
     #[inline]
     pub fn zero() -> Self {
-        Self { mass: 0.0, com: Vector3::zeros(), rot_inertia: Matrix3::zeros() }
+        Self {
+            mass: 0.0,
+            com: Vector3::zeros(),
+            rot_inertia: Matrix3::zeros(),
+        }
     }
 
     /// Builds an inertia from mass, centre of mass and rotational inertia about the COM.
     #[inline]
     pub fn new(mass: f64, com: Vector3<f64>, rot_inertia: Matrix3<f64>) -> Self {
-        Self { mass, com, rot_inertia }
+        Self {
+            mass,
+            com,
+            rot_inertia,
+        }
     }
 
     /// A point mass at `com`.
     pub fn point_mass(mass: f64, com: Vector3<f64>) -> Self {
-        Self { mass, com, rot_inertia: Matrix3::zeros() }
+        Self {
+            mass,
+            com,
+            rot_inertia: Matrix3::zeros(),
+        }
     }
 
     /// Rotational inertia about the frame origin: `I_c + m (|c|² 1 − c cᵀ)`.
@@ -363,7 +422,18 @@ impl Inertia {
     pub fn to_parameters(&self) -> [f64; 10] {
         let i = self.rot_inertia_at_origin();
         let h = self.com * self.mass;
-        [self.mass, h.x, h.y, h.z, i[(0, 0)], i[(0, 1)], i[(1, 1)], i[(0, 2)], i[(1, 2)], i[(2, 2)]]
+        [
+            self.mass,
+            h.x,
+            h.y,
+            h.z,
+            i[(0, 0)],
+            i[(0, 1)],
+            i[(1, 1)],
+            i[(0, 2)],
+            i[(1, 2)],
+            i[(2, 2)],
+        ]
     }
 
     /// Inverse of [`Inertia::to_parameters`]. A zero mass gives a zero first moment (the COM
@@ -378,7 +448,11 @@ impl Inertia {
         let io = Matrix3::new(p[4], p[5], p[7], p[5], p[6], p[8], p[7], p[8], p[9]);
         let rot_inertia =
             io - (Matrix3::identity() * com.norm_squared() - com * com.transpose()) * mass;
-        Self { mass, com, rot_inertia }
+        Self {
+            mass,
+            com,
+            rot_inertia,
+        }
     }
 
     /// The inertia seen from frame `a` when this one is expressed in frame `b`
@@ -408,24 +482,33 @@ impl Inertia {
             let d = i.com - com;
             i.rot_inertia + (Matrix3::identity() * d.norm_squared() - d * d.transpose()) * i.mass
         };
-        Inertia { mass: m, com, rot_inertia: shift(self) + shift(other) }
+        Inertia {
+            mass: m,
+            com,
+            rot_inertia: shift(self) + shift(other),
+        }
     }
 
     /// Spatial momentum (force-like) `I v` of a body moving with twist `v`.
     #[inline]
     pub fn mul_motion(&self, v: &Motion) -> Force {
         let linear = (v.linear - self.com.cross(&v.angular)) * self.mass;
-        Force { linear, angular: self.rot_inertia * v.angular + self.com.cross(&linear) }
+        Force {
+            linear,
+            angular: self.rot_inertia * v.angular + self.com.cross(&linear),
+        }
     }
 
     /// The 6×6 spatial inertia matrix about the frame origin (`[linear; angular]`).
     pub fn to_matrix(&self) -> Matrix6<f64> {
         let mut m = Matrix6::zeros();
         let h = skew(&(self.com * self.mass));
-        m.fixed_view_mut::<3, 3>(0, 0).copy_from(&(Matrix3::identity() * self.mass));
+        m.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(Matrix3::identity() * self.mass));
         m.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-h));
         m.fixed_view_mut::<3, 3>(3, 0).copy_from(&h);
-        m.fixed_view_mut::<3, 3>(3, 3).copy_from(&self.rot_inertia_at_origin());
+        m.fixed_view_mut::<3, 3>(3, 3)
+            .copy_from(&self.rot_inertia_at_origin());
         m
     }
 
@@ -457,12 +540,32 @@ mod tests {
         let x = sample_se3();
         let m = Motion::new(Vector3::new(1.0, 2.0, -0.5), Vector3::new(-0.3, 0.7, 0.2));
         let f = Force::new(Vector3::new(0.2, -1.0, 3.0), Vector3::new(0.1, 0.4, -0.9));
-        assert_relative_eq!(x.act_motion(&m).to_vector(), x.motion_matrix() * m.to_vector(), epsilon = 1e-13);
-        assert_relative_eq!(x.act_force(&f).to_vector(), x.force_matrix() * f.to_vector(), epsilon = 1e-13);
-        assert_relative_eq!(x.act_inv_motion(&x.act_motion(&m)).to_vector(), m.to_vector(), epsilon = 1e-13);
-        assert_relative_eq!(x.act_inv_force(&x.act_force(&f)).to_vector(), f.to_vector(), epsilon = 1e-13);
+        assert_relative_eq!(
+            x.act_motion(&m).to_vector(),
+            x.motion_matrix() * m.to_vector(),
+            epsilon = 1e-13
+        );
+        assert_relative_eq!(
+            x.act_force(&f).to_vector(),
+            x.force_matrix() * f.to_vector(),
+            epsilon = 1e-13
+        );
+        assert_relative_eq!(
+            x.act_inv_motion(&x.act_motion(&m)).to_vector(),
+            m.to_vector(),
+            epsilon = 1e-13
+        );
+        assert_relative_eq!(
+            x.act_inv_force(&x.act_force(&f)).to_vector(),
+            f.to_vector(),
+            epsilon = 1e-13
+        );
         // Power is frame-invariant.
-        assert_relative_eq!(x.act_motion(&m).dot(&x.act_force(&f)), m.dot(&f), epsilon = 1e-13);
+        assert_relative_eq!(
+            x.act_motion(&m).dot(&x.act_force(&f)),
+            m.dot(&f),
+            epsilon = 1e-13
+        );
     }
 
     #[test]
@@ -477,12 +580,20 @@ mod tests {
         assert_relative_eq!(back.com, i.com, epsilon = 1e-14);
         assert_relative_eq!(back.rot_inertia, i.rot_inertia, epsilon = 1e-14);
         let v = Motion::new(Vector3::new(0.3, -0.1, 0.7), Vector3::new(1.0, 0.5, -0.2));
-        assert_relative_eq!(i.mul_motion(&v).to_vector(), i.to_matrix() * v.to_vector(), epsilon = 1e-13);
+        assert_relative_eq!(
+            i.mul_motion(&v).to_vector(),
+            i.to_matrix() * v.to_vector(),
+            epsilon = 1e-13
+        );
     }
 
     #[test]
     fn transformed_inertia_is_consistent_with_force_action() {
-        let i = Inertia::new(1.7, Vector3::new(0.2, 0.1, -0.3), Matrix3::from_diagonal(&Vector3::new(0.02, 0.03, 0.04)));
+        let i = Inertia::new(
+            1.7,
+            Vector3::new(0.2, 0.1, -0.3),
+            Matrix3::from_diagonal(&Vector3::new(0.02, 0.03, 0.04)),
+        );
         let x = sample_se3();
         let v_a = Motion::new(Vector3::new(0.3, -0.1, 0.7), Vector3::new(1.0, 0.5, -0.2));
         let lhs = i.transformed(&x).mul_motion(&v_a);
@@ -492,8 +603,20 @@ mod tests {
 
     #[test]
     fn adding_inertias_adds_spatial_matrices() {
-        let a = Inertia::new(1.0, Vector3::new(0.1, 0.0, 0.0), Matrix3::from_diagonal(&Vector3::new(0.01, 0.02, 0.03)));
-        let b = Inertia::new(3.0, Vector3::new(-0.2, 0.3, 0.1), Matrix3::from_diagonal(&Vector3::new(0.05, 0.04, 0.02)));
-        assert_relative_eq!(a.add(&b).to_matrix(), a.to_matrix() + b.to_matrix(), epsilon = 1e-13);
+        let a = Inertia::new(
+            1.0,
+            Vector3::new(0.1, 0.0, 0.0),
+            Matrix3::from_diagonal(&Vector3::new(0.01, 0.02, 0.03)),
+        );
+        let b = Inertia::new(
+            3.0,
+            Vector3::new(-0.2, 0.3, 0.1),
+            Matrix3::from_diagonal(&Vector3::new(0.05, 0.04, 0.02)),
+        );
+        assert_relative_eq!(
+            a.add(&b).to_matrix(),
+            a.to_matrix() + b.to_matrix(),
+            epsilon = 1e-13
+        );
     }
 }

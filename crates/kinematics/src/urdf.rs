@@ -11,7 +11,6 @@ use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 use crate::error::Error;
 use crate::model::{
     Axis, Collision, Frame, Joint, JointId, JointLimits, JointType, Mimic, Model, Shape,
-    joint_placement,
 };
 use crate::spatial::{Inertia, Se3};
 
@@ -48,12 +47,26 @@ impl Model {
     }
 
     /// Loads a URDF file.
-    pub fn from_urdf_path_with(path: impl AsRef<Path>, options: &LoadOptions) -> Result<Model, Error> {
+    pub fn from_urdf_path_with(
+        path: impl AsRef<Path>,
+        options: &LoadOptions,
+    ) -> Result<Model, Error> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| Error::Io { path: path.to_owned(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+            path: path.to_owned(),
+            source,
+        })?;
         let mut model = Self::from_urdf_str_with(&text, options)?;
         model.source_dir = path.parent().map(Path::to_path_buf);
+        let sidecar = path.with_extension("rac");
+        if sidecar.is_file() {
+            let text = std::fs::read_to_string(&sidecar).map_err(|source| Error::Io {
+                path: sidecar.clone(),
+                source,
+            })?;
+            tracing::debug!(path = %sidecar.display(), "reading sidecar");
+            model = model.with_sidecar_str(&text)?;
+        }
         Ok(model)
     }
 
@@ -64,9 +77,60 @@ impl Model {
     }
 }
 
-fn check_finite_field(element: &dyn Fn() -> String, field: &'static str, values: &[f64]) -> Result<(), Error> {
+impl Model {
+    /// Applies a `.rac` sidecar: quantities a URDF cannot express, one per line, `#` starts
+    /// a comment. Supported: `armature <joint> <value>` (reflected rotor inertia, kg·m² or
+    /// kg, ≥ 0). [`Model::from_urdf_path`] applies `<file>.rac` next to `<file>.urdf`
+    /// automatically when it exists.
+    pub fn with_sidecar_str(self, text: &str) -> Result<Model, Error> {
+        let mut armature: Vec<f64> = self.joints.iter().map(|j| j.armature).collect();
+        for (k, raw) in text.lines().enumerate() {
+            let line = raw.split('#').next().unwrap_or("").trim();
+            if line.is_empty() {
+                continue;
+            }
+            let bad = |reason: String| Error::Sidecar {
+                line: k + 1,
+                reason,
+            };
+            let words: Vec<&str> = line.split_whitespace().collect();
+            match words.as_slice() {
+                ["armature", joint, value] => {
+                    let j = self
+                        .joint_id(joint)
+                        .map_err(|_| bad(format!("unknown joint `{joint}`")))?;
+                    let v: f64 = value
+                        .parse()
+                        .map_err(|_| bad(format!("`{value}` is not a number")))?;
+                    if !(v.is_finite() && v >= 0.0) {
+                        return Err(bad(format!(
+                            "armature of `{joint}` must be finite and >= 0, got {v}"
+                        )));
+                    }
+                    armature[j.0] = v;
+                }
+                _ => {
+                    return Err(bad(format!(
+                        "expected `armature <joint> <value>`, got `{line}`"
+                    )));
+                }
+            }
+        }
+        self.with_armature(&armature)
+    }
+}
+
+fn check_finite_field(
+    element: &dyn Fn() -> String,
+    field: &'static str,
+    values: &[f64],
+) -> Result<(), Error> {
     match values.iter().find(|v| !v.is_finite()) {
-        Some(&value) => Err(Error::NonFiniteValue { element: element(), field, value }),
+        Some(&value) => Err(Error::NonFiniteValue {
+            element: element(),
+            field,
+            value,
+        }),
         None => Ok(()),
     }
 }
@@ -81,7 +145,10 @@ pub(crate) fn check_inertia(element: &str, i: &Inertia) -> Result<(), Error> {
     check_finite_field(&name, "inertia", i.rot_inertia.as_slice())?;
     let scale = i.rot_inertia.abs().max().max(f64::MIN_POSITIVE);
     if i.mass < 0.0 || (i.mass == 0.0 && i.rot_inertia.abs().max() > 0.0) {
-        return Err(Error::InvalidMass { link: element.to_owned(), mass: i.mass });
+        return Err(Error::InvalidMass {
+            link: element.to_owned(),
+            mass: i.mass,
+        });
     }
     let sym = (i.rot_inertia + i.rot_inertia.transpose()) * 0.5;
     let eig = SymmetricEigen::new(sym).eigenvalues;
@@ -89,10 +156,16 @@ pub(crate) fn check_inertia(element: &str, i: &Inertia) -> Result<(), Error> {
     m.sort_by(|a, b| a.total_cmp(b));
     let tol = 1e-10 * scale;
     if m[0] < -tol {
-        return Err(Error::InertiaNotPositive { link: element.to_owned(), eigenvalue: m[0] });
+        return Err(Error::InertiaNotPositive {
+            link: element.to_owned(),
+            eigenvalue: m[0],
+        });
     }
     if m[0] + m[1] < m[2] - tol {
-        return Err(Error::TriangleInequality { link: element.to_owned(), moments: m });
+        return Err(Error::TriangleInequality {
+            link: element.to_owned(),
+            moments: m,
+        });
     }
     Ok(())
 }
@@ -104,12 +177,25 @@ fn pose(p: &urdf_rs::Pose) -> Se3 {
 fn link_inertia(link: &urdf_rs::Link) -> Result<Inertia, Error> {
     let name = || format!("link `{}`", link.name);
     let inl = &link.inertial;
-    check_finite_field(&name, "inertial origin", &[inl.origin.xyz.0, inl.origin.rpy.0].concat())?;
+    check_finite_field(
+        &name,
+        "inertial origin",
+        &[inl.origin.xyz.0, inl.origin.rpy.0].concat(),
+    )?;
     let t = &inl.inertia;
-    let i = Matrix3::new(t.ixx, t.ixy, t.ixz, t.ixy, t.iyy, t.iyz, t.ixz, t.iyz, t.izz);
+    let i = Matrix3::new(
+        t.ixx, t.ixy, t.ixz, t.ixy, t.iyy, t.iyz, t.ixz, t.iyz, t.izz,
+    );
     let frame = pose(&inl.origin);
-    let inertia = Inertia::new(inl.mass.value, frame.translation, frame.rotation * i * frame.rotation.transpose());
-    check_inertia(&format!("link `{}`", link.name), &Inertia::new(inl.mass.value, Vector3::zeros(), i))?;
+    let inertia = Inertia::new(
+        inl.mass.value,
+        frame.translation,
+        frame.rotation * i * frame.rotation.transpose(),
+    );
+    check_inertia(
+        &format!("link `{}`", link.name),
+        &Inertia::new(inl.mass.value, Vector3::zeros(), i),
+    )?;
     Ok(inertia)
 }
 
@@ -118,15 +204,23 @@ fn shape(link: &str, g: &urdf_rs::Geometry) -> Result<Shape, Error> {
     Ok(match g {
         urdf_rs::Geometry::Box { size } => {
             check_finite_field(&name, "box size", &size.0)?;
-            Shape::Box { size: Vector3::from(size.0) }
+            Shape::Box {
+                size: Vector3::from(size.0),
+            }
         }
         urdf_rs::Geometry::Cylinder { radius, length } => {
             check_finite_field(&name, "cylinder", &[*radius, *length])?;
-            Shape::Cylinder { radius: *radius, length: *length }
+            Shape::Cylinder {
+                radius: *radius,
+                length: *length,
+            }
         }
         urdf_rs::Geometry::Capsule { radius, length } => {
             check_finite_field(&name, "capsule", &[*radius, *length])?;
-            Shape::Capsule { radius: *radius, length: *length }
+            Shape::Capsule {
+                radius: *radius,
+                length: *length,
+            }
         }
         urdf_rs::Geometry::Sphere { radius } => {
             check_finite_field(&name, "sphere", &[*radius])?;
@@ -135,7 +229,10 @@ fn shape(link: &str, g: &urdf_rs::Geometry) -> Result<Shape, Error> {
         urdf_rs::Geometry::Mesh { filename, scale } => {
             let s = scale.as_ref().map_or([1.0; 3], |s| s.0);
             check_finite_field(&name, "mesh scale", &s)?;
-            Shape::Mesh { filename: filename.clone(), scale: Vector3::from(s) }
+            Shape::Mesh {
+                filename: filename.clone(),
+                scale: Vector3::from(s),
+            }
         }
     })
 }
@@ -166,15 +263,26 @@ fn limits(j: &urdf_rs::Joint, kind: JointType) -> Result<JointLimits, Error> {
     // URDF 1.2 writes an absent limit as ±∞ (urdf-rs); effort/velocity then mean no limit.
     for (field, v) in [("limit lower", l.lower), ("limit upper", l.upper)] {
         if v.is_nan() {
-            return Err(Error::NonFiniteValue { element: name(), field, value: v });
+            return Err(Error::NonFiniteValue {
+                element: name(),
+                field,
+                value: v,
+            });
         }
     }
     for (field, v) in [("limit effort", l.effort), ("limit velocity", l.velocity)] {
         if v.is_nan() {
-            return Err(Error::NonFiniteValue { element: name(), field, value: v });
+            return Err(Error::NonFiniteValue {
+                element: name(),
+                field,
+                value: v,
+            });
         }
         if v < 0.0 {
-            return Err(Error::InvalidLimits { joint: j.name.clone(), reason: format!("{field} {v} is negative") });
+            return Err(Error::InvalidLimits {
+                joint: j.name.clone(),
+                reason: format!("{field} {v} is negative"),
+            });
         }
     }
     let unlimited = |v: f64| if v > 0.0 { v } else { f64::INFINITY };
@@ -190,7 +298,12 @@ fn limits(j: &urdf_rs::Joint, kind: JointType) -> Result<JointLimits, Error> {
             (l.lower, l.upper)
         }
     };
-    Ok(JointLimits { lower, upper, velocity: unlimited(l.velocity), effort: unlimited(l.effort) })
+    Ok(JointLimits {
+        lower,
+        upper,
+        velocity: unlimited(l.velocity),
+        effort: unlimited(l.effort),
+    })
 }
 
 fn tree(robot: &urdf_rs::Robot) -> Result<(Tree<'_>, usize), Error> {
@@ -200,7 +313,10 @@ fn tree(robot: &urdf_rs::Robot) -> Result<(Tree<'_>, usize), Error> {
     let mut link_index = HashMap::new();
     for (i, l) in robot.links.iter().enumerate() {
         if link_index.insert(l.name.as_str(), i).is_some() {
-            return Err(Error::DuplicateName { kind: "link", name: l.name.clone() });
+            return Err(Error::DuplicateName {
+                kind: "link",
+                name: l.name.clone(),
+            });
         }
     }
     let mut joint_names = HashMap::new();
@@ -208,14 +324,20 @@ fn tree(robot: &urdf_rs::Robot) -> Result<(Tree<'_>, usize), Error> {
     let mut parent_joint: Vec<Option<usize>> = vec![None; robot.links.len()];
     for (ji, j) in robot.joints.iter().enumerate() {
         if joint_names.insert(j.name.as_str(), ji).is_some() {
-            return Err(Error::DuplicateName { kind: "joint", name: j.name.clone() });
+            return Err(Error::DuplicateName {
+                kind: "joint",
+                name: j.name.clone(),
+            });
         }
         let find = |role, link: &str| {
-            link_index.get(link).copied().ok_or_else(|| Error::UnknownLink {
-                joint: j.name.clone(),
-                role,
-                link: link.to_owned(),
-            })
+            link_index
+                .get(link)
+                .copied()
+                .ok_or_else(|| Error::UnknownLink {
+                    joint: j.name.clone(),
+                    role,
+                    link: link.to_owned(),
+                })
         };
         let p = find("parent", &j.parent.link)?;
         let c = find("child", &j.child.link)?;
@@ -226,20 +348,37 @@ fn tree(robot: &urdf_rs::Robot) -> Result<(Tree<'_>, usize), Error> {
             )));
         }
         if p == c {
-            return Err(Error::NotATree(format!("joint `{}` connects link `{}` to itself", j.name, j.child.link)));
+            return Err(Error::NotATree(format!(
+                "joint `{}` connects link `{}` to itself",
+                j.name, j.child.link
+            )));
         }
         parent_joint[c] = Some(ji);
         children[p].push(ji);
     }
-    let roots: Vec<usize> = (0..robot.links.len()).filter(|&l| parent_joint[l].is_none()).collect();
+    let roots: Vec<usize> = (0..robot.links.len())
+        .filter(|&l| parent_joint[l].is_none())
+        .collect();
     let root = match roots.as_slice() {
         [r] => *r,
-        [] => return Err(Error::NotATree("every link has a parent joint (the joints form a loop)".into())),
+        [] => {
+            return Err(Error::NotATree(
+                "every link has a parent joint (the joints form a loop)".into(),
+            ));
+        }
         _ => {
-            return Err(Error::SeveralRoots { roots: roots.iter().map(|&l| robot.links[l].name.clone()).collect() });
+            return Err(Error::SeveralRoots {
+                roots: roots.iter().map(|&l| robot.links[l].name.clone()).collect(),
+            });
         }
     };
-    Ok((Tree { link_index, children }, root))
+    Ok((
+        Tree {
+            link_index,
+            children,
+        },
+        root,
+    ))
 }
 
 fn build(robot: &urdf_rs::Robot, options: &LoadOptions) -> Result<Model, Error> {
@@ -254,7 +393,9 @@ fn build(robot: &urdf_rs::Robot, options: &LoadOptions) -> Result<Model, Error> 
         if kind.is_some() {
             check_finite_field(&name, "axis", &j.axis.xyz.0)?;
             if Vector3::from(j.axis.xyz.0).norm() < 1e-12 {
-                return Err(Error::ZeroAxis { joint: j.name.clone() });
+                return Err(Error::ZeroAxis {
+                    joint: j.name.clone(),
+                });
             }
             if let Some(d) = &j.dynamics {
                 check_finite_field(&name, "dynamics", &[d.damping, d.friction])?;
@@ -262,24 +403,39 @@ fn build(robot: &urdf_rs::Robot, options: &LoadOptions) -> Result<Model, Error> 
         }
         kinds.push(kind);
     }
-    let moving_name = |name: &str| robot.joints.iter().zip(&kinds).any(|(j, k)| j.name == name && k.is_some());
+    let moving_name = |name: &str| {
+        robot
+            .joints
+            .iter()
+            .zip(&kinds)
+            .any(|(j, k)| j.name == name && k.is_some())
+    };
     let mut locked: HashMap<&str, f64> = HashMap::new();
     for (name, value) in &options.locked_joints {
         if !moving_name(name) {
             return Err(Error::UnknownLockedJoint(name.clone()));
         }
         if !value.is_finite() {
-            return Err(Error::NonFiniteValue { element: format!("joint `{name}`"), field: "locked position", value: *value });
+            return Err(Error::NonFiniteValue {
+                element: format!("joint `{name}`"),
+                field: "locked position",
+                value: *value,
+            });
         }
         locked.insert(name.as_str(), *value);
     }
     for j in &robot.joints {
         if let Some(m) = &j.mimic {
             if !moving_name(&m.joint) {
-                return Err(Error::MimicTarget { joint: j.name.clone(), target: m.joint.clone() });
+                return Err(Error::MimicTarget {
+                    joint: j.name.clone(),
+                    target: m.joint.clone(),
+                });
             }
             if options.mimic == MimicPolicy::Lock {
-                locked.entry(j.name.as_str()).or_insert(m.offset.unwrap_or(0.0));
+                locked
+                    .entry(j.name.as_str())
+                    .or_insert(m.offset.unwrap_or(0.0));
             }
         }
     }
@@ -291,13 +447,54 @@ fn build(robot: &urdf_rs::Robot, options: &LoadOptions) -> Result<Model, Error> 
     let mut collisions: Vec<Collision> = Vec::new();
     let mut visited = vec![false; robot.links.len()];
 
-    // Depth-first, children in file order. Stack items: (link, attached joint, joint_from_link).
-    let mut stack: Vec<(usize, Option<JointId>, Se3)> = vec![(root, None, Se3::identity())];
-    while let Some((li, attached, joint_from_link)) = stack.pop() {
+    // Depth-first, children in file order. A stack item is a link to visit, attached to a
+    // joint (`Attach::Joint`), or the child link of a moving URDF joint whose model index is
+    // assigned when it is popped, so that indices follow the visiting order.
+    enum Attach {
+        Joint(Option<JointId>, Se3),
+        NewJoint(usize, Option<JointId>, Se3),
+    }
+    let mut stack: Vec<(usize, Attach)> = vec![(root, Attach::Joint(None, Se3::identity()))];
+    while let Some((li, attach)) = stack.pop() {
+        let (attached, joint_from_link) = match attach {
+            Attach::Joint(a, x) => (a, x),
+            Attach::NewJoint(ji, parent, parent_from_joint) => {
+                let uj = &robot.joints[ji];
+                let kind = kinds[ji]
+                    .ok_or_else(|| Error::NotATree(format!("joint `{}` is not moving", uj.name)))?;
+                if uj.mimic.is_some() {
+                    tracing::warn!(joint = %uj.name, "mimic joint loaded as an independent joint");
+                }
+                let id = JointId(joints.len());
+                joints.push(Joint {
+                    name: uj.name.clone(),
+                    kind,
+                    axis: Axis::from_vector(&Vector3::from(uj.axis.xyz.0)),
+                    parent,
+                    parent_from_joint,
+                    limits: limits(uj, kind)?,
+                    damping: uj.dynamics.as_ref().map_or(0.0, |d| d.damping),
+                    friction: uj.dynamics.as_ref().map_or(0.0, |d| d.friction),
+                    armature: 0.0,
+                    mimic: uj.mimic.as_ref().map(|m| Mimic {
+                        leader: m.joint.clone(),
+                        multiplier: m.multiplier.unwrap_or(1.0),
+                        offset: m.offset.unwrap_or(0.0),
+                    }),
+                    child_link: uj.child.link.clone(),
+                });
+                bodies.push(Inertia::zero());
+                (Some(id), Se3::identity())
+            }
+        };
         visited[li] = true;
         let link = &robot.links[li];
         let fid = crate::model::FrameId(frames.len());
-        frames.push(Frame { name: link.name.clone(), parent: attached, joint_from_frame: joint_from_link });
+        frames.push(Frame {
+            name: link.name.clone(),
+            parent: attached,
+            joint_from_frame: joint_from_link,
+        });
         let inertia = link_inertia(link)?.transformed(&joint_from_link);
         match attached {
             Some(j) => bodies[j.0] = bodies[j.0].add(&inertia),
@@ -306,7 +503,11 @@ fn build(robot: &urdf_rs::Robot, options: &LoadOptions) -> Result<Model, Error> 
         for c in &link.collision {
             let name = || format!("link `{}` collision", link.name);
             check_finite_field(&name, "origin", &[c.origin.xyz.0, c.origin.rpy.0].concat())?;
-            collisions.push(Collision { frame: fid, frame_from_shape: pose(&c.origin), shape: shape(&link.name, &c.geometry)? });
+            collisions.push(Collision {
+                frame: fid,
+                frame_from_shape: pose(&c.origin),
+                shape: shape(&link.name, &c.geometry)?,
+            });
         }
         let mut pushes = Vec::with_capacity(tree.children[li].len());
         for &ji in &tree.children[li] {
@@ -314,49 +515,22 @@ fn build(robot: &urdf_rs::Robot, options: &LoadOptions) -> Result<Model, Error> 
             let child = tree.link_index[uj.child.link.as_str()];
             let origin = joint_from_link.compose(&pose(&uj.origin));
             match (kinds[ji], locked.get(uj.name.as_str())) {
-                (Some(kind), None) => {
-                    let id = JointId(joints.len());
-                    if uj.mimic.is_some() {
-                        tracing::warn!(joint = %uj.name, "mimic joint loaded as an independent joint");
-                    }
-                    joints.push(Joint {
-                        name: uj.name.clone(),
-                        kind,
-                        axis: Axis::from_vector(&Vector3::from(uj.axis.xyz.0)),
-                        parent: attached,
-                        parent_from_joint: origin,
-                        limits: limits(uj, kind)?,
-                        damping: uj.dynamics.as_ref().map_or(0.0, |d| d.damping),
-                        friction: uj.dynamics.as_ref().map_or(0.0, |d| d.friction),
-                        armature: 0.0,
-                        mimic: uj.mimic.as_ref().map(|m| Mimic {
-                            leader: m.joint.clone(),
-                            multiplier: m.multiplier.unwrap_or(1.0),
-                            offset: m.offset.unwrap_or(0.0),
-                        }),
-                        child_link: uj.child.link.clone(),
-                    });
-                    bodies.push(Inertia::zero());
-                    pushes.push((child, Some(id), Se3::identity()));
-                }
+                (Some(_), None) => pushes.push((child, Attach::NewJoint(ji, attached, origin))),
                 (Some(kind), Some(&value)) => {
-                    // A locked joint: a fixed joint at the locked position.
-                    let tmp = Joint {
-                        name: uj.name.clone(),
-                        kind,
-                        axis: Axis::from_vector(&Vector3::from(uj.axis.xyz.0)),
-                        parent: attached,
-                        parent_from_joint: origin,
-                        limits: limits(uj, kind)?,
-                        damping: 0.0,
-                        friction: 0.0,
-                        armature: 0.0,
-                        mimic: None,
-                        child_link: uj.child.link.clone(),
+                    // A locked joint is a fixed joint at the locked position.
+                    let axis = Axis::from_vector(&Vector3::from(uj.axis.xyz.0));
+                    let motion = match kind {
+                        JointType::Prismatic => {
+                            Se3::new(nalgebra::Matrix3::identity(), axis.vector() * value)
+                        }
+                        _ => Se3::new(
+                            crate::model::axis_rotation(&axis.vector(), value.sin(), value.cos()),
+                            Vector3::zeros(),
+                        ),
                     };
-                    pushes.push((child, attached, joint_placement(&tmp, value)));
+                    pushes.push((child, Attach::Joint(attached, origin.compose(&motion))));
                 }
-                (None, _) => pushes.push((child, attached, origin)),
+                (None, _) => pushes.push((child, Attach::Joint(attached, origin))),
             }
         }
         // Reverse so that the first child in the file is visited first.
@@ -422,7 +596,9 @@ impl MeshResolver {
         let roots = std::env::var_os("ROS_PACKAGE_PATH")
             .map(|p| std::env::split_paths(&p).collect())
             .unwrap_or_default();
-        Self { package_roots: roots }
+        Self {
+            package_roots: roots,
+        }
     }
 
     /// The path of an existing file for `filename`. `base_dir` is the URDF's directory
@@ -457,7 +633,10 @@ impl MeshResolver {
         }
         match candidates.iter().find(|c| c.is_file()) {
             Some(found) => Ok(found.clone()),
-            None => Err(Error::MeshNotFound { filename: filename.to_owned(), searched: candidates }),
+            None => Err(Error::MeshNotFound {
+                filename: filename.to_owned(),
+                searched: candidates,
+            }),
         }
     }
 }

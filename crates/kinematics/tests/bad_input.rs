@@ -1,0 +1,283 @@
+//! Every class of bad input yields a typed error that names the offending element.
+
+use rac_kinematics::{
+    Data, Error, LoadOptions, MeshResolver, MimicPolicy, Model, Shape, forward_kinematics,
+};
+
+const GOOD_LINK: &str = r#"<inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>"#;
+
+fn two_links(joint: &str, l2_inertial: &str) -> String {
+    format!(
+        r#"<robot name="r"><link name="base"/><link name="l1">{GOOD_LINK}</link><link name="l2">{l2_inertial}</link>
+        <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/>
+          <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+        {joint}</robot>"#
+    )
+}
+
+fn j2(kind: &str, extra: &str) -> String {
+    format!(
+        r#"<joint name="j2" type="{kind}"><parent link="l1"/><child link="l2"/>{extra}</joint>"#
+    )
+}
+
+fn err(urdf: &str) -> Error {
+    match Model::from_urdf_str(urdf) {
+        Ok(_) => panic!("loaded a bad URDF:\n{urdf}"),
+        Err(e) => e,
+    }
+}
+
+fn assert_names(e: &Error, needle: &str) {
+    let msg = e.to_string();
+    assert!(
+        msg.contains(needle),
+        "error `{msg}` does not name `{needle}`"
+    );
+}
+
+#[test]
+fn malformed_xml() {
+    let e = err("<robot name='r'><link name='a'></robot>");
+    assert!(matches!(e, Error::Parse(_)), "{e}");
+}
+
+#[test]
+fn unknown_parent_and_child() {
+    let u = two_links(
+        r#"<joint name="j2" type="fixed"><parent link="nope"/><child link="l2"/></joint>"#,
+        GOOD_LINK,
+    );
+    let e = err(&u);
+    assert!(matches!(e, Error::UnknownLink { .. }));
+    assert_names(&e, "nope");
+    assert_names(&e, "j2");
+    let u = two_links(
+        r#"<joint name="j2" type="fixed"><parent link="l1"/><child link="ghost"/></joint>"#,
+        GOOD_LINK,
+    );
+    assert_names(&err(&u), "ghost");
+}
+
+#[test]
+fn several_roots() {
+    let u = two_links("", GOOD_LINK);
+    let e = err(&u);
+    assert!(matches!(e, Error::SeveralRoots { .. }));
+    assert_names(&e, "l2");
+}
+
+#[test]
+fn loops() {
+    // l2 has two parents.
+    let u = two_links(
+        &format!(
+            "{}{}",
+            j2("fixed", ""),
+            r#"<joint name="j3" type="fixed"><parent link="base"/><child link="l2"/></joint>"#
+        ),
+        GOOD_LINK,
+    );
+    let e = err(&u);
+    assert!(matches!(e, Error::NotATree(_)));
+    assert_names(&e, "l2");
+    // A detached cycle l2 -> l3 -> l2 beside a proper root.
+    let u = String::from(
+        r#"<robot name="r"><link name="base"/><link name="l2"/><link name="l3"/>
+        <joint name="a" type="fixed"><parent link="l2"/><child link="l3"/></joint>
+        <joint name="b" type="fixed"><parent link="l3"/><child link="l2"/></joint></robot>"#
+    );
+    let e = err(&u);
+    assert!(matches!(e, Error::NotATree(_)), "{e}");
+    assert_names(&e, "l2");
+}
+
+#[test]
+fn floating_and_planar_joints() {
+    for kind in ["floating", "planar"] {
+        let e = err(&two_links(&j2(kind, ""), GOOD_LINK));
+        assert!(matches!(e, Error::UnsupportedJoint { .. }));
+        assert_names(&e, "j2");
+        assert_names(&e, kind);
+    }
+}
+
+#[test]
+fn zero_axis() {
+    let e = err(&two_links(
+        &j2("continuous", r#"<axis xyz="0 0 0"/>"#),
+        GOOD_LINK,
+    ));
+    assert!(matches!(e, Error::ZeroAxis { .. }));
+    assert_names(&e, "j2");
+}
+
+#[test]
+fn negative_and_zero_mass() {
+    let neg = r#"<inertial><mass value="-1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>"#;
+    let e = err(&two_links(&j2("continuous", ""), neg));
+    assert!(matches!(e, Error::InvalidMass { .. }));
+    assert_names(&e, "l2");
+    let zero = r#"<inertial><mass value="0"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>"#;
+    let e = err(&two_links(&j2("continuous", ""), zero));
+    assert!(matches!(e, Error::InvalidMass { .. }));
+    assert_names(&e, "l2");
+    // A massless link without inertia is fine.
+    assert!(Model::from_urdf_str(&two_links(&j2("continuous", ""), "")).is_ok());
+}
+
+#[test]
+fn inertia_not_positive_and_triangle() {
+    let npd = r#"<inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="-0.01" ixy="0" ixz="0" iyz="0"/></inertial>"#;
+    let e = err(&two_links(&j2("continuous", ""), npd));
+    assert!(matches!(e, Error::InertiaNotPositive { .. }), "{e}");
+    assert_names(&e, "l2");
+    let tri = r#"<inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.05" ixy="0" ixz="0" iyz="0"/></inertial>"#;
+    let e = err(&two_links(&j2("continuous", ""), tri));
+    assert!(matches!(e, Error::TriangleInequality { .. }), "{e}");
+    assert_names(&e, "l2");
+}
+
+#[test]
+fn non_finite_numbers() {
+    let e = err(&two_links(
+        &j2("continuous", r#"<origin xyz="0 nan 0"/>"#),
+        GOOD_LINK,
+    ));
+    assert!(matches!(e, Error::NonFiniteValue { .. }), "{e}");
+    assert_names(&e, "j2");
+    let inf = r#"<inertial><mass value="inf"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>"#;
+    let e = err(&two_links(&j2("continuous", ""), inf));
+    assert!(matches!(e, Error::NonFiniteValue { .. }), "{e}");
+    assert_names(&e, "l2");
+}
+
+#[test]
+fn bad_limits() {
+    let e = err(&two_links(
+        &j2(
+            "revolute",
+            r#"<limit lower="1" upper="-1" effort="1" velocity="1"/>"#,
+        ),
+        GOOD_LINK,
+    ));
+    assert!(matches!(e, Error::InvalidLimits { .. }));
+    assert_names(&e, "j2");
+}
+
+#[test]
+fn duplicate_names() {
+    let u = r#"<robot name="r"><link name="a"/><link name="a"/></robot>"#;
+    assert!(matches!(err(u), Error::DuplicateName { .. }));
+}
+
+#[test]
+fn mimic_of_missing_joint() {
+    let e = err(&two_links(
+        &j2("continuous", r#"<mimic joint="ghost"/>"#),
+        GOOD_LINK,
+    ));
+    assert!(matches!(e, Error::MimicTarget { .. }));
+    assert_names(&e, "ghost");
+}
+
+#[test]
+fn mimic_policies() {
+    let u = two_links(
+        &j2(
+            "continuous",
+            r#"<mimic joint="j1" multiplier="2" offset="0.3"/>"#,
+        ),
+        GOOD_LINK,
+    );
+    let independent = Model::from_urdf_str(&u).expect("independent");
+    assert_eq!(independent.nv(), 2);
+    assert_eq!(
+        independent.joints()[1].mimic.as_ref().map(|m| m.multiplier),
+        Some(2.0)
+    );
+    let locked = Model::from_urdf_str_with(
+        &u,
+        &LoadOptions {
+            mimic: MimicPolicy::Lock,
+            ..Default::default()
+        },
+    )
+    .expect("locked");
+    assert_eq!(locked.nv(), 1);
+    assert!(
+        (locked.moving_mass() - 2.0).abs() < 1e-12,
+        "l2 merged into l1's body"
+    );
+    let opts = LoadOptions {
+        locked_joints: vec![("nope".into(), 0.0)],
+        ..Default::default()
+    };
+    assert!(matches!(
+        Model::from_urdf_str_with(&u, &opts),
+        Err(Error::UnknownLockedJoint(_))
+    ));
+}
+
+#[test]
+fn wrong_length_and_nan_q() {
+    let model = Model::from_urdf_str(&two_links(&j2("continuous", ""), GOOD_LINK)).expect("model");
+    let mut data = Data::new(&model);
+    assert!(matches!(
+        forward_kinematics(&model, &mut data, &[0.0]),
+        Err(Error::DimensionMismatch {
+            expected: 2,
+            got: 1,
+            ..
+        })
+    ));
+    let e = forward_kinematics(&model, &mut data, &[0.0, f64::NAN]).expect_err("nan");
+    assert!(matches!(e, Error::NonFiniteInput { index: 1, .. }));
+    assert!(matches!(
+        model.frame_id("nope"),
+        Err(Error::UnknownFrame(_))
+    ));
+}
+
+#[test]
+fn missing_mesh_is_an_error_only_on_request() {
+    let mesh = r#"<inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>
+      <collision><geometry><mesh filename="package://ghost_pkg/meshes/l2.stl"/></geometry></collision>"#;
+    let model = Model::from_urdf_str(&two_links(&j2("continuous", ""), mesh))
+        .expect("mesh need not exist to load");
+    let Shape::Mesh { filename, .. } = &model.collisions()[0].shape else {
+        panic!("not a mesh")
+    };
+    let e = MeshResolver::new(vec!["/nonexistent".into()])
+        .resolve(filename, None)
+        .expect_err("missing");
+    assert_names(&e, "ghost_pkg");
+    // A real file resolves through a package root.
+    let dir = std::env::temp_dir().join(format!("rac_mesh_{}", std::process::id()));
+    std::fs::create_dir_all(dir.join("ghost_pkg/meshes")).expect("mkdir");
+    std::fs::write(dir.join("ghost_pkg/meshes/l2.stl"), b"solid").expect("write");
+    let found = MeshResolver::new(vec![dir.clone()])
+        .resolve(filename, None)
+        .expect("found");
+    assert!(found.ends_with("ghost_pkg/meshes/l2.stl"));
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn sidecar_lines_are_checked() {
+    let model = Model::from_urdf_str(&two_links(&j2("continuous", ""), GOOD_LINK)).expect("model");
+    let ok = model
+        .clone()
+        .with_sidecar_str("# comment\narmature j2 0.5 # rotor\n")
+        .expect("ok");
+    assert_eq!(ok.joints()[1].armature, 0.5);
+    for (text, needle) in [
+        ("armature ghost 1", "ghost"),
+        ("armature j1 abc", "abc"),
+        ("armature j1 -1", "j1"),
+        ("inertia j1", "line 1"),
+    ] {
+        let e = model.clone().with_sidecar_str(text).expect_err(text);
+        assert_names(&e, needle);
+    }
+}

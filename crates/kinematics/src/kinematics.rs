@@ -81,9 +81,12 @@ impl Data {
     }
 }
 
-/// Joint placements from `q` (no checks; `q.len() == model.nv()`).
+/// [`forward_kinematics`] without the input checks, for composed hot paths.
+///
+/// Precondition: `q.len() == model.nq()` and every entry finite (violations give wrong
+/// numbers or a panic on indexing, never undefined behaviour).
 #[inline]
-pub(crate) fn placements_unchecked(model: &Model, data: &mut Data, q: &[f64]) {
+pub fn forward_kinematics_unchecked(model: &Model, data: &mut Data, q: &[f64]) {
     for (i, joint) in model.joints().iter().enumerate() {
         let local = joint_placement(joint, q[i]);
         let world = match joint.parent {
@@ -106,13 +109,14 @@ pub(crate) fn placements_unchecked(model: &Model, data: &mut Data, q: &[f64]) {
 /// Computes every joint and frame placement for configuration `q` (length `model.nq()`).
 pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) -> Result<(), Error> {
     check_vector("q", q, model.nq())?;
-    placements_unchecked(model, data, q);
+    forward_kinematics_unchecked(model, data, q);
     Ok(())
 }
 
-/// Velocities from `v` after placements (no checks).
+/// The velocity half of [`forward_kinematics_with_velocity`] without checks, after
+/// [`forward_kinematics_unchecked`] for the same `q`. Precondition: `v.len() == model.nv()`.
 #[inline]
-pub(crate) fn velocities_unchecked(model: &Model, data: &mut Data, v: &[f64]) {
+pub fn velocities_unchecked(model: &Model, data: &mut Data, v: &[f64]) {
     for (i, joint) in model.joints().iter().enumerate() {
         let (w_p, v_p) = match joint.parent {
             Some(p) => {
@@ -150,7 +154,7 @@ pub fn forward_kinematics_with_velocity(
 ) -> Result<(), Error> {
     check_vector("q", q, model.nq())?;
     check_vector("v", v, model.nv())?;
-    placements_unchecked(model, data, q);
+    forward_kinematics_unchecked(model, data, q);
     velocities_unchecked(model, data, v);
     Ok(())
 }

@@ -138,7 +138,7 @@ fn check_finite_field(
 /// Checks that an inertia is physical: finite, mass ≥ 0 (and > 0 when the rotational
 /// inertia is non-zero), rotational inertia symmetric positive semi-definite and satisfying
 /// the triangle inequality. `element` names it in the error.
-pub(crate) fn check_inertia(element: &str, i: &Inertia) -> Result<(), Error> {
+pub fn check_inertia(element: &str, i: &Inertia) -> Result<(), Error> {
     let name = || element.to_owned();
     check_finite_field(&name, "mass", &[i.mass])?;
     check_finite_field(&name, "com", i.com.as_slice())?;

@@ -1,0 +1,97 @@
+//! Forward dynamics by the articulated-body algorithm (world-frame form).
+
+use nalgebra::{DVector, Vector3, Vector6};
+use rac_kinematics::{Force, Model, Motion, check_vector, forward_kinematics_unchecked};
+
+use crate::crba::{motion, world_axes_and_inertias};
+use crate::data::Data;
+use crate::error::Error;
+
+fn aba_impl(model: &Model, data: &mut Data, v: &[f64], tau: &[f64], fext: Option<&[Force]>) -> Result<(), Error> {
+    world_axes_and_inertias(model, data);
+    let n = model.nv();
+    for i in 0..n {
+        let parent_v = match model.joints()[i].parent {
+            Some(p) => data.ov[p.0],
+            None => Motion::zero(),
+        };
+        let vj = motion(&data.psi[i]) * v[i];
+        let ov = parent_v + vj;
+        data.ov[i] = ov;
+        data.c_bias[i] = ov.cross_motion(&vj).to_vector();
+        let yi = data.ycrb[i];
+        let mut pa = ov.cross_force(&yi.mul(&ov));
+        if let Some(fe) = fext {
+            pa = pa - data.kin.world_from_joint(i).act_force(&fe[i]);
+        }
+        data.pa[i] = pa.to_vector();
+        data.ic[i] = yi.to_matrix();
+    }
+    for i in (0..n).rev() {
+        let joint = &model.joints()[i];
+        let ia = data.ic[i];
+        let psi = data.psi[i];
+        let u = ia * psi;
+        let d = psi.dot(&u) + joint.armature;
+        if !(d > 0.0 && d.is_finite()) {
+            return Err(Error::MassMatrixNotPositive { joint: joint.name.clone(), pivot: d });
+        }
+        let uu = tau[i] - psi.dot(&data.pa[i]);
+        data.u[i] = u;
+        data.d[i] = d;
+        data.uu[i] = uu;
+        if let Some(p) = joint.parent {
+            let ia_art = ia - u * (u.transpose() / d);
+            let pa = data.pa[i] + ia_art * data.c_bias[i] + u * (uu / d);
+            data.ic[p.0] += ia_art;
+            data.pa[p.0] += pa;
+        }
+    }
+    let a0 = Motion::new(-model.gravity(), Vector3::zeros()).to_vector();
+    for i in 0..n {
+        let ap: Vector6<f64> = match model.joints()[i].parent {
+            Some(p) => data.oa[p.0],
+            None => a0,
+        };
+        let ai = ap + data.c_bias[i];
+        let qdd = (data.uu[i] - data.u[i].dot(&ai)) / data.d[i];
+        data.ddq[i] = qdd;
+        data.oa[i] = ai + data.psi[i] * qdd;
+    }
+    Ok(())
+}
+
+/// Forward dynamics `q̈ = M⁻¹ (τ − C q̇ − g)` (armature included) by the articulated-body
+/// algorithm, in [`Data::ddq`].
+pub fn aba<'d>(model: &Model, data: &'d mut Data, q: &[f64], v: &[f64], tau: &[f64]) -> Result<&'d DVector<f64>, Error> {
+    check_vector("q", q, model.nq())?;
+    check_vector("v", v, model.nv())?;
+    check_vector("tau", tau, model.nv())?;
+    forward_kinematics_unchecked(model, &mut data.kin, q);
+    aba_impl(model, data, v, tau, None)?;
+    Ok(&data.ddq)
+}
+
+/// [`aba`] with external spatial forces on the bodies (one per joint, in joint frames, as
+/// for [`crate::rnea_with_external_forces`]).
+pub fn aba_with_external_forces<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    q: &[f64],
+    v: &[f64],
+    tau: &[f64],
+    fext: &[Force],
+) -> Result<&'d DVector<f64>, Error> {
+    check_vector("q", q, model.nq())?;
+    check_vector("v", v, model.nv())?;
+    check_vector("tau", tau, model.nv())?;
+    if fext.len() != model.nv() {
+        return Err(rac_kinematics::Error::DimensionMismatch { what: "fext", expected: model.nv(), got: fext.len() }.into());
+    }
+    if let Some(i) = fext.iter().position(|f| !f.to_vector().iter().all(|x| x.is_finite())) {
+        return Err(rac_kinematics::Error::NonFiniteInput { what: "fext", index: i, value: f64::NAN }.into());
+    }
+    forward_kinematics_unchecked(model, &mut data.kin, q);
+    aba_impl(model, data, v, tau, Some(fext))?;
+    Ok(&data.ddq)
+}

@@ -1,0 +1,66 @@
+//! The Coriolis matrix `C(q, q̇)` with `Ṁ − 2C` skew-symmetric (the Christoffel-consistent
+//! one), computed together with `M` and `g` from world composite inertias
+//! (Echeandia & Wensing 2021, as in Pinocchio's `computeCoriolisMatrix`).
+
+use nalgebra::{DMatrix, Vector3};
+use rac_kinematics::{JointId, Model, Motion, check_vector, forward_kinematics_unchecked};
+
+use crate::crba::{motion, world_axes_and_inertias};
+use crate::data::Data;
+use crate::error::Error;
+use crate::inertia::{force_bar_matrix, force_cross_matrix, motion_cross_matrix};
+
+/// `M`, `C` and `g` in one sweep; placements computed.
+pub(crate) fn mass_coriolis_gravity_passes(model: &Model, data: &mut Data, v: &[f64]) {
+    world_axes_and_inertias(model, data);
+    let n = model.nv();
+    for i in 0..n {
+        let parent_v = match model.joints()[i].parent {
+            Some(p) => data.ov[p.0],
+            None => Motion::zero(),
+        };
+        let ov = parent_v + motion(&data.psi[i]) * v[i];
+        data.ov[i] = ov;
+        data.psi_dot[i] = ov.cross_motion(&motion(&data.psi[i])).to_vector();
+        let i6 = data.ycrb[i].to_matrix();
+        let iv = data.ycrb[i].mul(&ov);
+        data.bc[i] = (force_cross_matrix(&ov) * i6 - i6 * motion_cross_matrix(&ov) + force_bar_matrix(&iv)) * 0.5;
+        data.ic[i] = i6;
+    }
+    let a0 = Motion::new(-model.gravity(), Vector3::zeros()).to_vector();
+    for j in (0..n).rev() {
+        let (ic, bc) = (data.ic[j], data.bc[j]);
+        let psi_j = data.psi[j];
+        let f1 = ic * data.psi_dot[j] + bc * psi_j;
+        let f2 = ic * psi_j;
+        let f3 = bc.tr_mul(&psi_j);
+        data.c[(j, j)] = psi_j.dot(&f1);
+        data.m[(j, j)] = psi_j.dot(&f2) + model.joints()[j].armature;
+        data.g[j] = psi_j.dot(&(ic * a0));
+        let support = model.support(JointId(j));
+        for &i in &support[..support.len() - 1] {
+            data.c[(i, j)] = data.psi[i].dot(&f1);
+            data.c[(j, i)] = data.psi_dot[i].dot(&f2) + data.psi[i].dot(&f3);
+            let mij = data.psi[i].dot(&f2);
+            data.m[(i, j)] = mij;
+            data.m[(j, i)] = mij;
+        }
+        if let Some(p) = model.joints()[j].parent {
+            data.ic[p.0] += ic;
+            data.bc[p.0] += bc;
+        }
+    }
+    data.factorized = false;
+}
+
+/// The Coriolis matrix `C(q, q̇)` (nv × nv) such that `C q̇ + g = h(q, q̇)` and `Ṁ − 2C`
+/// is skew-symmetric, in [`Data::coriolis`]. Also leaves `M(q)` and `g(q)` in `data`.
+pub fn coriolis_matrix<'d>(model: &Model, data: &'d mut Data, q: &[f64], v: &[f64]) -> Result<&'d DMatrix<f64>, Error> {
+    check_vector("q", q, model.nq())?;
+    check_vector("v", v, model.nv())?;
+    forward_kinematics_unchecked(model, &mut data.kin, q);
+    data.c.fill(0.0);
+    data.m.fill(0.0);
+    mass_coriolis_gravity_passes(model, data, v);
+    Ok(&data.c)
+}

@@ -1,0 +1,32 @@
+//! The error type of rac-dynamics.
+
+/// Errors of the checked dynamics entry points.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// A kinematic error (wrong length, NaN input, unknown frame, unphysical inertia…).
+    #[error(transparent)]
+    Kinematics(#[from] rac_kinematics::Error),
+    /// The mass matrix is not positive definite (a massless subtree without armature).
+    #[error("mass matrix is not positive definite: pivot of joint `{joint}` is {pivot:e}")]
+    MassMatrixNotPositive {
+        /// The joint whose pivot vanished.
+        joint: String,
+        /// The pivot value.
+        pivot: f64,
+    },
+    /// The task frame is fixed to the base, so it has no task space.
+    #[error("frame `{0}` is fixed to the base: it has no task-space dynamics")]
+    FrameOnBase(String),
+    /// A parameter vector does not describe physical bodies.
+    #[error("inertial parameters of body {body} (joint `{joint}`): {source}")]
+    Parameters {
+        /// Body index.
+        body: usize,
+        /// Its joint.
+        joint: String,
+        /// The underlying check.
+        #[source]
+        source: rac_kinematics::Error,
+    },
+}

@@ -1,0 +1,59 @@
+//! # rac-dynamics
+//!
+//! Rigid-body dynamics of a [`rac_kinematics::Model`] in joint space and in the task space of
+//! a frame: recursive Newton–Euler ([`rnea`]), gravity and nonlinear effects, the mass
+//! matrix ([`crba`]) with a tree-sparse factorisation and `M⁻¹`, the Christoffel-consistent
+//! Coriolis matrix ([`coriolis_matrix`]), forward dynamics ([`aba`]), the inertial-parameter
+//! regressor ([`joint_torque_regressor`]) and the task-space bundle ([`task_space`]).
+//!
+//! Every algorithm is a free function on `&Model` and a `&mut Data` allocated once by
+//! [`Data::new`]; none allocates. The checked entry points reject wrong lengths and NaN.
+//!
+//! ```
+//! use rac_dynamics::{Data, aba, crba, rnea};
+//! use rac_kinematics::Model;
+//!
+//! let model = Model::from_urdf_str(r#"<robot name="pendulum">
+//!   <link name="base"/>
+//!   <link name="bob"><inertial><origin xyz="0 0 -1"/><mass value="2"/>
+//!     <inertia ixx="0" iyy="0" izz="0" ixy="0" ixz="0" iyz="0"/></inertial></link>
+//!   <joint name="hinge" type="continuous"><parent link="base"/><child link="bob"/>
+//!     <axis xyz="0 1 0"/></joint></robot>"#)?;
+//! let mut data = Data::new(&model);
+//! let q = [0.3];
+//! // A point mass 2 kg at 1 m: M = 2, g(q) = m g l sin q.
+//! assert!((crba(&model, &mut data, &q)?[(0, 0)] - 2.0).abs() < 1e-12);
+//! let tau = rnea(&model, &mut data, &q, &[0.0], &[0.0])?[0];
+//! assert!((tau - 2.0 * 9.81 * 0.3_f64.sin()).abs() < 1e-12);
+//! let ddq = aba(&model, &mut data, &q, &[0.0], &[0.0])?[0];
+//! assert!((ddq + 9.81 * 0.3_f64.sin()).abs() < 1e-12);
+//! # Ok::<(), rac_dynamics::Error>(())
+//! ```
+//!
+//! ## Conventions
+//! Spatial vectors `[linear; angular]`; task space is world-aligned at the frame origin
+//! (DESIGN.md §3–4). Armature (reflected rotor inertia) enters `M`, RNEA and ABA, not the
+//! regressor. External forces are per body, in joint frames.
+//!
+//! ## Limitations
+//! Fixed-base trees with one-dof joints. Joint friction and damping are plant effects
+//! (rac-sim), not part of these algorithms.
+
+mod aba;
+mod coriolis;
+mod crba;
+mod data;
+mod error;
+mod inertia;
+mod regressor;
+mod rnea;
+mod task;
+
+pub use aba::{aba, aba_with_external_forces};
+pub use coriolis::coriolis_matrix;
+pub use crba::{crba, factorize_mass_matrix, mass_matrix_inverse, solve_mass_matrix};
+pub use data::Data;
+pub use error::Error;
+pub use regressor::{body_regressor, inertial_parameters, joint_torque_regressor, model_with_parameters};
+pub use rnea::{energy, gravity, nonlinear_effects, rnea, rnea_with_external_forces, world_force_in_joint_frame};
+pub use task::{TaskSpace, TaskSpaceConfig, task_space};

@@ -1,0 +1,96 @@
+//! Inertial parameters `π` and the joint torque regressor `Y(q, q̇, q̈)` with `τ = Y π`.
+
+use nalgebra::{DMatrix, DVector, SMatrix, Vector3};
+use rac_kinematics::{Inertia, JointId, Model, Motion, check_vector, forward_kinematics_unchecked};
+
+use crate::crba::world_axes_and_inertias;
+use crate::data::Data;
+use crate::error::Error;
+use crate::rnea::rnea_passes;
+
+/// The stacked inertial parameters `π` (length 10·nv): per body, in joint order,
+/// `[m, m·cx, m·cy, m·cz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz]` in the joint frame, rotational
+/// inertia about the joint-frame origin (Pinocchio's order).
+pub fn inertial_parameters(model: &Model) -> DVector<f64> {
+    let mut pi = DVector::zeros(10 * model.nv());
+    for (i, b) in model.body_inertias().iter().enumerate() {
+        pi.rows_mut(10 * i, 10).copy_from_slice(&b.to_parameters());
+    }
+    pi
+}
+
+/// The model with its body inertias replaced by the parameters `pi` (layout of
+/// [`inertial_parameters`]). Each body must be physical (mass ≥ 0, rotational inertia
+/// about the COM positive semi-definite and satisfying the triangle inequality).
+pub fn model_with_parameters(model: &Model, pi: &[f64]) -> Result<Model, Error> {
+    check_vector("pi", pi, 10 * model.nv())?;
+    let mut bodies = Vec::with_capacity(model.nv());
+    for i in 0..model.nv() {
+        let mut p = [0.0; 10];
+        p.copy_from_slice(&pi[10 * i..10 * i + 10]);
+        bodies.push(Inertia::from_parameters(&p));
+    }
+    for (body, (b, j)) in bodies.iter().zip(model.joints()).enumerate() {
+        rac_kinematics::check_inertia(&format!("body of joint `{}`", j.name), b)
+            .map_err(|source| Error::Parameters { body, joint: j.name.clone(), source })?;
+    }
+    Ok(model.clone().with_body_inertias(&bodies)?)
+}
+
+/// The body regressor: the 6×10 matrix with `I a + v ×* I v = Yb(v, a) π_body` for a body
+/// with twist `v` and spatial acceleration `a` in its own frame.
+pub fn body_regressor(v: &Motion, a: &Motion) -> SMatrix<f64, 6, 10> {
+    let w = v.angular;
+    let alpha = a.angular;
+    let abar = a.linear + w.cross(&v.linear);
+    let mut y = SMatrix::<f64, 6, 10>::zeros();
+    y.fixed_view_mut::<3, 1>(0, 0).copy_from(&abar);
+    for k in 0..3 {
+        let e = Vector3::ith(k, 1.0);
+        let lin = alpha.cross(&e) + w.cross(&w.cross(&e));
+        let ang = e.cross(&abar);
+        y.fixed_view_mut::<3, 1>(0, 1 + k).copy_from(&lin);
+        y.fixed_view_mut::<3, 1>(3, 1 + k).copy_from(&ang);
+    }
+    // Columns of the map from (Ixx, Ixy, Iyy, Ixz, Iyz, Izz) to I·x.
+    let l = |x: &Vector3<f64>| {
+        [
+            Vector3::new(x.x, 0.0, 0.0),
+            Vector3::new(x.y, x.x, 0.0),
+            Vector3::new(0.0, x.y, 0.0),
+            Vector3::new(x.z, 0.0, x.x),
+            Vector3::new(0.0, x.z, x.y),
+            Vector3::new(0.0, 0.0, x.z),
+        ]
+    };
+    let (la, lw) = (l(&alpha), l(&w));
+    for k in 0..6 {
+        let ang = la[k] + w.cross(&lw[k]);
+        y.fixed_view_mut::<3, 1>(3, 4 + k).copy_from(&ang);
+    }
+    y
+}
+
+/// The joint torque regressor `Y(q, q̇, q̈)` (nv × 10·nv) with `Y π = τ − diag(armature) q̈`
+/// (armature is not an inertial parameter), in [`Data::regressor`].
+pub fn joint_torque_regressor<'d>(model: &Model, data: &'d mut Data, q: &[f64], v: &[f64], a: &[f64]) -> Result<&'d DMatrix<f64>, Error> {
+    check_vector("q", q, model.nq())?;
+    check_vector("v", v, model.nv())?;
+    check_vector("a", a, model.nv())?;
+    forward_kinematics_unchecked(model, &mut data.kin, q);
+    rnea_passes(model, data, v, a, None);
+    world_axes_and_inertias(model, data);
+    data.regressor.fill(0.0);
+    for i in 0..model.nv() {
+        let yb = body_regressor(&data.v[i], &data.a[i]);
+        let w = data.kin.world_from_joint(i).force_matrix() * yb;
+        data.body_regressor[i] = w;
+        for &j in model.support(JointId(i)) {
+            let row = w.tr_mul(&data.psi[j]);
+            for k in 0..10 {
+                data.regressor[(j, 10 * i + k)] = row[k];
+            }
+        }
+    }
+    Ok(&data.regressor)
+}

@@ -1,0 +1,175 @@
+//! Recursive Newton–Euler: inverse dynamics, gravity, nonlinear effects, energy.
+
+use nalgebra::{DVector, Vector3};
+use rac_kinematics::{Force, Joint, JointType, Model, Motion, Se3, check_vector, forward_kinematics_unchecked};
+
+use crate::data::Data;
+use crate::error::Error;
+
+/// The joint's motion subspace in its own frame.
+#[inline]
+pub(crate) fn local_axis(j: &Joint) -> Motion {
+    let a = j.axis.vector();
+    match j.kind {
+        JointType::Prismatic => Motion::new(a, Vector3::zeros()),
+        _ => Motion::new(Vector3::zeros(), a),
+    }
+}
+
+/// Forward/backward passes in joint frames, placements already computed. Armature is
+/// included when `armature` is true. Leaves body velocities and accelerations (gravity
+/// included) in `data.v`, `data.a`.
+pub(crate) fn rnea_passes(
+    model: &Model,
+    data: &mut Data,
+    v: &[f64],
+    a: &[f64],
+    fext: Option<&[Force]>,
+) {
+    let g = model.gravity();
+    let a0 = Motion::new(-g, Vector3::zeros());
+    for (i, joint) in model.joints().iter().enumerate() {
+        let x = data.kin.parent_from_joint(i);
+        let s = local_axis(joint);
+        let vj = s * v[i];
+        let (vi, ai) = match joint.parent {
+            Some(p) => (x.act_inv_motion(&data.v[p.0]) + vj, x.act_inv_motion(&data.a[p.0])),
+            None => (vj, x.act_inv_motion(&a0)),
+        };
+        let ai = ai + s * a[i] + vi.cross_motion(&vj);
+        let inertia = &model.body_inertias()[i];
+        let mut f = inertia.mul_motion(&ai) + vi.cross_force(&inertia.mul_motion(&vi));
+        if let Some(fe) = fext {
+            f = f - fe[i];
+        }
+        data.v[i] = vi;
+        data.a[i] = ai;
+        data.f[i] = f;
+    }
+}
+
+/// Backward pass: projects the body forces on the joint axes into `out`.
+fn rnea_backward(model: &Model, data: &mut Data, a: &[f64], out: Out) {
+    for i in (0..model.nv()).rev() {
+        let joint = &model.joints()[i];
+        let t = local_axis(joint).dot(&data.f[i]) + joint.armature * a[i];
+        match out {
+            Out::Tau => data.tau[i] = t,
+            Out::Gravity => data.g[i] = t,
+            Out::Nle => data.nle[i] = t,
+        }
+        if let Some(p) = joint.parent {
+            let fp = data.kin.parent_from_joint(i).act_force(&data.f[i]);
+            data.f[p.0] += fp;
+        }
+    }
+}
+
+#[derive(Clone, Copy)]
+enum Out {
+    Tau,
+    Gravity,
+    Nle,
+}
+
+fn check3(model: &Model, q: &[f64], v: &[f64], a: &[f64]) -> Result<(), Error> {
+    check_vector("q", q, model.nq())?;
+    check_vector("v", v, model.nv())?;
+    check_vector("a", a, model.nv())?;
+    Ok(())
+}
+
+fn check_fext(model: &Model, fext: &[Force]) -> Result<(), Error> {
+    if fext.len() != model.nv() {
+        return Err(rac_kinematics::Error::DimensionMismatch { what: "fext", expected: model.nv(), got: fext.len() }.into());
+    }
+    for (i, f) in fext.iter().enumerate() {
+        if !f.linear.iter().chain(f.angular.iter()).all(|x| x.is_finite()) {
+            return Err(rac_kinematics::Error::NonFiniteInput { what: "fext", index: i, value: f64::NAN }.into());
+        }
+    }
+    Ok(())
+}
+
+/// Inverse dynamics `τ = M(q) q̈ + C(q, q̇) q̇ + g(q)` (armature included) by the recursive
+/// Newton–Euler algorithm. `q`, `v`, `a` have length nv; the result is in [`Data::tau`].
+pub fn rnea<'d>(model: &Model, data: &'d mut Data, q: &[f64], v: &[f64], a: &[f64]) -> Result<&'d DVector<f64>, Error> {
+    check3(model, q, v, a)?;
+    forward_kinematics_unchecked(model, &mut data.kin, q);
+    rnea_passes(model, data, v, a, None);
+    rnea_backward(model, data, a, Out::Tau);
+    Ok(&data.tau)
+}
+
+/// [`rnea`] with external spatial forces acting on the bodies, one per joint, each expressed
+/// in that joint's frame (Pinocchio's convention; see [`world_force_in_joint_frame`]):
+/// `τ = M q̈ + C q̇ + g − Σ Jᵢᵀ fᵢ`.
+pub fn rnea_with_external_forces<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    q: &[f64],
+    v: &[f64],
+    a: &[f64],
+    fext: &[Force],
+) -> Result<&'d DVector<f64>, Error> {
+    check3(model, q, v, a)?;
+    check_fext(model, fext)?;
+    forward_kinematics_unchecked(model, &mut data.kin, q);
+    rnea_passes(model, data, v, a, Some(fext));
+    rnea_backward(model, data, a, Out::Tau);
+    Ok(&data.tau)
+}
+
+/// Generalized gravity `g(q) = rnea(q, 0, 0)`, the torque that holds the arm still.
+pub fn gravity<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> Result<&'d DVector<f64>, Error> {
+    check_vector("q", q, model.nq())?;
+    forward_kinematics_unchecked(model, &mut data.kin, q);
+    let zeros = std::mem::take(&mut data.zeros);
+    rnea_passes(model, data, zeros.as_slice(), zeros.as_slice(), None);
+    rnea_backward(model, data, zeros.as_slice(), Out::Gravity);
+    data.zeros = zeros;
+    Ok(&data.g)
+}
+
+/// Nonlinear effects `h(q, q̇) = C(q, q̇) q̇ + g(q) = rnea(q, q̇, 0)`.
+pub fn nonlinear_effects<'d>(model: &Model, data: &'d mut Data, q: &[f64], v: &[f64]) -> Result<&'d DVector<f64>, Error> {
+    check_vector("q", q, model.nq())?;
+    check_vector("v", v, model.nv())?;
+    forward_kinematics_unchecked(model, &mut data.kin, q);
+    let zeros = std::mem::take(&mut data.zeros);
+    rnea_passes(model, data, v, zeros.as_slice(), None);
+    rnea_backward(model, data, zeros.as_slice(), Out::Nle);
+    data.zeros = zeros;
+    Ok(&data.nle)
+}
+
+/// A force `force` (N, world axes) applied at the world point `point` on the body of joint
+/// `joint`, as the spatial force in that joint's frame that [`rnea_with_external_forces`]
+/// and [`crate::aba_with_external_forces`] take. Uses the placements of the last update.
+pub fn world_force_in_joint_frame(kin: &rac_kinematics::Data, joint: usize, force: &Vector3<f64>, point: &Vector3<f64>) -> Force {
+    let world = Force::new(*force, point.cross(force));
+    kin.world_from_joint(joint).act_inv_force(&world)
+}
+
+/// Kinetic and potential energy `(T, V)` at `(q, q̇)`: `T = ½ q̇ᵀ M q̇` (armature included),
+/// `V = −Σ mᵢ gᵀ cᵢ` (zero at the world origin).
+pub fn energy(model: &Model, data: &mut Data, q: &[f64], v: &[f64]) -> Result<(f64, f64), Error> {
+    check_vector("q", q, model.nq())?;
+    check_vector("v", v, model.nv())?;
+    forward_kinematics_unchecked(model, &mut data.kin, q);
+    let mut t = 0.0;
+    let mut pot = 0.0;
+    for (i, joint) in model.joints().iter().enumerate() {
+        let x: &Se3 = data.kin.parent_from_joint(i);
+        let vj = local_axis(joint) * v[i];
+        let vi = match joint.parent {
+            Some(p) => x.act_inv_motion(&data.v[p.0]) + vj,
+            None => vj,
+        };
+        data.v[i] = vi;
+        let b = &model.body_inertias()[i];
+        t += b.kinetic_energy(&vi) + 0.5 * joint.armature * v[i] * v[i];
+        pot -= b.mass * model.gravity().dot(&data.kin.world_from_joint(i).transform_point(&b.com));
+    }
+    Ok((t, pot))
+}

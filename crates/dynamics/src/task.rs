@@ -1,0 +1,222 @@
+//! Task-space (operational-space) dynamics of a frame: `Λ ẍ + μ ẋ + p = F`, `τ = Jᵀ F`,
+//! with a damped inverse near singularities (DESIGN.md §4).
+
+use nalgebra::{Matrix6, Matrix6xX, Vector6};
+use rac_kinematics::{
+    FrameId, Model, Se3, check_vector, forward_kinematics_unchecked, frame_acceleration_bias_unchecked,
+    frame_jacobian_time_variation_unchecked, frame_jacobian_unchecked, velocities_unchecked,
+};
+
+use crate::coriolis::mass_coriolis_gravity_passes;
+use crate::crba::{factorize_mass_matrix, solve_column};
+use crate::data::Data;
+use crate::error::Error;
+
+/// How the task-space transformation treats (near-)singular Jacobians.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TaskSpaceConfig {
+    /// Below this smallest singular value of `J` the inverse is damped (default 0.02; `J`
+    /// mixes m/rad and rad/rad rows, so this is a length scale of about 2 cm).
+    pub singular_threshold: f64,
+    /// Largest damping `λ` of the damped least-squares inverse, reached at σ = 0
+    /// (default 0.05).
+    pub max_damping: f64,
+    /// Compute the exact smallest singular value (eigenvalues of `J Jᵀ`, ≈1.5 µs) instead
+    /// of the cheap lower bound `1/‖J⁻¹‖_F` (within a factor √6 of the true value and
+    /// exact in the limit of one vanishing singular value). Default false.
+    pub exact_singular_values: bool,
+}
+
+impl Default for TaskSpaceConfig {
+    fn default() -> Self {
+        Self { singular_threshold: 0.02, max_damping: 0.05, exact_singular_values: false }
+    }
+}
+
+/// The task-space bundle of one frame at one state (all world-aligned, `[linear; angular]`).
+#[derive(Clone, Debug)]
+pub struct TaskSpace {
+    /// World placement of the frame.
+    pub placement: Se3,
+    /// Frame velocity `ẋ = J q̇`.
+    pub velocity: Vector6<f64>,
+    /// Frame Jacobian (6 × nv).
+    pub jacobian: Matrix6xX<f64>,
+    /// Its time derivative `J̇` (6 × nv).
+    pub jacobian_dot: Matrix6xX<f64>,
+    /// Classical acceleration bias `J̇ q̇`.
+    pub bias_acceleration: Vector6<f64>,
+    /// Task inertia `Λ` (`J⁻ᵀ M J⁻¹`, or `(J M⁻¹ Jᵀ)⁻¹` when nv ≠ 6; damped near singularities).
+    pub lambda: Matrix6<f64>,
+    /// Task Coriolis matrix `μ = J⁻ᵀ (C − M J⁻¹ J̇) J⁻¹` (nv = 6 only, else zero).
+    pub mu: Matrix6<f64>,
+    /// Task gravity force `p = J⁻ᵀ g` (nv = 6 only, else zero).
+    pub p: Vector6<f64>,
+    /// `J⁻¹` (nv = 6 only; the damped inverse when [`TaskSpace::damped`]).
+    pub j_inv: Matrix6<f64>,
+    /// Smallest singular value of `J` (exact or lower bound, see [`TaskSpaceConfig`]).
+    pub sigma_min: f64,
+    /// Whether `sigma_min` is exact.
+    pub sigma_min_exact: bool,
+    /// Whether the damped inverse was used.
+    pub damped: bool,
+    /// The damping `λ` used (0 when not damped).
+    pub damping: f64,
+    /// Whether nv = 6 (then `μ`, `p`, `J⁻¹` are meaningful).
+    pub square: bool,
+}
+
+impl TaskSpace {
+    pub(crate) fn new(n: usize) -> Self {
+        Self {
+            placement: Se3::identity(),
+            velocity: Vector6::zeros(),
+            jacobian: Matrix6xX::zeros(n),
+            jacobian_dot: Matrix6xX::zeros(n),
+            bias_acceleration: Vector6::zeros(),
+            lambda: Matrix6::zeros(),
+            mu: Matrix6::zeros(),
+            p: Vector6::zeros(),
+            j_inv: Matrix6::zeros(),
+            sigma_min: 0.0,
+            sigma_min_exact: false,
+            damped: false,
+            damping: 0.0,
+            square: n == 6,
+        }
+    }
+}
+
+fn damping(sigma: f64, cfg: &TaskSpaceConfig) -> f64 {
+    if sigma >= cfg.singular_threshold {
+        0.0
+    } else {
+        let r = (sigma / cfg.singular_threshold).clamp(0.0, 1.0);
+        cfg.max_damping * (1.0 - r * r).sqrt()
+    }
+}
+
+/// Computes, for frame `frame` at `(q, q̇)`: FK, the frame Jacobian and `J̇`, `M`, `C`, `g`,
+/// and the task-space `Λ`, `μ`, `p`, `J⁻¹` with the singular-value margin. Never returns
+/// NaN for finite inputs: below the threshold the inverse is damped and flagged.
+pub fn task_space<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    frame: FrameId,
+    q: &[f64],
+    v: &[f64],
+    cfg: &TaskSpaceConfig,
+) -> Result<&'d TaskSpace, Error> {
+    check_vector("q", q, model.nq())?;
+    check_vector("v", v, model.nv())?;
+    let f = model.frames().get(frame.0).ok_or_else(|| rac_kinematics::Error::UnknownFrame(format!("#{}", frame.0)))?;
+    if f.parent.is_none() {
+        return Err(Error::FrameOnBase(f.name.clone()));
+    }
+    forward_kinematics_unchecked(model, &mut data.kin, q);
+    velocities_unchecked(model, &mut data.kin, v);
+    mass_coriolis_gravity_passes(model, data, v);
+    let t = &mut data.task;
+    t.placement = *data.kin.world_from_frame(frame);
+    frame_jacobian_unchecked(model, &data.kin, frame, &mut t.jacobian);
+    frame_jacobian_time_variation_unchecked(model, &data.kin, frame, &mut t.jacobian_dot);
+    t.bias_acceleration = frame_acceleration_bias_unchecked(model, &data.kin, frame, v);
+    t.velocity = Vector6::zeros();
+    for (k, vk) in v.iter().enumerate() {
+        t.velocity += t.jacobian.column(k) * *vk;
+    }
+    if model.nv() == 6 {
+        square_task_space(data, cfg);
+    } else {
+        redundant_task_space(model, data, cfg)?;
+    }
+    Ok(&data.task)
+}
+
+fn square_task_space(data: &mut Data, cfg: &TaskSpaceConfig) {
+    let t = &mut data.task;
+    let j = Matrix6::from_fn(|r, c| t.jacobian[(r, c)]);
+    let jd = Matrix6::from_fn(|r, c| t.jacobian_dot[(r, c)]);
+    let m = Matrix6::from_fn(|r, c| data.m[(r, c)]);
+    let cm = Matrix6::from_fn(|r, c| data.c[(r, c)]);
+    let g = Vector6::from_fn(|r, _| data.g[r]);
+    let inv = j.lu().try_inverse().filter(|i| i.iter().all(|x| x.is_finite()));
+    let sigma = if cfg.exact_singular_values {
+        nalgebra::SymmetricEigen::new(j * j.transpose()).eigenvalues.min().max(0.0).sqrt()
+    } else {
+        inv.map_or(0.0, |i| 1.0 / i.norm())
+    };
+    let lambda = damping(sigma, cfg);
+    let j_inv = match inv {
+        Some(i) if lambda == 0.0 => i,
+        _ => {
+            let lambda = if lambda == 0.0 { cfg.max_damping } else { lambda };
+            let a = j * j.transpose() + Matrix6::identity() * (lambda * lambda);
+            // SPD for λ > 0, so Cholesky succeeds; fall back to zero (no task-space motion).
+            let a_inv = a.cholesky().map(|c| c.inverse()).unwrap_or_else(Matrix6::zeros);
+            t.damping = lambda;
+            j.transpose() * a_inv
+        }
+    };
+    t.damped = lambda > 0.0 || inv.is_none();
+    if !t.damped {
+        t.damping = 0.0;
+    }
+    t.sigma_min = sigma;
+    t.sigma_min_exact = cfg.exact_singular_values;
+    let jit = j_inv.transpose();
+    t.j_inv = j_inv;
+    let m_jinv = m * j_inv;
+    t.lambda = jit * m_jinv;
+    t.mu = jit * (cm - m_jinv * jd) * j_inv;
+    t.p = jit * g;
+    t.square = true;
+}
+
+fn redundant_task_space(model: &Model, data: &mut Data, cfg: &TaskSpaceConfig) -> Result<(), Error> {
+    factorize_mass_matrix(model, data)?;
+    let n = model.nv();
+    let t = &mut data.task;
+    for r in 0..6 {
+        for k in 0..n {
+            data.minv_jt[(k, r)] = t.jacobian[(r, k)];
+        }
+        let col = data.minv_jt.column_mut(r);
+        solve_column(model, &data.ltdl, col.data.into_slice_mut());
+    }
+    let mut a = Matrix6::zeros();
+    let mut jjt = Matrix6::zeros();
+    for r in 0..6 {
+        for c in 0..6 {
+            let mut s = 0.0;
+            let mut s2 = 0.0;
+            for k in 0..n {
+                s += t.jacobian[(r, k)] * data.minv_jt[(k, c)];
+                s2 += t.jacobian[(r, k)] * t.jacobian[(c, k)];
+            }
+            a[(r, c)] = s;
+            jjt[(r, c)] = s2;
+        }
+    }
+    let sigma = if cfg.exact_singular_values {
+        nalgebra::SymmetricEigen::new(jjt).eigenvalues.min().max(0.0).sqrt()
+    } else {
+        jjt.cholesky().map_or(0.0, |c| 1.0 / c.inverse().norm().sqrt())
+    };
+    let mut lambda = damping(sigma, cfg);
+    let mut inv = (a + Matrix6::identity() * (lambda * lambda)).cholesky().map(|c| c.inverse());
+    if inv.is_none() {
+        lambda = cfg.max_damping;
+        inv = (a + Matrix6::identity() * (lambda * lambda)).cholesky().map(|c| c.inverse());
+    }
+    t.lambda = inv.unwrap_or_else(Matrix6::zeros);
+    t.sigma_min = sigma;
+    t.sigma_min_exact = cfg.exact_singular_values;
+    t.damped = lambda > 0.0;
+    t.damping = lambda;
+    t.mu = Matrix6::zeros();
+    t.p = Vector6::zeros();
+    t.j_inv = Matrix6::zeros();
+    t.square = false;
+    Ok(())
+}

@@ -1,6 +1,11 @@
 //! No heap allocation inside any algorithm after `Data::new` (counting allocator).
 
 use nalgebra::Matrix6xX;
+use rac_dynamics::{
+    TaskSpaceConfig, aba, coriolis_matrix, crba, factorize_mass_matrix, gravity,
+    joint_torque_regressor, mass_matrix_inverse, nonlinear_effects, rnea, solve_mass_matrix,
+    task_space,
+};
 use rac_kinematics::{
     Data, Model, forward_kinematics, forward_kinematics_with_velocity, frame_acceleration_bias,
     frame_jacobian, frame_jacobian_time_variation,
@@ -35,4 +40,43 @@ fn kinematics_does_not_allocate() {
         }
     });
     assert_eq!(n, 0, "kinematics allocated {n} times in 1000 ticks");
+}
+
+#[test]
+fn dynamics_does_not_allocate() {
+    for file in ["rv4f.urdf", "test_tree.urdf"] {
+        let model = Model::from_urdf_path(model_path(file)).expect("model");
+        let n = model.nv();
+        let mut d = rac_dynamics::Data::new(&model);
+        let tip = rac_kinematics::FrameId(model.frames().len() - 1);
+        let q: Vec<f64> = (0..n).map(|i| 0.1 + 0.2 * i as f64).collect();
+        let v: Vec<f64> = (0..n).map(|i| 0.3 - 0.1 * i as f64).collect();
+        let a: Vec<f64> = (0..n).map(|i| -0.2 + 0.15 * i as f64).collect();
+        let mut b = nalgebra::DVector::from_element(n, 1.0);
+        let cfg = TaskSpaceConfig::default();
+        let exact = TaskSpaceConfig {
+            exact_singular_values: true,
+            ..cfg
+        };
+        // Warm up once (nothing is lazily allocated, but be fair).
+        rnea(&model, &mut d, &q, &v, &a).expect("rnea");
+        let count = allocations_in(|| {
+            for _ in 0..200 {
+                rnea(&model, &mut d, &q, &v, &a).expect("rnea");
+                gravity(&model, &mut d, &q).expect("g");
+                nonlinear_effects(&model, &mut d, &q, &v).expect("h");
+                crba(&model, &mut d, &q).expect("crba");
+                factorize_mass_matrix(&model, &mut d).expect("ltdl");
+                b.fill(1.0);
+                solve_mass_matrix(&model, &d, &mut b).expect("solve");
+                mass_matrix_inverse(&model, &mut d, &q).expect("minv");
+                coriolis_matrix(&model, &mut d, &q, &v).expect("C");
+                aba(&model, &mut d, &q, &v, &a).expect("aba");
+                joint_torque_regressor(&model, &mut d, &q, &v, &a).expect("Y");
+                task_space(&model, &mut d, tip, &q, &v, &cfg).expect("task");
+                task_space(&model, &mut d, tip, &q, &v, &exact).expect("task exact");
+            }
+        });
+        assert_eq!(count, 0, "{file}: dynamics allocated {count} times");
+    }
 }

@@ -3,8 +3,8 @@
 
 use nalgebra::{DMatrix, Matrix6};
 use rac_dynamics::{
-    Data, TaskSpaceConfig, aba, coriolis_matrix, crba, gravity, inertial_parameters, joint_torque_regressor, rnea,
-    task_space,
+    Data, TaskSpaceConfig, aba, coriolis_matrix, crba, gravity, inertial_parameters,
+    joint_torque_regressor, rnea, task_space,
 };
 use rac_kinematics::Model;
 use rac_tests::{Reference, assert_close, matrix, permutation, reference_dir, to_model_order};
@@ -20,7 +20,9 @@ fn m6(m: &Matrix6<f64>) -> DMatrix<f64> {
 }
 
 fn check_robot(robot: &str) {
-    let Some(dir) = reference_dir("reference_dynamics") else { return };
+    let Some(dir) = reference_dir("reference_dynamics") else {
+        return;
+    };
     let r = Reference::load(&dir, robot);
     let model = Model::from_urdf_path(dir.join("urdf").join(&r.urdf_file)).expect("load");
     let names = model.joint_names();
@@ -33,10 +35,21 @@ fn check_robot(robot: &str) {
     let tip = model.frame_id(&r.ee_frame).expect("tip");
 
     let pi = inertial_parameters(&model);
-    let pi_ref: Vec<f64> = perm.iter().flat_map(|&i| pi.rows(10 * i, 10).iter().copied().collect::<Vec<_>>()).collect();
-    assert_close(&format!("{robot} pi"), &col(&pi_ref), &col(&r.dynamic_parameters), TOL);
+    let pi_ref: Vec<f64> = perm
+        .iter()
+        .flat_map(|&i| pi.rows(10 * i, 10).iter().copied().collect::<Vec<_>>())
+        .collect();
+    assert_close(
+        &format!("{robot} pi"),
+        &col(&pi_ref),
+        &col(&r.dynamic_parameters),
+        TOL,
+    );
 
-    let exact = TaskSpaceConfig { singular_threshold: 0.0, ..Default::default() };
+    let exact = TaskSpaceConfig {
+        singular_threshold: 0.0,
+        ..Default::default()
+    };
     for (k, s) in r.samples.iter().enumerate() {
         let q = to_model_order(&perm, &s.q);
         let v = to_model_order(&perm, &s.v);
@@ -48,21 +61,39 @@ fn check_robot(robot: &str) {
         assert_close(&tag("g"), &vec_ref(g.as_slice()), &col(&s.g), TOL);
         let m = crba(&model, &mut data, &q).expect("crba").clone();
         assert_close(&tag("M"), &mat_ref(&m), &matrix(&s.m), TOL);
-        assert_close(&tag("g from crba"), &vec_ref(data.gravity().as_slice()), &col(&s.g), TOL);
-        let c = coriolis_matrix(&model, &mut data, &q, &v).expect("C").clone();
+        assert_close(
+            &tag("g from crba"),
+            &vec_ref(data.gravity().as_slice()),
+            &col(&s.g),
+            TOL,
+        );
+        let c = coriolis_matrix(&model, &mut data, &q, &v)
+            .expect("C")
+            .clone();
         assert_close(&tag("C"), &mat_ref(&c), &matrix(&s.c), TOL);
-        assert_close(&tag("M from coriolis pass"), &mat_ref(data.mass_matrix()), &matrix(&s.m), TOL);
+        assert_close(
+            &tag("M from coriolis pass"),
+            &mat_ref(data.mass_matrix()),
+            &matrix(&s.m),
+            TOL,
+        );
         let tau_aba = to_model_order(&perm, &s.aba_tau);
-        let ddq = aba(&model, &mut data, &q, &v, &tau_aba).expect("aba").clone();
+        let ddq = aba(&model, &mut data, &q, &v, &tau_aba)
+            .expect("aba")
+            .clone();
         assert_close(&tag("aba"), &vec_ref(ddq.as_slice()), &col(&s.aba_ddq), TOL);
-        let y = joint_torque_regressor(&model, &mut data, &q, &v, &a).expect("Y").clone();
+        let y = joint_torque_regressor(&model, &mut data, &q, &v, &a)
+            .expect("Y")
+            .clone();
         let y_ref = DMatrix::from_fn(n, 10 * n, |row, c| {
             let (body, p) = (c / 10, c % 10);
             y[(perm[row], 10 * perm[body] + p)]
         });
         assert_close(&tag("regressor"), &y_ref, &matrix(&s.regressor), TOL);
 
-        let t = task_space(&model, &mut data, tip, &q, &v, &exact).expect("task").clone();
+        let t = task_space(&model, &mut data, tip, &q, &v, &exact)
+            .expect("task")
+            .clone();
         if let Some(l) = &s.lambda {
             assert_close(&tag("lambda"), &m6(&t.lambda), &matrix(l), TOL);
         }

@@ -7,7 +7,13 @@ use crate::crba::{motion, world_axes_and_inertias};
 use crate::data::Data;
 use crate::error::Error;
 
-fn aba_impl(model: &Model, data: &mut Data, v: &[f64], tau: &[f64], fext: Option<&[Force]>) -> Result<(), Error> {
+fn aba_impl(
+    model: &Model,
+    data: &mut Data,
+    v: &[f64],
+    tau: &[f64],
+    fext: Option<&[Force]>,
+) -> Result<(), Error> {
     world_axes_and_inertias(model, data);
     let n = model.nv();
     for i in 0..n {
@@ -34,7 +40,10 @@ fn aba_impl(model: &Model, data: &mut Data, v: &[f64], tau: &[f64], fext: Option
         let u = ia * psi;
         let d = psi.dot(&u) + joint.armature;
         if !(d > 0.0 && d.is_finite()) {
-            return Err(Error::MassMatrixNotPositive { joint: joint.name.clone(), pivot: d });
+            return Err(Error::MassMatrixNotPositive {
+                joint: joint.name.clone(),
+                pivot: d,
+            });
         }
         let uu = tau[i] - psi.dot(&data.pa[i]);
         data.u[i] = u;
@@ -63,7 +72,13 @@ fn aba_impl(model: &Model, data: &mut Data, v: &[f64], tau: &[f64], fext: Option
 
 /// Forward dynamics `q̈ = M⁻¹ (τ − C q̇ − g)` (armature included) by the articulated-body
 /// algorithm, in [`Data::ddq`].
-pub fn aba<'d>(model: &Model, data: &'d mut Data, q: &[f64], v: &[f64], tau: &[f64]) -> Result<&'d DVector<f64>, Error> {
+pub fn aba<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    q: &[f64],
+    v: &[f64],
+    tau: &[f64],
+) -> Result<&'d DVector<f64>, Error> {
     check_vector("q", q, model.nq())?;
     check_vector("v", v, model.nv())?;
     check_vector("tau", tau, model.nv())?;
@@ -86,10 +101,23 @@ pub fn aba_with_external_forces<'d>(
     check_vector("v", v, model.nv())?;
     check_vector("tau", tau, model.nv())?;
     if fext.len() != model.nv() {
-        return Err(rac_kinematics::Error::DimensionMismatch { what: "fext", expected: model.nv(), got: fext.len() }.into());
+        return Err(rac_kinematics::Error::DimensionMismatch {
+            what: "fext",
+            expected: model.nv(),
+            got: fext.len(),
+        }
+        .into());
     }
-    if let Some(i) = fext.iter().position(|f| !f.to_vector().iter().all(|x| x.is_finite())) {
-        return Err(rac_kinematics::Error::NonFiniteInput { what: "fext", index: i, value: f64::NAN }.into());
+    if let Some(i) = fext
+        .iter()
+        .position(|f| !f.to_vector().iter().all(|x| x.is_finite()))
+    {
+        return Err(rac_kinematics::Error::NonFiniteInput {
+            what: "fext",
+            index: i,
+            value: f64::NAN,
+        }
+        .into());
     }
     forward_kinematics_unchecked(model, &mut data.kin, q);
     aba_impl(model, data, v, tau, Some(fext))?;

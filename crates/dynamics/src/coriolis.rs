@@ -24,7 +24,9 @@ pub(crate) fn mass_coriolis_gravity_passes(model: &Model, data: &mut Data, v: &[
         data.psi_dot[i] = ov.cross_motion(&motion(&data.psi[i])).to_vector();
         let i6 = data.ycrb[i].to_matrix();
         let iv = data.ycrb[i].mul(&ov);
-        data.bc[i] = (force_cross_matrix(&ov) * i6 - i6 * motion_cross_matrix(&ov) + force_bar_matrix(&iv)) * 0.5;
+        data.bc[i] = (force_cross_matrix(&ov) * i6 - i6 * motion_cross_matrix(&ov)
+            + force_bar_matrix(&iv))
+            * 0.5;
         data.ic[i] = i6;
     }
     let a0 = Motion::new(-model.gravity(), Vector3::zeros()).to_vector();
@@ -55,7 +57,12 @@ pub(crate) fn mass_coriolis_gravity_passes(model: &Model, data: &mut Data, v: &[
 
 /// The Coriolis matrix `C(q, q̇)` (nv × nv) such that `C q̇ + g = h(q, q̇)` and `Ṁ − 2C`
 /// is skew-symmetric, in [`Data::coriolis`]. Also leaves `M(q)` and `g(q)` in `data`.
-pub fn coriolis_matrix<'d>(model: &Model, data: &'d mut Data, q: &[f64], v: &[f64]) -> Result<&'d DMatrix<f64>, Error> {
+pub fn coriolis_matrix<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    q: &[f64],
+    v: &[f64],
+) -> Result<&'d DMatrix<f64>, Error> {
     check_vector("q", q, model.nq())?;
     check_vector("v", v, model.nv())?;
     forward_kinematics_unchecked(model, &mut data.kin, q);

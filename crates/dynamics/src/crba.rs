@@ -71,7 +71,10 @@ pub fn factorize_mass_matrix(model: &Model, data: &mut Data) -> Result<(), Error
         let hkk = h[(k, k)];
         if !(hkk > 0.0 && hkk.is_finite()) {
             data.factorized = false;
-            return Err(Error::MassMatrixNotPositive { joint: model.joints()[k].name.clone(), pivot: hkk });
+            return Err(Error::MassMatrixNotPositive {
+                joint: model.joints()[k].name.clone(),
+                pivot: hkk,
+            });
         }
         let mut i = model.joints()[k].parent;
         while let Some(ip) = i {
@@ -94,7 +97,10 @@ pub fn factorize_mass_matrix(model: &Model, data: &mut Data) -> Result<(), Error
 pub fn solve_mass_matrix(model: &Model, data: &Data, b: &mut DVector<f64>) -> Result<(), Error> {
     check_vector("b", b.as_slice(), model.nv())?;
     if !data.factorized {
-        return Err(Error::MassMatrixNotPositive { joint: String::from("(not factorised)"), pivot: f64::NAN });
+        return Err(Error::MassMatrixNotPositive {
+            joint: String::from("(not factorised)"),
+            pivot: f64::NAN,
+        });
     }
     solve_column(model, &data.ltdl, b.as_mut_slice());
     Ok(())
@@ -126,7 +132,11 @@ pub(crate) fn solve_column(model: &Model, h: &DMatrix<f64>, x: &mut [f64]) {
 }
 
 /// `M(q)⁻¹` (CRBA, factorisation, nv solves), in [`Data::mass_matrix_inverse`].
-pub fn mass_matrix_inverse<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> Result<&'d DMatrix<f64>, Error> {
+pub fn mass_matrix_inverse<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    q: &[f64],
+) -> Result<&'d DMatrix<f64>, Error> {
     crba(model, data, q)?;
     factorize_mass_matrix(model, data)?;
     let n = model.nv();

@@ -17,7 +17,11 @@ pub(crate) struct OriginInertia {
 impl OriginInertia {
     #[inline]
     pub fn zero() -> Self {
-        Self { m: 0.0, h: Vector3::zeros(), io: Matrix3::zeros() }
+        Self {
+            m: 0.0,
+            h: Vector3::zeros(),
+            io: Matrix3::zeros(),
+        }
     }
 
     /// The body inertia `b` (expressed in a frame placed at `x` in world) about the world origin.
@@ -27,7 +31,11 @@ impl OriginInertia {
         let r = &x.rotation;
         let ic = r * b.rot_inertia * r.transpose();
         let io = ic + (Matrix3::identity() * c.norm_squared() - c * c.transpose()) * b.mass;
-        Self { m: b.mass, h: c * b.mass, io }
+        Self {
+            m: b.mass,
+            h: c * b.mass,
+            io,
+        }
     }
 
     #[inline]
@@ -49,7 +57,8 @@ impl OriginInertia {
     pub fn to_matrix(self) -> Matrix6<f64> {
         let mut x = Matrix6::zeros();
         let hx = skew(&self.h);
-        x.fixed_view_mut::<3, 3>(0, 0).copy_from(&(Matrix3::identity() * self.m));
+        x.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(Matrix3::identity() * self.m));
         x.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-hx));
         x.fixed_view_mut::<3, 3>(3, 0).copy_from(&hx);
         x.fixed_view_mut::<3, 3>(3, 3).copy_from(&self.io);

@@ -54,6 +54,10 @@ pub use coriolis::coriolis_matrix;
 pub use crba::{crba, factorize_mass_matrix, mass_matrix_inverse, solve_mass_matrix};
 pub use data::Data;
 pub use error::Error;
-pub use regressor::{body_regressor, inertial_parameters, joint_torque_regressor, model_with_parameters};
-pub use rnea::{energy, gravity, nonlinear_effects, rnea, rnea_with_external_forces, world_force_in_joint_frame};
+pub use regressor::{
+    body_regressor, inertial_parameters, joint_torque_regressor, model_with_parameters,
+};
+pub use rnea::{
+    energy, gravity, nonlinear_effects, rnea, rnea_with_external_forces, world_force_in_joint_frame,
+};
 pub use task::{TaskSpace, TaskSpaceConfig, task_space};

@@ -31,8 +31,13 @@ pub fn model_with_parameters(model: &Model, pi: &[f64]) -> Result<Model, Error> 
         bodies.push(Inertia::from_parameters(&p));
     }
     for (body, (b, j)) in bodies.iter().zip(model.joints()).enumerate() {
-        rac_kinematics::check_inertia(&format!("body of joint `{}`", j.name), b)
-            .map_err(|source| Error::Parameters { body, joint: j.name.clone(), source })?;
+        rac_kinematics::check_inertia(&format!("body of joint `{}`", j.name), b).map_err(
+            |source| Error::Parameters {
+                body,
+                joint: j.name.clone(),
+                source,
+            },
+        )?;
     }
     Ok(model.clone().with_body_inertias(&bodies)?)
 }
@@ -73,7 +78,13 @@ pub fn body_regressor(v: &Motion, a: &Motion) -> SMatrix<f64, 6, 10> {
 
 /// The joint torque regressor `Y(q, q̇, q̈)` (nv × 10·nv) with `Y π = τ − diag(armature) q̈`
 /// (armature is not an inertial parameter), in [`Data::regressor`].
-pub fn joint_torque_regressor<'d>(model: &Model, data: &'d mut Data, q: &[f64], v: &[f64], a: &[f64]) -> Result<&'d DMatrix<f64>, Error> {
+pub fn joint_torque_regressor<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    q: &[f64],
+    v: &[f64],
+    a: &[f64],
+) -> Result<&'d DMatrix<f64>, Error> {
     check_vector("q", q, model.nq())?;
     check_vector("v", v, model.nv())?;
     check_vector("a", a, model.nv())?;

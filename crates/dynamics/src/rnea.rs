@@ -1,7 +1,9 @@
 //! Recursive Newton–Euler: inverse dynamics, gravity, nonlinear effects, energy.
 
 use nalgebra::{DVector, Vector3};
-use rac_kinematics::{Force, Joint, JointType, Model, Motion, Se3, check_vector, forward_kinematics_unchecked};
+use rac_kinematics::{
+    Force, Joint, JointType, Model, Motion, Se3, check_vector, forward_kinematics_unchecked,
+};
 
 use crate::data::Data;
 use crate::error::Error;
@@ -33,7 +35,10 @@ pub(crate) fn rnea_passes(
         let s = local_axis(joint);
         let vj = s * v[i];
         let (vi, ai) = match joint.parent {
-            Some(p) => (x.act_inv_motion(&data.v[p.0]) + vj, x.act_inv_motion(&data.a[p.0])),
+            Some(p) => (
+                x.act_inv_motion(&data.v[p.0]) + vj,
+                x.act_inv_motion(&data.a[p.0]),
+            ),
             None => (vj, x.act_inv_motion(&a0)),
         };
         let ai = ai + s * a[i] + vi.cross_motion(&vj);
@@ -81,11 +86,26 @@ fn check3(model: &Model, q: &[f64], v: &[f64], a: &[f64]) -> Result<(), Error> {
 
 fn check_fext(model: &Model, fext: &[Force]) -> Result<(), Error> {
     if fext.len() != model.nv() {
-        return Err(rac_kinematics::Error::DimensionMismatch { what: "fext", expected: model.nv(), got: fext.len() }.into());
+        return Err(rac_kinematics::Error::DimensionMismatch {
+            what: "fext",
+            expected: model.nv(),
+            got: fext.len(),
+        }
+        .into());
     }
     for (i, f) in fext.iter().enumerate() {
-        if !f.linear.iter().chain(f.angular.iter()).all(|x| x.is_finite()) {
-            return Err(rac_kinematics::Error::NonFiniteInput { what: "fext", index: i, value: f64::NAN }.into());
+        if !f
+            .linear
+            .iter()
+            .chain(f.angular.iter())
+            .all(|x| x.is_finite())
+        {
+            return Err(rac_kinematics::Error::NonFiniteInput {
+                what: "fext",
+                index: i,
+                value: f64::NAN,
+            }
+            .into());
         }
     }
     Ok(())
@@ -93,7 +113,13 @@ fn check_fext(model: &Model, fext: &[Force]) -> Result<(), Error> {
 
 /// Inverse dynamics `τ = M(q) q̈ + C(q, q̇) q̇ + g(q)` (armature included) by the recursive
 /// Newton–Euler algorithm. `q`, `v`, `a` have length nv; the result is in [`Data::tau`].
-pub fn rnea<'d>(model: &Model, data: &'d mut Data, q: &[f64], v: &[f64], a: &[f64]) -> Result<&'d DVector<f64>, Error> {
+pub fn rnea<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    q: &[f64],
+    v: &[f64],
+    a: &[f64],
+) -> Result<&'d DVector<f64>, Error> {
     check3(model, q, v, a)?;
     forward_kinematics_unchecked(model, &mut data.kin, q);
     rnea_passes(model, data, v, a, None);
@@ -121,7 +147,11 @@ pub fn rnea_with_external_forces<'d>(
 }
 
 /// Generalized gravity `g(q) = rnea(q, 0, 0)`, the torque that holds the arm still.
-pub fn gravity<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> Result<&'d DVector<f64>, Error> {
+pub fn gravity<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    q: &[f64],
+) -> Result<&'d DVector<f64>, Error> {
     check_vector("q", q, model.nq())?;
     forward_kinematics_unchecked(model, &mut data.kin, q);
     let zeros = std::mem::take(&mut data.zeros);
@@ -132,7 +162,12 @@ pub fn gravity<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> Result<&'d D
 }
 
 /// Nonlinear effects `h(q, q̇) = C(q, q̇) q̇ + g(q) = rnea(q, q̇, 0)`.
-pub fn nonlinear_effects<'d>(model: &Model, data: &'d mut Data, q: &[f64], v: &[f64]) -> Result<&'d DVector<f64>, Error> {
+pub fn nonlinear_effects<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    q: &[f64],
+    v: &[f64],
+) -> Result<&'d DVector<f64>, Error> {
     check_vector("q", q, model.nq())?;
     check_vector("v", v, model.nv())?;
     forward_kinematics_unchecked(model, &mut data.kin, q);
@@ -146,7 +181,12 @@ pub fn nonlinear_effects<'d>(model: &Model, data: &'d mut Data, q: &[f64], v: &[
 /// A force `force` (N, world axes) applied at the world point `point` on the body of joint
 /// `joint`, as the spatial force in that joint's frame that [`rnea_with_external_forces`]
 /// and [`crate::aba_with_external_forces`] take. Uses the placements of the last update.
-pub fn world_force_in_joint_frame(kin: &rac_kinematics::Data, joint: usize, force: &Vector3<f64>, point: &Vector3<f64>) -> Force {
+pub fn world_force_in_joint_frame(
+    kin: &rac_kinematics::Data,
+    joint: usize,
+    force: &Vector3<f64>,
+    point: &Vector3<f64>,
+) -> Force {
     let world = Force::new(*force, point.cross(force));
     kin.world_from_joint(joint).act_inv_force(&world)
 }
@@ -169,7 +209,10 @@ pub fn energy(model: &Model, data: &mut Data, q: &[f64], v: &[f64]) -> Result<(f
         data.v[i] = vi;
         let b = &model.body_inertias()[i];
         t += b.kinetic_energy(&vi) + 0.5 * joint.armature * v[i] * v[i];
-        pot -= b.mass * model.gravity().dot(&data.kin.world_from_joint(i).transform_point(&b.com));
+        pot -= b.mass
+            * model
+                .gravity()
+                .dot(&data.kin.world_from_joint(i).transform_point(&b.com));
     }
     Ok((t, pot))
 }

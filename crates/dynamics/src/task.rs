@@ -3,8 +3,9 @@
 
 use nalgebra::{Matrix6, Matrix6xX, Vector6};
 use rac_kinematics::{
-    FrameId, Model, Se3, check_vector, forward_kinematics_unchecked, frame_acceleration_bias_unchecked,
-    frame_jacobian_time_variation_unchecked, frame_jacobian_unchecked, velocities_unchecked,
+    FrameId, Model, Se3, check_vector, forward_kinematics_unchecked,
+    frame_acceleration_bias_unchecked, frame_jacobian_time_variation_unchecked,
+    frame_jacobian_unchecked, velocities_unchecked,
 };
 
 use crate::coriolis::mass_coriolis_gravity_passes;
@@ -29,7 +30,11 @@ pub struct TaskSpaceConfig {
 
 impl Default for TaskSpaceConfig {
     fn default() -> Self {
-        Self { singular_threshold: 0.02, max_damping: 0.05, exact_singular_values: false }
+        Self {
+            singular_threshold: 0.02,
+            max_damping: 0.05,
+            exact_singular_values: false,
+        }
     }
 }
 
@@ -109,7 +114,10 @@ pub fn task_space<'d>(
 ) -> Result<&'d TaskSpace, Error> {
     check_vector("q", q, model.nq())?;
     check_vector("v", v, model.nv())?;
-    let f = model.frames().get(frame.0).ok_or_else(|| rac_kinematics::Error::UnknownFrame(format!("#{}", frame.0)))?;
+    let f = model
+        .frames()
+        .get(frame.0)
+        .ok_or_else(|| rac_kinematics::Error::UnknownFrame(format!("#{}", frame.0)))?;
     if f.parent.is_none() {
         return Err(Error::FrameOnBase(f.name.clone()));
     }
@@ -140,9 +148,16 @@ fn square_task_space(data: &mut Data, cfg: &TaskSpaceConfig) {
     let m = Matrix6::from_fn(|r, c| data.m[(r, c)]);
     let cm = Matrix6::from_fn(|r, c| data.c[(r, c)]);
     let g = Vector6::from_fn(|r, _| data.g[r]);
-    let inv = j.lu().try_inverse().filter(|i| i.iter().all(|x| x.is_finite()));
+    let inv = j
+        .lu()
+        .try_inverse()
+        .filter(|i| i.iter().all(|x| x.is_finite()));
     let sigma = if cfg.exact_singular_values {
-        nalgebra::SymmetricEigen::new(j * j.transpose()).eigenvalues.min().max(0.0).sqrt()
+        nalgebra::SymmetricEigen::new(j * j.transpose())
+            .eigenvalues
+            .min()
+            .max(0.0)
+            .sqrt()
     } else {
         inv.map_or(0.0, |i| 1.0 / i.norm())
     };
@@ -150,10 +165,17 @@ fn square_task_space(data: &mut Data, cfg: &TaskSpaceConfig) {
     let j_inv = match inv {
         Some(i) if lambda == 0.0 => i,
         _ => {
-            let lambda = if lambda == 0.0 { cfg.max_damping } else { lambda };
+            let lambda = if lambda == 0.0 {
+                cfg.max_damping
+            } else {
+                lambda
+            };
             let a = j * j.transpose() + Matrix6::identity() * (lambda * lambda);
             // SPD for λ > 0, so Cholesky succeeds; fall back to zero (no task-space motion).
-            let a_inv = a.cholesky().map(|c| c.inverse()).unwrap_or_else(Matrix6::zeros);
+            let a_inv = a
+                .cholesky()
+                .map(|c| c.inverse())
+                .unwrap_or_else(Matrix6::zeros);
             t.damping = lambda;
             j.transpose() * a_inv
         }
@@ -173,7 +195,11 @@ fn square_task_space(data: &mut Data, cfg: &TaskSpaceConfig) {
     t.square = true;
 }
 
-fn redundant_task_space(model: &Model, data: &mut Data, cfg: &TaskSpaceConfig) -> Result<(), Error> {
+fn redundant_task_space(
+    model: &Model,
+    data: &mut Data,
+    cfg: &TaskSpaceConfig,
+) -> Result<(), Error> {
     factorize_mass_matrix(model, data)?;
     let n = model.nv();
     let t = &mut data.task;
@@ -199,15 +225,24 @@ fn redundant_task_space(model: &Model, data: &mut Data, cfg: &TaskSpaceConfig) -
         }
     }
     let sigma = if cfg.exact_singular_values {
-        nalgebra::SymmetricEigen::new(jjt).eigenvalues.min().max(0.0).sqrt()
+        nalgebra::SymmetricEigen::new(jjt)
+            .eigenvalues
+            .min()
+            .max(0.0)
+            .sqrt()
     } else {
-        jjt.cholesky().map_or(0.0, |c| 1.0 / c.inverse().norm().sqrt())
+        jjt.cholesky()
+            .map_or(0.0, |c| 1.0 / c.inverse().norm().sqrt())
     };
     let mut lambda = damping(sigma, cfg);
-    let mut inv = (a + Matrix6::identity() * (lambda * lambda)).cholesky().map(|c| c.inverse());
+    let mut inv = (a + Matrix6::identity() * (lambda * lambda))
+        .cholesky()
+        .map(|c| c.inverse());
     if inv.is_none() {
         lambda = cfg.max_damping;
-        inv = (a + Matrix6::identity() * (lambda * lambda)).cholesky().map(|c| c.inverse());
+        inv = (a + Matrix6::identity() * (lambda * lambda))
+            .cholesky()
+            .map(|c| c.inverse());
     }
     t.lambda = inv.unwrap_or_else(Matrix6::zeros);
     t.sigma_min = sigma;

@@ -50,10 +50,10 @@ mod urdf;
 
 pub use error::{Error, check_finite, check_vector};
 pub use kinematics::{
-    Data, forward_kinematics, forward_kinematics_unchecked, forward_kinematics_with_velocity, frame_acceleration_bias,
-    frame_acceleration_bias_unchecked, frame_jacobian, frame_jacobian_time_variation,
-    frame_jacobian_time_variation_unchecked, frame_jacobian_unchecked, frame_placement,
-    frame_velocity, velocities_unchecked,
+    Data, forward_kinematics, forward_kinematics_unchecked, forward_kinematics_with_velocity,
+    frame_acceleration_bias, frame_acceleration_bias_unchecked, frame_jacobian,
+    frame_jacobian_time_variation, frame_jacobian_time_variation_unchecked,
+    frame_jacobian_unchecked, frame_placement, frame_velocity, velocities_unchecked,
 };
 pub use model::{
     Axis, Collision, Frame, FrameId, Joint, JointId, JointLimits, JointType, Mimic, Model, Shape,

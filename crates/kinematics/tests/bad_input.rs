@@ -85,7 +85,7 @@ fn loops() {
     let u = String::from(
         r#"<robot name="r"><link name="base"/><link name="l2"/><link name="l3"/>
         <joint name="a" type="fixed"><parent link="l2"/><child link="l3"/></joint>
-        <joint name="b" type="fixed"><parent link="l3"/><child link="l2"/></joint></robot>"#
+        <joint name="b" type="fixed"><parent link="l3"/><child link="l2"/></joint></robot>"#,
     );
     let e = err(&u);
     assert!(matches!(e, Error::NotATree(_)), "{e}");

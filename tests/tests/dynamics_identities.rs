@@ -1,0 +1,456 @@
+//! Dynamics identities on random states of every bundled model (Pinocchio-style
+//! cross-checks) and the closed-form two-link arm.
+
+use nalgebra::{DMatrix, DVector, Matrix6};
+use rac_dynamics::{
+    Data, TaskSpaceConfig, aba, aba_with_external_forces, coriolis_matrix, crba, energy, gravity,
+    inertial_parameters, joint_torque_regressor, mass_matrix_inverse, model_with_parameters,
+    nonlinear_effects, rnea, rnea_with_external_forces, task_space, world_force_in_joint_frame,
+};
+use rac_kinematics::{Force, Inertia, Model};
+use rac_tests::{bundled_models, model_path, random_q, random_vec};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+fn dv(x: &[f64]) -> DVector<f64> {
+    DVector::from_column_slice(x)
+}
+
+fn dm(x: DVector<f64>) -> DMatrix<f64> {
+    DMatrix::from_column_slice(x.len(), 1, x.as_slice())
+}
+
+fn close(what: &str, a: &DMatrix<f64>, b: &DMatrix<f64>, tol: f64) {
+    let scale = b.abs().max().max(1.0);
+    let err = (a - b).abs().max();
+    assert!(
+        err <= tol * scale,
+        "{what}: error {err:e} > {tol:e} x {scale}"
+    );
+}
+
+fn states(model: &Model, seed: u64) -> Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..10)
+        .map(|_| {
+            (
+                random_q(model, &mut rng),
+                random_vec(model.nv(), 2.0, &mut rng),
+                random_vec(model.nv(), 2.0, &mut rng),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn joint_space_identities_hold_on_every_model() {
+    for (name, model) in bundled_models() {
+        let mut d = Data::new(&model);
+        let n = model.nv();
+        for (q, v, a) in states(&model, 21) {
+            let tau = dv(rnea(&model, &mut d, &q, &v, &a).expect("rnea").as_slice());
+            let m = crba(&model, &mut d, &q).expect("crba").clone();
+            // M symmetric positive definite.
+            close(&format!("{name}: M symmetric"), &m, &m.transpose(), 1e-14);
+            let min_eig = m.clone().symmetric_eigen().eigenvalues.min();
+            assert!(min_eig > 0.0, "{name}: M not positive definite ({min_eig})");
+            let c = coriolis_matrix(&model, &mut d, &q, &v).expect("C").clone();
+            let g = dv(gravity(&model, &mut d, &q).expect("g").as_slice());
+            let rhs = &m * dv(&a) + &c * dv(&v) + &g;
+            close(
+                &format!("{name}: rnea = M a + C v + g"),
+                &dm(tau.clone()),
+                &dm(rhs),
+                1e-12,
+            );
+            let zero = vec![0.0; n];
+            let g0 = dv(rnea(&model, &mut d, &q, &zero, &zero)
+                .expect("rnea")
+                .as_slice());
+            close(
+                &format!("{name}: rnea(q,0,0) = g"),
+                &dm(g0),
+                &dm(g.clone()),
+                1e-13,
+            );
+            let h = dv(nonlinear_effects(&model, &mut d, &q, &v)
+                .expect("h")
+                .as_slice());
+            close(
+                &format!("{name}: h = C v + g"),
+                &dm(h),
+                &dm(&c * dv(&v) + &g),
+                1e-12,
+            );
+            // Columns of M = rnea with unit accelerations minus the bias.
+            for k in 0..n {
+                let mut e = vec![0.0; n];
+                e[k] = 1.0;
+                let col = dv(rnea(&model, &mut d, &q, &zero, &e)
+                    .expect("rnea")
+                    .as_slice())
+                    - &g;
+                close(
+                    &format!("{name}: M column {k}"),
+                    &dm(col),
+                    &dm(m.column(k).into_owned()),
+                    1e-12,
+                );
+            }
+            // ABA inverts RNEA.
+            let ddq = dv(aba(&model, &mut d, &q, &v, tau.as_slice())
+                .expect("aba")
+                .as_slice());
+            close(
+                &format!("{name}: aba(rnea(a)) = a"),
+                &dm(ddq),
+                &dm(dv(&a)),
+                1e-9,
+            );
+            // M⁻¹ M = 1.
+            let minv = mass_matrix_inverse(&model, &mut d, &q)
+                .expect("minv")
+                .clone();
+            close(
+                &format!("{name}: M^-1 M"),
+                &(&minv * &m),
+                &DMatrix::identity(n, n),
+                1e-10,
+            );
+            // Y π = τ − armature·a.
+            let pi = inertial_parameters(&model);
+            let y = joint_torque_regressor(&model, &mut d, &q, &v, &a)
+                .expect("Y")
+                .clone();
+            let arm = DVector::from_iterator(
+                n,
+                model.joints().iter().zip(&a).map(|(j, ai)| j.armature * ai),
+            );
+            close(
+                &format!("{name}: Y pi = tau"),
+                &dm(&y * pi + arm),
+                &dm(tau),
+                1e-12,
+            );
+        }
+    }
+}
+
+#[test]
+fn mdot_minus_two_c_is_skew_by_finite_differences() {
+    let h = 1e-6;
+    for (name, model) in bundled_models() {
+        let mut d = Data::new(&model);
+        for (q, v, _) in states(&model, 22) {
+            let qp: Vec<f64> = q.iter().zip(&v).map(|(a, b)| a + h * b).collect();
+            let qm: Vec<f64> = q.iter().zip(&v).map(|(a, b)| a - h * b).collect();
+            let mp = crba(&model, &mut d, &qp).expect("crba").clone();
+            let mm = crba(&model, &mut d, &qm).expect("crba").clone();
+            let mdot = (mp - mm) / (2.0 * h);
+            let c = coriolis_matrix(&model, &mut d, &q, &v).expect("C").clone();
+            let s = &mdot - &c * 2.0;
+            // Central differences: O(h²) truncation plus ~1e-16/h rounding.
+            close(
+                &format!("{name}: Mdot - 2C skew"),
+                &(&s + s.transpose()),
+                &DMatrix::zeros(s.nrows(), s.ncols()),
+                1e-7,
+            );
+            close(
+                &format!("{name}: Mdot = C + Cᵀ"),
+                &mdot,
+                &(&c + c.transpose()),
+                1e-7,
+            );
+        }
+    }
+}
+
+#[test]
+fn task_space_lambda_dot_minus_two_mu_is_skew() {
+    let model = Model::from_urdf_path(model_path("rv4f.urdf")).expect("rv4f");
+    let tip = model.frame_id("tcp").expect("tcp");
+    let mut d = Data::new(&model);
+    let cfg = TaskSpaceConfig {
+        singular_threshold: 0.0,
+        ..Default::default()
+    };
+    let h = 1e-6;
+    let mut checked = 0;
+    for (q, v, _) in states(&model, 23) {
+        let t = task_space(&model, &mut d, tip, &q, &v, &cfg)
+            .expect("task")
+            .clone();
+        if t.sigma_min < 0.05 {
+            continue; // too close to a singularity for finite differences of J⁻¹
+        }
+        let qp: Vec<f64> = q.iter().zip(&v).map(|(a, b)| a + h * b).collect();
+        let qm: Vec<f64> = q.iter().zip(&v).map(|(a, b)| a - h * b).collect();
+        let lp = task_space(&model, &mut d, tip, &qp, &v, &cfg)
+            .expect("task")
+            .lambda;
+        let lm = task_space(&model, &mut d, tip, &qm, &v, &cfg)
+            .expect("task")
+            .lambda;
+        let ldot: Matrix6<f64> = (lp - lm) / (2.0 * h);
+        let s = ldot - t.mu * 2.0;
+        let scale = t.lambda.abs().max().max(1.0) * (1.0 + t.velocity.norm());
+        let asym = (s + s.transpose()).abs().max();
+        assert!(
+            asym < 1e-5 * scale,
+            "Λ̇ − 2μ not skew: {asym:e} (scale {scale})"
+        );
+        // Λ ẍ + μ ẋ + p = J⁻ᵀ τ for τ = rnea(q, v, a): consistency of the bundle.
+        checked += 1;
+    }
+    assert!(checked >= 5, "only {checked} well-conditioned states");
+}
+
+#[test]
+fn task_space_equation_of_motion_holds() {
+    let model = Model::from_urdf_path(model_path("rv4f.urdf")).expect("rv4f");
+    let tip = model.frame_id("tcp").expect("tcp");
+    let mut d = Data::new(&model);
+    let cfg = TaskSpaceConfig {
+        singular_threshold: 0.0,
+        ..Default::default()
+    };
+    for (q, v, a) in states(&model, 24) {
+        let t = task_space(&model, &mut d, tip, &q, &v, &cfg)
+            .expect("task")
+            .clone();
+        let tau = rnea(&model, &mut d, &q, &v, &a).expect("rnea").clone();
+        let j = DMatrix::from_fn(6, 6, |r, c| t.jacobian[(r, c)]);
+        let xdd = &j * dv(&a) + DVector::from_column_slice(t.bias_acceleration.as_slice());
+        let xd = DVector::from_column_slice(t.velocity.as_slice());
+        let l = DMatrix::from_fn(6, 6, |r, c| t.lambda[(r, c)]);
+        let mu = DMatrix::from_fn(6, 6, |r, c| t.mu[(r, c)]);
+        let f = l * xdd + mu * xd + DVector::from_column_slice(t.p.as_slice());
+        let jt_f = j.transpose() * f;
+        close("Jᵀ(Λẍ + μẋ + p) = τ", &dm(jt_f), &dm(tau), 1e-8);
+    }
+}
+
+#[test]
+fn near_singular_jacobian_never_gives_nan() {
+    let model = Model::from_urdf_path(model_path("rv4f.urdf")).expect("rv4f");
+    let tip = model.frame_id("tcp").expect("tcp");
+    let mut d = Data::new(&model);
+    for exact in [false, true] {
+        let cfg = TaskSpaceConfig {
+            exact_singular_values: exact,
+            ..Default::default()
+        };
+        // q = 0: wrist singular (J4 ∥ J6) and arm stretched.
+        for q5 in [0.0, 1e-9, 1e-4, 1e-2] {
+            let q = [0.0, 0.0, 0.0, 0.0, q5, 0.0];
+            let t = task_space(&model, &mut d, tip, &q, &[0.1; 6], &cfg).expect("task");
+            assert!(
+                t.damped,
+                "q5 = {q5}: expected damping (σ = {})",
+                t.sigma_min
+            );
+            assert!(
+                t.lambda
+                    .iter()
+                    .chain(t.mu.iter())
+                    .chain(t.p.iter())
+                    .chain(t.j_inv.iter())
+                    .all(|x| x.is_finite())
+            );
+        }
+    }
+}
+
+#[test]
+fn external_forces_enter_rnea_and_aba_as_jacobian_transpose() {
+    let model = Model::from_urdf_path(model_path("rv4f.urdf")).expect("rv4f");
+    let tip = model.frame_id("tcp").expect("tcp");
+    let mut d = Data::new(&model);
+    for (q, v, a) in states(&model, 25) {
+        let force = nalgebra::Vector3::new(3.0, -2.0, 5.0);
+        let t = task_space(&model, &mut d, tip, &q, &v, &TaskSpaceConfig::default())
+            .expect("task")
+            .clone();
+        let point = t.placement.translation;
+        let mut fext = vec![Force::zero(); 6];
+        fext[5] = world_force_in_joint_frame(&d.kin, 5, &force, &point);
+        let tau0 = rnea(&model, &mut d, &q, &v, &a).expect("rnea").clone();
+        let tau1 = rnea_with_external_forces(&model, &mut d, &q, &v, &a, &fext)
+            .expect("rnea")
+            .clone();
+        let jt_f = t.jacobian.fixed_rows::<3>(0).transpose() * force;
+        close(
+            "τ − τ_ext = Jᵀ f",
+            &dm(&tau0 - &tau1),
+            &dm(DVector::from_column_slice(jt_f.as_slice())),
+            1e-10,
+        );
+        let ddq = aba_with_external_forces(&model, &mut d, &q, &v, tau1.as_slice(), &fext)
+            .expect("aba")
+            .clone();
+        close(
+            "aba with fext inverts rnea with fext",
+            &dm(ddq),
+            &dm(dv(&a)),
+            1e-9,
+        );
+    }
+}
+
+#[test]
+fn power_balance_de_dt_equals_v_tau() {
+    // With τ applied and ABA's q̈, d(T+V)/dt = q̇ᵀ τ (no friction in these algorithms).
+    let h = 1e-6;
+    for (name, model) in bundled_models() {
+        let mut d = Data::new(&model);
+        for (q, v, tau) in states(&model, 26) {
+            let ddq = aba(&model, &mut d, &q, &v, &tau).expect("aba").clone();
+            let step = |s: f64| -> f64 {
+                let qs: Vec<f64> = q
+                    .iter()
+                    .zip(&v)
+                    .zip(ddq.iter())
+                    .map(|((q, v), a)| q + s * v + 0.5 * s * s * a)
+                    .collect();
+                let vs: Vec<f64> = v.iter().zip(ddq.iter()).map(|(v, a)| v + s * a).collect();
+                let (t, p) = energy(&model, &mut Data::new(&model), &qs, &vs).expect("energy");
+                t + p
+            };
+            let de = (step(h) - step(-h)) / (2.0 * h);
+            let power: f64 = v.iter().zip(&tau).map(|(a, b)| a * b).sum();
+            assert!(
+                (de - power).abs() < 1e-5 * (1.0 + power.abs()),
+                "{name}: dE/dt {de} vs power {power}"
+            );
+        }
+    }
+}
+
+#[test]
+fn two_link_arm_matches_closed_form() {
+    let model = Model::from_urdf_path(model_path("planar2.urdf")).expect("planar2");
+    let mut d = Data::new(&model);
+    let (m1, m2, l1, lc1, lc2, i1, i2, g) = (1.0, 0.7, 1.0, 0.5, 0.4, 0.1, 0.05, 9.81);
+    for (q, v, _) in states(&model, 27) {
+        let (c2, s2) = (q[1].cos(), q[1].sin());
+        let m11 = m1 * lc1 * lc1 + i1 + m2 * (l1 * l1 + lc2 * lc2 + 2.0 * l1 * lc2 * c2) + i2;
+        let m12 = m2 * (lc2 * lc2 + l1 * lc2 * c2) + i2;
+        let m22 = m2 * lc2 * lc2 + i2;
+        let m_ref = DMatrix::from_row_slice(2, 2, &[m11, m12, m12, m22]);
+        let hh = -m2 * l1 * lc2 * s2;
+        let c_ref =
+            DMatrix::from_row_slice(2, 2, &[hh * v[1], hh * (v[0] + v[1]), -hh * v[0], 0.0]);
+        let g1 =
+            -m1 * g * lc1 * q[0].cos() - m2 * g * (l1 * q[0].cos() + lc2 * (q[0] + q[1]).cos());
+        let g2 = -m2 * g * lc2 * (q[0] + q[1]).cos();
+        close(
+            "2-link M",
+            crba(&model, &mut d, &q).expect("M"),
+            &m_ref,
+            1e-13,
+        );
+        close(
+            "2-link C",
+            coriolis_matrix(&model, &mut d, &q, &v).expect("C"),
+            &c_ref,
+            1e-13,
+        );
+        close(
+            "2-link g",
+            &dm(gravity(&model, &mut d, &q).expect("g").clone()),
+            &DMatrix::from_row_slice(2, 1, &[g1, g2]),
+            1e-13,
+        );
+    }
+}
+
+#[test]
+fn parameters_round_trip_and_payload() {
+    let model = Model::from_urdf_path(model_path("rv4f.urdf")).expect("rv4f");
+    let pi = inertial_parameters(&model);
+    let back = model_with_parameters(&model, pi.as_slice()).expect("same");
+    close(
+        "π round trip",
+        &dm(inertial_parameters(&back)),
+        &dm(pi.clone()),
+        1e-14,
+    );
+    let mut bad = pi.clone();
+    bad[10 * 2] = -1.0; // negative mass on body 2
+    let e = model_with_parameters(&model, bad.as_slice()).expect_err("negative mass");
+    assert!(e.to_string().contains("J3"), "{e}");
+    // A 2 kg payload at the tcp adds 2 kg and its regressor contribution is linear.
+    let tcp = model.frame_id("tcp").expect("tcp");
+    let loaded = model
+        .clone()
+        .with_payload(tcp, &Inertia::point_mass(2.0, nalgebra::Vector3::zeros()))
+        .expect("payload");
+    assert!((loaded.moving_mass() - model.moving_mass() - 2.0).abs() < 1e-12);
+    let mut d = Data::new(&model);
+    let (q, v, a) = states(&model, 28).remove(0);
+    let y = joint_torque_regressor(&model, &mut d, &q, &v, &a)
+        .expect("Y")
+        .clone();
+    let tau = rnea(&loaded, &mut Data::new(&loaded), &q, &v, &a)
+        .expect("rnea")
+        .clone();
+    let arm = DVector::from_iterator(
+        6,
+        model.joints().iter().zip(&a).map(|(j, ai)| j.armature * ai),
+    );
+    close(
+        "Y π_loaded = τ_loaded",
+        &dm(&y * inertial_parameters(&loaded) + arm),
+        &dm(tau),
+        1e-12,
+    );
+}
+
+#[test]
+fn rv4f_has_its_sidecar_armature() {
+    let model = Model::from_urdf_path(model_path("rv4f.urdf")).expect("rv4f");
+    let arm: Vec<f64> = model.joints().iter().map(|j| j.armature).collect();
+    assert_eq!(arm, [0.24, 0.24, 0.127, 0.04, 0.03, 0.011]);
+}
+
+#[test]
+fn bad_inputs_give_typed_errors() {
+    use rac_dynamics::Error;
+    use rac_kinematics::Error as K;
+    let model = Model::from_urdf_path(model_path("rv4f.urdf")).expect("rv4f");
+    let mut d = Data::new(&model);
+    let z = [0.0; 6];
+    assert!(matches!(
+        rnea(&model, &mut d, &[0.0; 5], &z, &z),
+        Err(Error::Kinematics(K::DimensionMismatch { what: "q", .. }))
+    ));
+    assert!(matches!(
+        aba(&model, &mut d, &z, &z, &[0.0; 7]),
+        Err(Error::Kinematics(K::DimensionMismatch { what: "tau", .. }))
+    ));
+    let mut nan = z;
+    nan[3] = f64::NAN;
+    assert!(matches!(
+        crba(&model, &mut d, &nan),
+        Err(Error::Kinematics(K::NonFiniteInput { index: 3, .. }))
+    ));
+    assert!(matches!(
+        coriolis_matrix(&model, &mut d, &z, &nan),
+        Err(Error::Kinematics(K::NonFiniteInput { what: "v", .. }))
+    ));
+    let base = model.frame_id("base_link").expect("base");
+    assert!(matches!(
+        task_space(&model, &mut d, base, &z, &z, &TaskSpaceConfig::default()),
+        Err(Error::FrameOnBase(_))
+    ));
+    let bad_f = vec![
+        Force::new(
+            nalgebra::Vector3::new(f64::INFINITY, 0.0, 0.0),
+            nalgebra::Vector3::zeros()
+        );
+        6
+    ];
+    assert!(rnea_with_external_forces(&model, &mut d, &z, &z, &z, &bad_f).is_err());
+    assert!(aba_with_external_forces(&model, &mut d, &z, &z, &z, &bad_f[..2]).is_err());
+}

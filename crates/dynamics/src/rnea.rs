@@ -60,7 +60,6 @@ fn rnea_backward(model: &Model, data: &mut Data, a: &[f64], out: Out) {
         let t = local_axis(joint).dot(&data.f[i]) + joint.armature * a[i];
         match out {
             Out::Tau => data.tau[i] = t,
-            Out::Gravity => data.g[i] = t,
             Out::Nle => data.nle[i] = t,
         }
         if let Some(p) = joint.parent {
@@ -73,7 +72,6 @@ fn rnea_backward(model: &Model, data: &mut Data, a: &[f64], out: Out) {
 #[derive(Clone, Copy)]
 enum Out {
     Tau,
-    Gravity,
     Nle,
 }
 
@@ -146,7 +144,9 @@ pub fn rnea_with_external_forces<'d>(
     Ok(&data.tau)
 }
 
-/// Generalized gravity `g(q) = rnea(q, 0, 0)`, the torque that holds the arm still.
+/// Generalized gravity `g(q) = rnea(q, 0, 0)`, the torque that holds the arm still, in
+/// [`Data::gravity`]. Computed from composite masses and first moments only (no velocity
+/// or acceleration terms), which is several times cheaper than the full RNEA.
 pub fn gravity<'d>(
     model: &Model,
     data: &'d mut Data,
@@ -154,10 +154,27 @@ pub fn gravity<'d>(
 ) -> Result<&'d DVector<f64>, Error> {
     check_vector("q", q, model.nq())?;
     forward_kinematics_unchecked(model, &mut data.kin, q);
-    let zeros = std::mem::take(&mut data.zeros);
-    rnea_passes(model, data, zeros.as_slice(), zeros.as_slice(), None);
-    rnea_backward(model, data, zeros.as_slice(), Out::Gravity);
-    data.zeros = zeros;
+    let minus_g = -model.gravity();
+    for (i, b) in model.body_inertias().iter().enumerate() {
+        data.mass_c[i] = b.mass;
+        data.h_c[i] = data.kin.world_from_joint(i).transform_point(&b.com) * b.mass;
+    }
+    for j in (0..model.nv()).rev() {
+        let joint = &model.joints()[j];
+        let (m, h) = (data.mass_c[j], data.h_c[j]);
+        let a = data.kin.world_axis(j);
+        data.g[j] = match joint.kind {
+            JointType::Prismatic => a.dot(&minus_g) * m,
+            _ => {
+                let p = &data.kin.world_from_joint(j).translation;
+                p.cross(a).dot(&minus_g) * m + a.dot(&h.cross(&minus_g))
+            }
+        };
+        if let Some(p) = joint.parent {
+            data.mass_c[p.0] += m;
+            data.h_c[p.0] += h;
+        }
+    }
     Ok(&data.g)
 }
 

@@ -6,7 +6,7 @@
 use nalgebra::{Matrix6xX, Vector3, Vector6};
 
 use crate::error::{Error, check_vector};
-use crate::model::{FrameId, JointType, Model, joint_placement};
+use crate::model::{FrameId, JointType, Model, joint_placement, rotate_axis, rotate_columns};
 use crate::spatial::Se3;
 
 /// The kinematic workspace of one [`Model`]: joint and frame placements, world joint axes,
@@ -88,17 +88,47 @@ impl Data {
 #[inline]
 pub fn forward_kinematics_unchecked(model: &Model, data: &mut Data, q: &[f64]) {
     for (i, joint) in model.joints().iter().enumerate() {
-        let local = joint_placement(joint, q[i]);
-        let world = match joint.parent {
-            Some(p) => data.world[p.0].compose(&local),
-            None => local,
+        let origin = &joint.parent_from_joint;
+        let (local, world) = match joint.kind {
+            JointType::Prismatic => {
+                let local = joint_placement(joint, q[i]);
+                let world = match joint.parent {
+                    Some(p) => data.world[p.0].compose(&local),
+                    None => local,
+                };
+                (local, world)
+            }
+            _ => {
+                let (s, c) = q[i].sin_cos();
+                let local = Se3 {
+                    rotation: rotate_columns(&origin.rotation, &joint.axis, s, c),
+                    translation: origin.translation,
+                };
+                let world = match joint.parent {
+                    Some(p) => {
+                        let wp = &data.world[p.0];
+                        let rotation = if model.origin_rotation_identity[i] {
+                            rotate_columns(&wp.rotation, &joint.axis, s, c)
+                        } else {
+                            wp.rotation * local.rotation
+                        };
+                        Se3 {
+                            rotation,
+                            translation: wp.rotation * origin.translation + wp.translation,
+                        }
+                    }
+                    None => local,
+                };
+                (local, world)
+            }
         };
-        data.axes[i] = world.rotation * joint.axis.vector();
+        data.axes[i] = rotate_axis(&world.rotation, &joint.axis);
         data.local[i] = local;
         data.world[i] = world;
     }
     for (k, f) in model.frames().iter().enumerate() {
         data.frames[k] = match f.parent {
+            Some(j) if model.frame_is_joint[k] => data.world[j.0],
             Some(j) => data.world[j.0].compose(&f.joint_from_frame),
             None => f.joint_from_frame,
         };

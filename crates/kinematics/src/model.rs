@@ -207,6 +207,10 @@ pub struct Model {
     pub(crate) supports: Vec<Vec<usize>>,
     /// For each joint, one past the last joint of its subtree (depth-first order).
     pub(crate) subtree_end: Vec<usize>,
+    /// For each joint, whether its origin rotation is the identity (FK fast path).
+    pub(crate) origin_rotation_identity: Vec<bool>,
+    /// For each frame, whether it coincides with its joint frame (FK fast path).
+    pub(crate) frame_is_joint: Vec<bool>,
 }
 
 impl Model {
@@ -414,6 +418,37 @@ pub(crate) fn axis_rotation(u: &Vector3<f64>, s: f64, c: f64) -> Matrix3<f64> {
     )
 }
 
+/// `r · R(axis, θ)` for `(s, c) = (sin θ, cos θ)`: a column mix for the coordinate axes.
+#[inline]
+pub(crate) fn rotate_columns(r: &Matrix3<f64>, axis: &Axis, s: f64, c: f64) -> Matrix3<f64> {
+    match axis {
+        Axis::X => {
+            let (c1, c2) = (r.column(1), r.column(2));
+            Matrix3::from_columns(&[r.column(0).into_owned(), c1 * c + c2 * s, c2 * c - c1 * s])
+        }
+        Axis::Y => {
+            let (c0, c2) = (r.column(0), r.column(2));
+            Matrix3::from_columns(&[c0 * c - c2 * s, r.column(1).into_owned(), c0 * s + c2 * c])
+        }
+        Axis::Z => {
+            let (c0, c1) = (r.column(0), r.column(1));
+            Matrix3::from_columns(&[c0 * c + c1 * s, c1 * c - c0 * s, r.column(2).into_owned()])
+        }
+        Axis::Other(u) => r * axis_rotation(u, s, c),
+    }
+}
+
+/// `r · axis`: a column copy for the coordinate axes.
+#[inline]
+pub(crate) fn rotate_axis(r: &Matrix3<f64>, axis: &Axis) -> Vector3<f64> {
+    match axis {
+        Axis::X => r.column(0).into_owned(),
+        Axis::Y => r.column(1).into_owned(),
+        Axis::Z => r.column(2).into_owned(),
+        Axis::Other(u) => r * u,
+    }
+}
+
 /// The placement of joint `joint` in its parent at position `q`, i.e.
 /// `parent_from_joint · motion(q)`.
 #[inline]
@@ -422,36 +457,8 @@ pub(crate) fn joint_placement(joint: &Joint, q: f64) -> Se3 {
     match joint.kind {
         JointType::Revolute | JointType::Continuous => {
             let (s, c) = q.sin_cos();
-            let r0 = &p.rotation;
-            let rotation = match joint.axis {
-                Axis::X => {
-                    let (c1, c2) = (r0.column(1), r0.column(2));
-                    Matrix3::from_columns(&[
-                        r0.column(0).into_owned(),
-                        c1 * c + c2 * s,
-                        c2 * c - c1 * s,
-                    ])
-                }
-                Axis::Y => {
-                    let (c0, c2) = (r0.column(0), r0.column(2));
-                    Matrix3::from_columns(&[
-                        c0 * c - c2 * s,
-                        r0.column(1).into_owned(),
-                        c0 * s + c2 * c,
-                    ])
-                }
-                Axis::Z => {
-                    let (c0, c1) = (r0.column(0), r0.column(1));
-                    Matrix3::from_columns(&[
-                        c0 * c + c1 * s,
-                        c1 * c - c0 * s,
-                        r0.column(2).into_owned(),
-                    ])
-                }
-                Axis::Other(u) => r0 * axis_rotation(&u, s, c),
-            };
             Se3 {
-                rotation,
+                rotation: rotate_columns(&p.rotation, &joint.axis, s, c),
                 translation: p.translation,
             }
         }

@@ -563,8 +563,18 @@ fn build(robot: &urdf_rs::Robot, options: &LoadOptions) -> Result<Model, Error> 
             subtree_end[p.0] = subtree_end[p.0].max(subtree_end[i]);
         }
     }
+    let origin_rotation_identity = joints
+        .iter()
+        .map(|j| j.parent_from_joint.rotation == nalgebra::Matrix3::identity())
+        .collect();
+    let frame_is_joint = frames
+        .iter()
+        .map(|f| f.parent.is_some() && f.joint_from_frame == Se3::identity())
+        .collect();
     Ok(Model {
         name: robot.name.clone(),
+        origin_rotation_identity,
+        frame_is_joint,
         joints,
         bodies,
         base_inertia,

@@ -1,0 +1,72 @@
+//! Fixtures shared by the benches: the models (rv4f always; ur5 and panda from
+//! `../shared/reference/urdf` when present) and seeded states within joint limits.
+
+use std::path::{Path, PathBuf};
+
+use rac_kinematics::Model;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// One benchmark subject.
+pub struct Subject {
+    /// Short name used in bench ids.
+    pub name: &'static str,
+    /// URDF path.
+    pub urdf: PathBuf,
+    /// Tip link.
+    pub tip: &'static str,
+    /// The loaded model.
+    pub model: Model,
+    /// A joint configuration within limits.
+    pub q: Vec<f64>,
+    /// A joint velocity.
+    pub v: Vec<f64>,
+    /// A joint acceleration.
+    pub a: Vec<f64>,
+}
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_default()
+}
+
+/// The subjects available on this machine.
+pub fn subjects() -> Vec<Subject> {
+    let mut list = vec![("rv4f", root().join("models/rv4f.urdf"), "tcp")];
+    let shared = root().join("../shared/reference/urdf");
+    if shared.is_dir() {
+        list.push(("ur5", shared.join("ur5_robot.urdf"), "tool0"));
+        list.push(("panda", shared.join("panda.urdf"), "panda_hand_tcp"));
+    } else {
+        eprintln!("note: ../shared/reference/urdf absent; benchmarking rv4f only");
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    list.into_iter()
+        .filter_map(|(name, urdf, tip)| {
+            let model = Model::from_urdf_path(&urdf).ok()?;
+            let q = model
+                .joints()
+                .iter()
+                .map(|j| {
+                    let lo = j.limits.lower.max(-3.0);
+                    let hi = j.limits.upper.min(3.0);
+                    rng.random_range(lo..=hi)
+                })
+                .collect();
+            let n = model.nv();
+            let v = (0..n).map(|_| rng.random_range(-2.0..=2.0)).collect();
+            let a = (0..n).map(|_| rng.random_range(-2.0..=2.0)).collect();
+            Some(Subject {
+                name,
+                urdf,
+                tip,
+                model,
+                q,
+                v,
+                a,
+            })
+        })
+        .collect()
+}

@@ -80,3 +80,58 @@ fn dynamics_does_not_allocate() {
         assert_eq!(count, 0, "{file}: dynamics allocated {count} times");
     }
 }
+
+#[test]
+fn estimator_updates_do_not_allocate() {
+    use nalgebra::Vector6;
+    use rac_estimation::{
+        PaperEstimator, PaperEstimatorConfig, PhysicalEstimator, PhysicalEstimatorConfig,
+        PhysicalMode,
+    };
+    let model = Model::from_urdf_path(model_path("rv4f.urdf")).expect("rv4f");
+    let tcp = model.frame_id("tcp").expect("tcp");
+    let nominal = rac_dynamics::TaskSpaceModel {
+        lambda: nalgebra::Matrix6::identity() * 5.0,
+        mu: nalgebra::Matrix6::zeros(),
+        p: Vector6::zeros(),
+    };
+    let mut paper = PaperEstimator::new(&PaperEstimatorConfig::around(&nominal, 1e-3, 10.0, 50.0))
+        .expect("paper");
+    let base = PhysicalEstimatorConfig {
+        dt: 1e-3,
+        cutoff_hz: 20.0,
+        alpha: 0.4,
+        forgetting: 0.1,
+        gamma0: 10.0,
+        rho_max: 1e3,
+        excitation_window: 1.0,
+        mode: PhysicalMode::Payload {
+            frame: tcp,
+            mass_max: 4.0,
+            com_max: 0.2,
+        },
+    };
+    let mut payload = PhysicalEstimator::new(&model, &base).expect("payload");
+    let mut full = PhysicalEstimator::new(
+        &model,
+        &PhysicalEstimatorConfig {
+            mode: PhysicalMode::Full { spread: 0.5 },
+            ..base
+        },
+    )
+    .expect("full");
+    let q = [0.1, 0.2, 1.3, -0.2, 0.7, 0.1];
+    let tau = [1.0, 20.0, 5.0, 0.1, 0.5, 0.01];
+    let mut k = 0.0;
+    let n = allocations_in(|| {
+        for _ in 0..500 {
+            k += 1e-3;
+            let xd = Vector6::from_fn(|i, _| (k * (1.0 + i as f64)).sin());
+            std::hint::black_box(paper.update(&xd, &(xd * 3.0)));
+            let v = [k.sin(), k.cos(), 0.1, 0.2, -0.1, 0.3];
+            std::hint::black_box(payload.update(&q, &v, &tau).expect("payload"));
+            std::hint::black_box(full.update(&q, &v, &tau).expect("full"));
+        }
+    });
+    assert_eq!(n, 0, "estimators allocated {n} times");
+}

@@ -14,7 +14,7 @@ fn aba_impl(
     tau: &[f64],
     fext: Option<&[Force]>,
 ) -> Result<(), Error> {
-    world_axes_and_inertias(model, data);
+    world_axes_and_inertias(model, model.body_inertias(), data);
     let n = model.nv();
     for i in 0..n {
         let parent_v = match model.joints()[i].parent {

@@ -11,8 +11,13 @@ use crate::error::Error;
 use crate::inertia::{force_bar_matrix, force_cross_matrix, motion_cross_matrix};
 
 /// `M`, `C` and `g` in one sweep; placements computed.
-pub(crate) fn mass_coriolis_gravity_passes(model: &Model, data: &mut Data, v: &[f64]) {
-    world_axes_and_inertias(model, data);
+pub(crate) fn mass_coriolis_gravity_passes(
+    model: &Model,
+    bodies: &[rac_kinematics::Inertia],
+    data: &mut Data,
+    v: &[f64],
+) {
+    world_axes_and_inertias(model, bodies, data);
     let n = model.nv();
     for i in 0..n {
         let parent_v = match model.joints()[i].parent {
@@ -68,6 +73,6 @@ pub fn coriolis_matrix<'d>(
     forward_kinematics_unchecked(model, &mut data.kin, q);
     data.c.fill(0.0);
     data.m.fill(0.0);
-    mass_coriolis_gravity_passes(model, data, v);
+    mass_coriolis_gravity_passes(model, model.body_inertias(), data, v);
     Ok(&data.c)
 }

@@ -9,7 +9,11 @@ use crate::inertia::OriginInertia;
 
 /// World motion axes `Ψᵢ` and world body inertias about the origin, after placements.
 #[inline]
-pub(crate) fn world_axes_and_inertias(model: &Model, data: &mut Data) {
+pub(crate) fn world_axes_and_inertias(
+    model: &Model,
+    bodies: &[rac_kinematics::Inertia],
+    data: &mut Data,
+) {
     for (i, joint) in model.joints().iter().enumerate() {
         let x = data.kin.world_from_joint(i);
         let a = *data.kin.world_axis(i);
@@ -20,7 +24,7 @@ pub(crate) fn world_axes_and_inertias(model: &Model, data: &mut Data) {
                 Vector6::new(l.x, l.y, l.z, a.x, a.y, a.z)
             }
         };
-        data.ycrb[i] = OriginInertia::from_body(&model.body_inertias()[i], x);
+        data.ycrb[i] = OriginInertia::from_body(&bodies[i], x);
     }
 }
 
@@ -31,7 +35,7 @@ pub(crate) fn motion(v: &Vector6<f64>) -> Motion {
 
 /// Mass matrix and gravity from world composite inertias (placements computed).
 pub(crate) fn crba_passes(model: &Model, data: &mut Data) {
-    world_axes_and_inertias(model, data);
+    world_axes_and_inertias(model, model.body_inertias(), data);
     let a0 = Motion::new(-model.gravity(), Vector3::zeros());
     data.m.fill(0.0);
     for j in (0..model.nv()).rev() {

@@ -60,4 +60,4 @@ pub use regressor::{
 pub use rnea::{
     energy, gravity, nonlinear_effects, rnea, rnea_with_external_forces, world_force_in_joint_frame,
 };
-pub use task::{TaskSpace, TaskSpaceConfig, task_space};
+pub use task::{TaskSpace, TaskSpaceConfig, TaskSpaceModel, task_space, task_space_with_inertias};

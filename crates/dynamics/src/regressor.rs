@@ -90,7 +90,7 @@ pub fn joint_torque_regressor<'d>(
     check_vector("a", a, model.nv())?;
     forward_kinematics_unchecked(model, &mut data.kin, q);
     rnea_passes(model, data, v, a, None);
-    world_axes_and_inertias(model, data);
+    world_axes_and_inertias(model, model.body_inertias(), data);
     data.regressor.fill(0.0);
     for i in 0..model.nv() {
         let yb = body_regressor(&data.v[i], &data.a[i]);

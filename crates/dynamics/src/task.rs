@@ -38,6 +38,30 @@ impl Default for TaskSpaceConfig {
     }
 }
 
+/// Task-space model terms `(Λ, μ, p)`: what a controller needs of a model, whatever it came
+/// from (the exact model through [`task_space`], an estimated one through
+/// [`task_space_with_inertias`], or the paper's per-axis estimates).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TaskSpaceModel {
+    /// Task inertia `M̂` (the paper's `M(x)`).
+    pub lambda: Matrix6<f64>,
+    /// Task Coriolis matrix `Ĉ`.
+    pub mu: Matrix6<f64>,
+    /// Task gravity force `Ĝ`.
+    pub p: Vector6<f64>,
+}
+
+impl TaskSpaceModel {
+    /// All zeros (no model compensation).
+    pub fn zero() -> Self {
+        Self {
+            lambda: Matrix6::zeros(),
+            mu: Matrix6::zeros(),
+            p: Vector6::zeros(),
+        }
+    }
+}
+
 /// The task-space bundle of one frame at one state (all world-aligned, `[linear; angular]`).
 #[derive(Clone, Debug)]
 pub struct TaskSpace {
@@ -72,6 +96,15 @@ pub struct TaskSpace {
 }
 
 impl TaskSpace {
+    /// The model terms `(Λ, μ, p)`.
+    pub fn model(&self) -> TaskSpaceModel {
+        TaskSpaceModel {
+            lambda: self.lambda,
+            mu: self.mu,
+            p: self.p,
+        }
+    }
+
     pub(crate) fn new(n: usize) -> Self {
         Self {
             placement: Se3::identity(),
@@ -112,6 +145,29 @@ pub fn task_space<'d>(
     v: &[f64],
     cfg: &TaskSpaceConfig,
 ) -> Result<&'d TaskSpace, Error> {
+    task_space_with_inertias(model, model.body_inertias(), data, frame, q, v, cfg)
+}
+
+/// [`task_space`] with the body inertias replaced by `bodies` (one per joint, in joint
+/// frames: e.g. an estimated model), without building a new [`Model`]. Armature is the
+/// model's. `bodies` is not checked for physical consistency (project it first).
+pub fn task_space_with_inertias<'d>(
+    model: &Model,
+    bodies: &[rac_kinematics::Inertia],
+    data: &'d mut Data,
+    frame: FrameId,
+    q: &[f64],
+    v: &[f64],
+    cfg: &TaskSpaceConfig,
+) -> Result<&'d TaskSpace, Error> {
+    if bodies.len() != model.nv() {
+        return Err(rac_kinematics::Error::DimensionMismatch {
+            what: "bodies",
+            expected: model.nv(),
+            got: bodies.len(),
+        }
+        .into());
+    }
     check_vector("q", q, model.nq())?;
     check_vector("v", v, model.nv())?;
     let f = model
@@ -123,7 +179,7 @@ pub fn task_space<'d>(
     }
     forward_kinematics_unchecked(model, &mut data.kin, q);
     velocities_unchecked(model, &mut data.kin, v);
-    mass_coriolis_gravity_passes(model, data, v);
+    mass_coriolis_gravity_passes(model, bodies, data, v);
     let t = &mut data.task;
     t.placement = *data.kin.world_from_frame(frame);
     frame_jacobian_unchecked(model, &data.kin, frame, &mut t.jacobian);

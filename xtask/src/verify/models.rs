@@ -16,7 +16,12 @@ fn random_state(model: &Model, rng: &mut ChaCha8Rng) -> (Vec<f64>, Vec<f64>, Vec
     let q = model
         .joints()
         .iter()
-        .map(|j| rng.random_range(j.limits.lower.max(-3.14)..=j.limits.upper.min(3.14)))
+        .map(|j| {
+            rng.random_range(
+                j.limits.lower.max(-std::f64::consts::PI)
+                    ..=j.limits.upper.min(std::f64::consts::PI),
+            )
+        })
         .collect();
     let n = model.nv();
     (

@@ -1,0 +1,87 @@
+//! The persistent-excitation monitor of Eq. 26: the smallest eigenvalue of the windowed
+//! information matrix `W = ∫ γ γᵀ dt`.
+//!
+//! Eq. 26 integrates over a sliding window `[t, t + T]`. We use an exponentially weighted
+//! window of time constant `T` (`W ← e^{−dt/T} W + dt·γγᵀ`), which needs no sample history
+//! and weighs the past like a rectangular window of the same length on average. The smallest
+//! eigenvalue is tracked by one shifted power iteration per update, warm-started from the
+//! previous direction (allocation-free, O(p²)); [`ExcitationMonitor::exact_level`] computes
+//! it by an eigen-decomposition when an exact figure is wanted (it allocates: not for the
+//! control tick).
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::error::{Error, positive};
+
+/// Tracks `λ_min(∫γγᵀ)` over a window.
+#[derive(Clone, Debug)]
+pub struct ExcitationMonitor {
+    decay: f64,
+    dt: f64,
+    info: DMatrix<f64>,
+    x: DVector<f64>,
+    y: DVector<f64>,
+    level: f64,
+}
+
+impl ExcitationMonitor {
+    /// A monitor for `p` parameters, window time constant `window` (s), sample period `dt`.
+    pub fn new(p: usize, window: f64, dt: f64) -> Result<Self, Error> {
+        positive("window", window)?;
+        positive("dt", dt)?;
+        let x = DVector::from_element(p, 1.0 / (p.max(1) as f64).sqrt());
+        Ok(Self {
+            decay: (-dt / window).exp(),
+            dt,
+            info: DMatrix::zeros(p, p),
+            x,
+            y: DVector::zeros(p),
+            level: 0.0,
+        })
+    }
+
+    /// Adds one regressor (p × m) and refines the smallest-eigenvalue estimate.
+    pub fn update(&mut self, gamma_t: &DMatrix<f64>) {
+        if gamma_t.nrows() != self.info.nrows() || !gamma_t.iter().all(|v| v.is_finite()) {
+            return;
+        }
+        self.info *= self.decay;
+        for j in 0..gamma_t.ncols() {
+            let g = gamma_t.column(j);
+            self.info.ger(self.dt, &g, &g, 1.0);
+        }
+        // Power iteration on σ·1 − W (σ ≥ λ_max by Gershgorin) converges to W's smallest
+        // eigenvector.
+        let sigma = (0..self.info.nrows())
+            .map(|i| self.info.row(i).iter().map(|v| v.abs()).sum::<f64>())
+            .fold(0.0, f64::max);
+        self.info.mul_to(&self.x, &mut self.y);
+        // y ← σx − Wx
+        self.y.axpy(sigma, &self.x, -1.0);
+        let norm = self.y.norm();
+        if norm > 0.0 && norm.is_finite() {
+            self.x.copy_from(&self.y);
+            self.x /= norm;
+        }
+        self.info.mul_to(&self.x, &mut self.y);
+        self.level = self.x.dot(&self.y).max(0.0);
+    }
+
+    /// The tracked `λ_min(W)` (an upper bound converging to it).
+    pub fn level(&self) -> f64 {
+        self.level
+    }
+
+    /// `λ_min(W)` by a full eigen-decomposition (allocates).
+    pub fn exact_level(&self) -> f64 {
+        if self.info.is_empty() {
+            return 0.0;
+        }
+        self.info.clone().symmetric_eigenvalues().min()
+    }
+
+    /// The windowed information matrix.
+    pub fn information(&self) -> &DMatrix<f64> {
+        &self.info
+    }
+}

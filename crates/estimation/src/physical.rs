@@ -1,0 +1,359 @@
+//! The physically grounded estimator: `τ = Y(q, q̇, q̈) π` with rac-dynamics' regressor, on
+//! pre-filtered signals, for all inertial parameters or for an unknown payload's ten.
+//!
+//! Signals: `q`, `q̇` and `τ` each pass through the same [`PreFilter`]; `q̈` is the filtered
+//! derivative of `q̇`. The regressor is evaluated at the filtered state. (Filtering both sides
+//! of a regression that is nonlinear in `q, q̇` is exact only in the limit of slow motion
+//! compared with the filter; at 20 Hz on arm motions the error is small and it is the price of
+//! never differentiating noisy signals twice.)
+//!
+//! Physical consistency: the least-squares box keeps each mass within `[0, m_max]` and the
+//! other parameters within their boxes; the inertias handed to the controller
+//! ([`PhysicalEstimator::bodies`]) are additionally projected onto physical ones (mass ≥ 0,
+//! rotational inertia about the COM positive semi-definite and satisfying the triangle
+//! inequality).
+
+use nalgebra::{DMatrix, DVector, Matrix3, SymmetricEigen, Vector3};
+use rac_dynamics::{Data, inertial_parameters, joint_torque_regressor, rnea};
+use rac_kinematics::{FrameId, Inertia, Model};
+
+use crate::error::Error;
+use crate::excitation::ExcitationMonitor;
+use crate::filter::PreFilter;
+use crate::least_squares::{LeastSquares, LeastSquaresConfig, UpdateStatus};
+use crate::paper::EstimatorStatus;
+
+/// Which parameters are unknown.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PhysicalMode {
+    /// All 10·nv inertial parameters.
+    Full {
+        /// Each parameter may range over `nominal ± spread·(|nominal| + scale)` with `scale`
+        /// 0.1 kg, 0.01 kg·m, 0.001 kg·m² by kind; masses stay ≥ 0.
+        spread: f64,
+    },
+    /// Only a payload rigidly attached to `frame` (ten parameters in that frame's joint
+    /// frame); the rest of the model is the nominal one.
+    Payload {
+        /// The frame it is attached to.
+        frame: FrameId,
+        /// Largest payload mass (kg).
+        mass_max: f64,
+        /// Largest distance of its COM from the joint origin, per axis (m).
+        com_max: f64,
+    },
+}
+
+/// Settings of the [`PhysicalEstimator`].
+#[derive(Clone, Debug)]
+pub struct PhysicalEstimatorConfig {
+    /// Sample period (s).
+    pub dt: f64,
+    /// Pre-filter cut-off (Hz).
+    pub cutoff_hz: f64,
+    /// Normalisation α.
+    pub alpha: f64,
+    /// Forgetting rate (1/s).
+    pub forgetting: f64,
+    /// Initial covariance.
+    pub gamma0: f64,
+    /// Covariance bound ρ_m.
+    pub rho_max: f64,
+    /// Excitation window (s).
+    pub excitation_window: f64,
+    /// Which parameters.
+    pub mode: PhysicalMode,
+}
+
+/// Joint-space least squares on the inertial parameters.
+#[derive(Clone, Debug)]
+pub struct PhysicalEstimator {
+    nominal: Model,
+    data: Data,
+    q_filter: PreFilter,
+    v_filter: PreFilter,
+    tau_filter: PreFilter,
+    ls: LeastSquares,
+    monitor: ExcitationMonitor,
+    gamma_t: DMatrix<f64>,
+    target: Vec<f64>,
+    q_f: Vec<f64>,
+    v_f: Vec<f64>,
+    a_f: Vec<f64>,
+    bodies: Vec<Inertia>,
+    payload_joint: Option<usize>,
+    frame_placement: rac_kinematics::Se3,
+}
+
+/// Projects ten parameters onto a physical rigid body.
+pub fn physical_inertia(p: &[f64]) -> Inertia {
+    let mass = p[0].max(0.0);
+    if mass < 1e-9 {
+        return Inertia::zero();
+    }
+    let com = Vector3::new(p[1], p[2], p[3]) / mass;
+    let io = Matrix3::new(p[4], p[5], p[7], p[5], p[6], p[8], p[7], p[8], p[9]);
+    let ic = io - (Matrix3::identity() * com.norm_squared() - com * com.transpose()) * mass;
+    let eig = SymmetricEigen::new(ic);
+    let mut d = eig.eigenvalues.map(|x| x.max(0.0));
+    for k in 0..3 {
+        let others = d[(k + 1) % 3] + d[(k + 2) % 3];
+        if d[k] > others {
+            d[k] = others;
+        }
+    }
+    let v = eig.eigenvectors;
+    Inertia::new(mass, com, v * Matrix3::from_diagonal(&d) * v.transpose())
+}
+
+impl PhysicalEstimator {
+    /// Builds the estimator for `nominal` (cloned; all buffers allocated here).
+    pub fn new(nominal: &Model, cfg: &PhysicalEstimatorConfig) -> Result<Self, Error> {
+        let n = nominal.nv();
+        let (p, lower, upper, initial, payload_joint, frame_placement) = match cfg.mode {
+            PhysicalMode::Full { spread } => {
+                let pi = inertial_parameters(nominal);
+                let scale = [0.1, 0.01, 0.01, 0.01, 1e-3, 1e-3, 1e-3, 1e-3, 1e-3, 1e-3];
+                let half: Vec<f64> = pi
+                    .iter()
+                    .enumerate()
+                    .map(|(i, x)| spread * (x.abs() + scale[i % 10]))
+                    .collect();
+                let lower = pi
+                    .iter()
+                    .zip(&half)
+                    .enumerate()
+                    .map(|(i, (x, h))| if i % 10 == 0 { (x - h).max(0.0) } else { x - h })
+                    .collect();
+                let upper = pi.iter().zip(&half).map(|(x, h)| x + h).collect();
+                (
+                    10 * n,
+                    lower,
+                    upper,
+                    pi.iter().copied().collect(),
+                    None,
+                    rac_kinematics::Se3::identity(),
+                )
+            }
+            PhysicalMode::Payload {
+                frame,
+                mass_max,
+                com_max,
+            } => {
+                let f = nominal
+                    .frames()
+                    .get(frame.0)
+                    .ok_or_else(|| rac_kinematics::Error::UnknownFrame(format!("#{}", frame.0)))
+                    .map_err(rac_dynamics::Error::from)?;
+                let j = f
+                    .parent
+                    .ok_or_else(|| rac_dynamics::Error::FrameOnBase(f.name.clone()))?;
+                // Bounds in the joint frame: mass, first moment m·c within m_max·com_max,
+                // rotational inertia about the origin of a body of that size.
+                let h = mass_max * com_max;
+                let i_max = mass_max * 3.0 * com_max * com_max + 0.05 * mass_max;
+                let lower = vec![0.0, -h, -h, -h, 0.0, -i_max, 0.0, -i_max, -i_max, 0.0];
+                let upper = vec![mass_max, h, h, h, i_max, i_max, i_max, i_max, i_max, i_max];
+                (
+                    10,
+                    lower,
+                    upper,
+                    vec![0.0; 10],
+                    Some(j.0),
+                    f.joint_from_frame,
+                )
+            }
+        };
+        let ls = LeastSquares::new(LeastSquaresConfig {
+            dt: cfg.dt,
+            alpha: cfg.alpha,
+            forgetting: cfg.forgetting,
+            gamma0: cfg.gamma0,
+            rho_max: cfg.rho_max,
+            reset_below: None,
+            lower,
+            upper,
+            initial,
+        })?;
+        Ok(Self {
+            nominal: nominal.clone(),
+            data: Data::new(nominal),
+            q_filter: PreFilter::new(n, cfg.cutoff_hz, cfg.dt)?,
+            v_filter: PreFilter::new(n, cfg.cutoff_hz, cfg.dt)?,
+            tau_filter: PreFilter::new(n, cfg.cutoff_hz, cfg.dt)?,
+            ls,
+            monitor: ExcitationMonitor::new(p, cfg.excitation_window, cfg.dt)?,
+            gamma_t: DMatrix::zeros(p, n),
+            target: vec![0.0; n],
+            q_f: vec![0.0; n],
+            v_f: vec![0.0; n],
+            a_f: vec![0.0; n],
+            bodies: nominal.body_inertias().to_vec(),
+            payload_joint,
+            frame_placement,
+        })
+    }
+
+    /// One update from measured `q`, `q̇` and joint torques `τ` (length nv each).
+    pub fn update(&mut self, q: &[f64], v: &[f64], tau: &[f64]) -> Result<EstimatorStatus, Error> {
+        let n = self.nominal.nv();
+        for (what, x) in [("q", q), ("v", v), ("tau", tau)] {
+            if x.len() != n {
+                return Err(Error::Dimension {
+                    what,
+                    expected: n,
+                    got: x.len(),
+                });
+            }
+        }
+        if !q.iter().chain(v).chain(tau).all(|x| x.is_finite()) {
+            let mut s = EstimatorStatus {
+                excitation: self.monitor.level(),
+                ..Default::default()
+            };
+            s.update.rejected = true;
+            return Ok(s);
+        }
+        self.q_filter.update(q);
+        self.v_filter.update(v);
+        self.tau_filter.update(tau);
+        self.q_f.copy_from_slice(self.q_filter.value());
+        self.v_f.copy_from_slice(self.v_filter.value());
+        self.a_f.copy_from_slice(self.v_filter.derivative());
+        let tau_f = self.tau_filter.value();
+        let y = joint_torque_regressor(
+            &self.nominal,
+            &mut self.data,
+            &self.q_f,
+            &self.v_f,
+            &self.a_f,
+        )?;
+        match self.payload_joint {
+            None => {
+                for r in 0..n {
+                    for c in 0..10 * n {
+                        self.gamma_t[(c, r)] = y[(r, c)];
+                    }
+                    self.target[r] = tau_f[r] - self.nominal.joints()[r].armature * self.a_f[r];
+                }
+            }
+            Some(j) => {
+                for r in 0..n {
+                    for c in 0..10 {
+                        self.gamma_t[(c, r)] = y[(r, 10 * j + c)];
+                    }
+                }
+                let tau_nom = rnea(
+                    &self.nominal,
+                    &mut self.data,
+                    &self.q_f,
+                    &self.v_f,
+                    &self.a_f,
+                )?;
+                for r in 0..n {
+                    self.target[r] = tau_f[r] - tau_nom[r];
+                }
+            }
+        }
+        self.monitor.update(&self.gamma_t);
+        let update = self.ls.update(&self.gamma_t, &self.target)?;
+        self.refresh_bodies();
+        Ok(EstimatorStatus {
+            update,
+            excitation: self.monitor.level(),
+        })
+    }
+
+    fn refresh_bodies(&mut self) {
+        let th = self.ls.estimate();
+        let mut p = [0.0; 10];
+        match self.payload_joint {
+            None => {
+                for (i, b) in self.bodies.iter_mut().enumerate() {
+                    p.copy_from_slice(&th.as_slice()[10 * i..10 * i + 10]);
+                    *b = physical_inertia(&p);
+                }
+            }
+            Some(j) => {
+                p.copy_from_slice(th.as_slice());
+                self.bodies[j] = self.nominal.body_inertias()[j].add(&physical_inertia(&p));
+            }
+        }
+    }
+
+    /// The estimated bodies (projected onto physical ones), for
+    /// `rac_dynamics::task_space_with_inertias`.
+    pub fn bodies(&self) -> &[Inertia] {
+        &self.bodies
+    }
+
+    /// The payload estimate expressed in its frame (payload mode), or `None`.
+    pub fn payload(&self) -> Option<Inertia> {
+        self.payload_joint?;
+        let mut p = [0.0; 10];
+        p.copy_from_slice(self.ls.estimate().as_slice());
+        Some(physical_inertia(&p).transformed(&self.frame_placement.inverse()))
+    }
+
+    /// The raw parameter estimates.
+    pub fn parameters(&self) -> &DVector<f64> {
+        self.ls.estimate()
+    }
+
+    /// Predicted joint torques `Y π̂ (+ armature q̈)` at the last filtered state (length nv).
+    pub fn predicted_torque(&self, out: &mut DVector<f64>) {
+        let n = self.nominal.nv();
+        let th = self.ls.estimate();
+        for r in 0..n {
+            let mut s = 0.0;
+            for c in 0..self.gamma_t.nrows() {
+                s += self.gamma_t[(c, r)] * th[c];
+            }
+            out[r] = s + self.target_offset(r);
+        }
+    }
+
+    fn target_offset(&self, r: usize) -> f64 {
+        // τ_f − target = the part of τ not explained by the estimated parameters.
+        self.tau_filter.value()[r] - self.target[r]
+    }
+
+    /// The filtered torque the last update regressed on (length nv).
+    pub fn filtered_torque(&self) -> &[f64] {
+        self.tau_filter.value()
+    }
+
+    /// The underlying least-squares estimator.
+    pub fn least_squares(&self) -> &LeastSquares {
+        &self.ls
+    }
+
+    /// The status of the last update is in its return value; this is the excitation monitor.
+    pub fn excitation(&self) -> &ExcitationMonitor {
+        &self.monitor
+    }
+
+    /// An update status for a sample the caller chose to skip.
+    pub fn skipped() -> UpdateStatus {
+        UpdateStatus {
+            rejected: true,
+            ..Default::default()
+        }
+    }
+}
+
+/// Eq. 33 as DESIGN.md corrects it: `RAE = Σ|τ_est − τ*| / Σ|τ* − mean(τ*)|`, `None` when
+/// the measured signal is constant (or the lengths differ or are zero).
+pub fn relative_absolute_error(estimated: &[f64], measured: &[f64]) -> Option<f64> {
+    if estimated.len() != measured.len() || measured.is_empty() {
+        return None;
+    }
+    let mean = measured.iter().sum::<f64>() / measured.len() as f64;
+    let den: f64 = measured.iter().map(|m| (m - mean).abs()).sum();
+    let num: f64 = estimated
+        .iter()
+        .zip(measured)
+        .map(|(e, m)| (e - m).abs())
+        .sum();
+    (den > 0.0 && den.is_finite()).then(|| num / den)
+}

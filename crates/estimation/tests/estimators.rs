@@ -1,0 +1,339 @@
+//! Convergence, boundedness and robustness of the estimators on synthetic data with known
+//! parameters.
+
+use nalgebra::{DMatrix, Vector3, Vector6};
+use rac_dynamics::{Data, TaskSpaceModel, rnea};
+use rac_estimation::{
+    LeastSquares, LeastSquaresConfig, PaperEstimator, PaperEstimatorConfig, PhysicalEstimator,
+    PhysicalEstimatorConfig, PhysicalMode, PreFilter, relative_absolute_error,
+};
+use rac_kinematics::{Inertia, Model};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+
+fn config(p: usize, forgetting: f64) -> LeastSquaresConfig {
+    LeastSquaresConfig {
+        dt: 1e-3,
+        alpha: 0.4,
+        forgetting,
+        gamma0: 100.0,
+        rho_max: 1e4,
+        reset_below: None,
+        lower: vec![-100.0; p],
+        upper: vec![100.0; p],
+        initial: vec![0.0; p],
+    }
+}
+
+/// Three parameters, two outputs, regressors of incommensurate sines (persistently exciting).
+fn regressor(t: f64, g: &mut DMatrix<f64>) {
+    g[(0, 0)] = (3.0 * t).sin();
+    g[(1, 0)] = (5.3 * t).cos();
+    g[(2, 0)] = 1.0;
+    g[(0, 1)] = (1.7 * t).cos();
+    g[(1, 1)] = 0.5;
+    g[(2, 1)] = (7.1 * t).sin();
+}
+
+const THETA: [f64; 3] = [2.5, -1.2, 0.7];
+
+fn outputs(g: &DMatrix<f64>) -> [f64; 2] {
+    let th = nalgebra::DVector::from_column_slice(&THETA);
+    let y = g.tr_mul(&th);
+    [y[0], y[1]]
+}
+
+#[test]
+fn converges_to_the_truth_with_persistent_excitation() {
+    // The normalisation (α = 0.4) caps the adaptation rate at about 1/α per second whatever
+    // Γ₀, so convergence takes seconds: with Γ₀ = 1e6, 20 s of 1 kHz samples reach 1e-5.
+    let mut cfg = config(3, 0.0);
+    cfg.gamma0 = 1e6;
+    cfg.rho_max = 1e7;
+    let mut ls = LeastSquares::new(cfg).expect("ls");
+    let mut g = DMatrix::zeros(3, 2);
+    for k in 0..20000 {
+        regressor(k as f64 * 1e-3, &mut g);
+        ls.update(&g, &outputs(&g)).expect("update");
+    }
+    for (e, t) in ls.estimate().iter().zip(THETA) {
+        assert!((e - t).abs() < 1e-5, "estimate {e} vs {t}");
+    }
+}
+
+#[test]
+fn noise_gives_a_bounded_bias() {
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let noise = Normal::new(0.0, 0.05).expect("normal");
+    let mut ls = LeastSquares::new(config(3, 0.05)).expect("ls");
+    let mut g = DMatrix::zeros(3, 2);
+    for k in 0..20000 {
+        regressor(k as f64 * 1e-3, &mut g);
+        let y = outputs(&g);
+        ls.update(
+            &g,
+            &[y[0] + noise.sample(&mut rng), y[1] + noise.sample(&mut rng)],
+        )
+        .expect("update");
+    }
+    // σ = 0.05 output noise, forgetting window ~20 s of 1 kHz samples: the estimate's
+    // standard deviation is about σ/√(20000/2) ≈ 5e-4; 0.01 is > 10 σ.
+    for (e, t) in ls.estimate().iter().zip(THETA) {
+        assert!((e - t).abs() < 0.01, "estimate {e} vs {t}");
+    }
+}
+
+#[test]
+fn without_excitation_everything_stays_bounded() {
+    let mut cfg = config(3, 1.0);
+    cfg.rho_max = 500.0;
+    let mut ls = LeastSquares::new(cfg).expect("ls");
+    let mut g = DMatrix::zeros(3, 2);
+    g[(2, 0)] = 1.0; // only the offset is seen; the others are not excited
+    let mut frozen = 0;
+    for _ in 0..100_000 {
+        let s = ls.update(&g, &[0.7, 0.0]).expect("update");
+        frozen += usize::from(s.frozen);
+        assert!(
+            s.gamma_bound <= 500.0 * (1.0 + 1e-12),
+            "covariance above rho_max: {}",
+            s.gamma_bound
+        );
+    }
+    assert!(frozen > 0, "forgetting never frozen");
+    let eig = ls.covariance().clone().symmetric_eigenvalues();
+    assert!(eig.max() <= 500.0 && eig.min() >= 0.0);
+    assert!(
+        ls.estimate()
+            .iter()
+            .all(|x| x.is_finite() && x.abs() <= 100.0)
+    );
+    // While the growth is frozen the excited direction converges like 1/t (no forgetting).
+    assert!(
+        (ls.estimate()[2] - 0.7).abs() < 1e-4,
+        "the excited parameter converges: {}",
+        ls.estimate()[2]
+    );
+}
+
+#[test]
+fn bounds_hold_against_adversarial_data_and_nan_is_rejected() {
+    let mut cfg = config(3, 0.5);
+    cfg.lower = vec![-1.0, 0.0, -2.0];
+    cfg.upper = vec![1.0, 0.5, 2.0];
+    let mut ls = LeastSquares::new(cfg).expect("ls");
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let wild = Normal::new(0.0, 1e3).expect("normal");
+    let mut g = DMatrix::zeros(3, 2);
+    let mut projected = 0;
+    for _ in 0..5000 {
+        for v in g.iter_mut() {
+            *v = wild.sample(&mut rng);
+        }
+        let s = ls
+            .update(&g, &[wild.sample(&mut rng) * 1e3, wild.sample(&mut rng)])
+            .expect("update");
+        projected += s.projected;
+        let th = ls.estimate();
+        assert!(
+            th[0].abs() <= 1.0 && (0.0..=0.5).contains(&th[1]) && th[2].abs() <= 2.0,
+            "bounds violated: {th}"
+        );
+    }
+    assert!(projected > 0);
+    let before = (ls.estimate().clone(), ls.covariance().clone());
+    g[(1, 1)] = f64::NAN;
+    let s = ls.update(&g, &[1.0, 2.0]).expect("update");
+    assert!(s.rejected);
+    let s = ls
+        .update(&DMatrix::zeros(3, 2), &[f64::INFINITY, 0.0])
+        .expect("update");
+    assert!(s.rejected);
+    assert_eq!(ls.estimate(), &before.0);
+    assert_eq!(ls.covariance(), &before.1);
+    // Wrong sizes are errors, not panics.
+    assert!(ls.update(&DMatrix::zeros(2, 2), &[0.0, 0.0]).is_err());
+    assert!(ls.update(&DMatrix::zeros(3, 2), &[0.0]).is_err());
+}
+
+#[test]
+fn covariance_reset_when_information_collapses() {
+    let mut cfg = config(3, 0.0);
+    cfg.reset_below = Some(0.05);
+    let mut ls = LeastSquares::new(cfg).expect("ls");
+    let mut g = DMatrix::zeros(3, 2);
+    let mut resets = 0;
+    for k in 0..100_000 {
+        regressor(k as f64 * 1e-3, &mut g);
+        resets += usize::from(ls.update(&g, &outputs(&g)).expect("update").reset);
+    }
+    assert!(resets > 0, "no reset without forgetting");
+    for (e, t) in ls.estimate().iter().zip(THETA) {
+        assert!(
+            (e - t).abs() < 1e-3,
+            "resets must not lose the estimate: {e} vs {t}"
+        );
+    }
+}
+
+#[test]
+fn invalid_configurations_are_errors() {
+    let mut c = config(3, 0.0);
+    c.gamma0 = 1e9;
+    assert!(LeastSquares::new(c).is_err(), "gamma0 above rho_max");
+    let mut c = config(3, 0.0);
+    c.lower[1] = 200.0;
+    assert!(LeastSquares::new(c).is_err(), "lower above upper");
+    let mut c = config(3, 0.0);
+    c.upper.pop();
+    assert!(LeastSquares::new(c).is_err(), "wrong bound length");
+}
+
+#[test]
+fn paper_estimator_identifies_a_per_axis_model() {
+    // F_k = M_k ẍ_k + C_k ẋ_k + G_k with ẋ_k a sum of sines: each axis is a 3-parameter
+    // regression through the pre-filter.
+    let dt = 1e-3;
+    let m = Vector6::new(3.0, 4.0, 5.0, 0.2, 0.3, 0.1);
+    let c = Vector6::new(1.0, 0.5, 2.0, 0.05, 0.02, 0.01);
+    let g = Vector6::new(0.0, 0.0, 40.0, 1.0, -2.0, 0.0);
+    let nominal = TaskSpaceModel {
+        lambda: nalgebra::Matrix6::from_diagonal(&(m * 1.5)),
+        mu: nalgebra::Matrix6::zeros(),
+        p: g * 0.8,
+    };
+    let mut cfg = PaperEstimatorConfig::around(&nominal, dt, 10.0, 50.0);
+    // α = 0.1: with 18 parameters and 6 outputs, Table 1's α = 0.4 normalises the gain so
+    // strongly that convergence takes minutes (7 % error in M after 20 s); this test is about
+    // the estimator's structure and filtering.
+    cfg.alpha = 0.1;
+    cfg.forgetting = 0.0;
+    cfg.gamma0 = 1e3;
+    cfg.rho_max = 1e6;
+    let mut est = PaperEstimator::new(&cfg).expect("estimator");
+    let mut last = Default::default();
+    for k in 0..20000 {
+        let t = k as f64 * dt;
+        let xd = Vector6::from_fn(|i, _| {
+            0.3 * ((1.3 + i as f64) * t).sin() + 0.1 * ((3.7 + 0.5 * i as f64) * t).cos()
+        });
+        let xdd = Vector6::from_fn(|i, _| {
+            0.3 * (1.3 + i as f64) * ((1.3 + i as f64) * t).cos()
+                - 0.1 * (3.7 + 0.5 * i as f64) * ((3.7 + 0.5 * i as f64) * t).sin()
+        });
+        let f = m.component_mul(&xdd) + c.component_mul(&xd) + g;
+        last = est.update(&xd, &f);
+    }
+    let model = est.model();
+    for k in 0..6 {
+        // Sampled-signal filtering introduces O(T²) mismatch between filtered ẍ and ẋ.
+        assert!(
+            (model.lambda[(k, k)] - m[k]).abs() < 1e-3 * m[k].max(1.0),
+            "M_{k}: {}",
+            model.lambda[(k, k)]
+        );
+        assert!(
+            (model.mu[(k, k)] - c[k]).abs() < 1e-2,
+            "C_{k}: {}",
+            model.mu[(k, k)]
+        );
+        assert!(
+            (model.p[k] - g[k]).abs() < 1e-2 * g[k].abs().max(1.0),
+            "G_{k}: {}",
+            model.p[k]
+        );
+    }
+    assert!(last.excitation > 0.0, "excitation reported");
+    let mut bad = Vector6::zeros();
+    bad[2] = f64::NAN;
+    assert!(est.update(&bad, &Vector6::zeros()).update.rejected);
+}
+
+#[test]
+fn physical_estimator_identifies_a_payload_on_the_rv4f() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/rv4f.urdf");
+    let nominal = Model::from_urdf_path(root).expect("rv4f");
+    let tcp = nominal.frame_id("tcp").expect("tcp");
+    let payload = Inertia::new(
+        2.3,
+        Vector3::new(0.01, -0.02, 0.05),
+        nalgebra::Matrix3::from_diagonal(&Vector3::new(0.004, 0.005, 0.003)),
+    );
+    let truth = nominal
+        .clone()
+        .with_payload(tcp, &payload)
+        .expect("payload");
+    let dt = 1e-3;
+    let cfg = PhysicalEstimatorConfig {
+        dt,
+        cutoff_hz: 20.0,
+        alpha: 0.4,
+        forgetting: 0.0,
+        gamma0: 1e4,
+        rho_max: 1e5,
+        excitation_window: 1.0,
+        mode: PhysicalMode::Payload {
+            frame: tcp,
+            mass_max: 4.0,
+            com_max: 0.2,
+        },
+    };
+    let mut est = PhysicalEstimator::new(&nominal, &cfg).expect("estimator");
+    let mut d = Data::new(&truth);
+    // A finite Fourier series per joint, within the RV-4F's ranges.
+    let centre = [0.0, 0.3, 1.4, 0.0, 0.8, 0.0];
+    let w = [0.9, 1.3, 1.1, 1.7, 1.9, 2.3];
+    for k in 0..30000 {
+        let t = k as f64 * dt;
+        let q: Vec<f64> = (0..6)
+            .map(|i| centre[i] + 0.4 * (w[i] * t).sin() + 0.2 * (2.1 * w[i] * t).cos())
+            .collect();
+        let v: Vec<f64> = (0..6)
+            .map(|i| 0.4 * w[i] * (w[i] * t).cos() - 0.42 * w[i] * (2.1 * w[i] * t).sin())
+            .collect();
+        let a: Vec<f64> = (0..6)
+            .map(|i| {
+                -0.4 * w[i] * w[i] * (w[i] * t).sin() - 0.882 * w[i] * w[i] * (2.1 * w[i] * t).cos()
+            })
+            .collect();
+        let tau = rnea(&truth, &mut d, &q, &v, &a).expect("rnea").clone();
+        est.update(&q, &v, tau.as_slice()).expect("update");
+    }
+    let p = est.payload().expect("payload mode");
+    // The filter's half-sample alignment leaves a small model error; 1 % in mass and 3 mm in
+    // COM after 20 s are the asserted bounds.
+    assert!((p.mass - 2.3).abs() < 0.023, "payload mass {}", p.mass);
+    assert!(
+        (p.com - payload.com).norm() < 3e-3,
+        "payload COM {:?}",
+        p.com
+    );
+}
+
+#[test]
+fn relative_absolute_error_by_hand() {
+    // measured mean 2: Σ|τ − mean| = 1 + 0 + 1 = 2; Σ|est − τ| = 0.5 + 0 + 0.5 = 1.
+    assert_eq!(
+        relative_absolute_error(&[1.5, 2.0, 2.5], &[1.0, 2.0, 3.0]),
+        Some(0.5)
+    );
+    assert_eq!(
+        relative_absolute_error(&[1.0, 2.0], &[3.0, 3.0]),
+        None,
+        "constant measurement"
+    );
+    assert_eq!(relative_absolute_error(&[1.0], &[1.0, 2.0]), None);
+}
+
+#[test]
+fn prefilter_is_the_same_for_all_signals() {
+    let mut a = PreFilter::new(3, 20.0, 1e-3).expect("f");
+    let mut b = PreFilter::new(3, 20.0, 1e-3).expect("f");
+    for k in 0..100 {
+        let x = [k as f64, -(k as f64), 0.5];
+        a.update(&x);
+        b.update(&x);
+    }
+    assert_eq!(a.value(), b.value());
+}

@@ -135,3 +135,45 @@ fn estimator_updates_do_not_allocate() {
     });
     assert_eq!(n, 0, "estimators allocated {n} times");
 }
+
+#[test]
+fn a_control_tick_with_estimation_does_not_allocate() {
+    use nalgebra::Vector6;
+    use rac_control::{
+        ControllerConfig, Law, ModelSource, RobustGains, TaskController, TaskReference,
+    };
+    use rac_estimation::{PaperEstimator, PaperEstimatorConfig};
+    let model = Model::from_urdf_path(model_path("rv4f.urdf")).expect("rv4f");
+    let tcp = model.frame_id("tcp").expect("tcp");
+    let cfg = ControllerConfig {
+        law: Law::RobustAdaptive(RobustGains::paper()),
+        task: TaskSpaceConfig::default(),
+        torque_limits: true,
+    };
+    let mut ctl = TaskController::new(&model, tcp, cfg).expect("controller");
+    let q = [0.0, 0.3, 1.5, 0.0, 0.9, 0.0];
+    let mut kin = Data::new(&model);
+    forward_kinematics(&model, &mut kin, &q).expect("fk");
+    let reference = TaskReference::hold(*kin.world_from_frame(tcp));
+    let nominal = rac_dynamics::TaskSpaceModel {
+        lambda: nalgebra::Matrix6::identity() * 5.0,
+        mu: nalgebra::Matrix6::zeros(),
+        p: Vector6::zeros(),
+    };
+    let mut est = PaperEstimator::new(&PaperEstimatorConfig::around(&nominal, 1e-3, 10.0, 50.0))
+        .expect("estimator");
+    let v = [0.1, -0.1, 0.2, 0.0, 0.3, -0.2];
+    let n = allocations_in(|| {
+        for _ in 0..500 {
+            let m = est.model();
+            ctl.step(&q, &v, &reference, ModelSource::Task(&m))
+                .expect("step");
+            let d = ctl.diagnostics();
+            let (xdot, f) = (d.e_dot, d.force);
+            std::hint::black_box(est.update(&xdot, &f));
+            ctl.step(&q, &v, &reference, ModelSource::Nominal)
+                .expect("step");
+        }
+    });
+    assert_eq!(n, 0, "a control tick allocated {n} times");
+}

@@ -1,0 +1,109 @@
+//! One full control tick on the RV-4F (FK, Jacobian, task-space bundle, the robust adaptive
+//! law) and the estimator updates that go with it.
+
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use nalgebra::Vector6;
+use rac_benches::subjects;
+use rac_control::{ControllerConfig, Law, ModelSource, RobustGains, TaskController, TaskReference};
+use rac_dynamics::{TaskSpaceConfig, TaskSpaceModel};
+use rac_estimation::{
+    PaperEstimator, PaperEstimatorConfig, PhysicalEstimator, PhysicalEstimatorConfig, PhysicalMode,
+};
+use rac_kinematics::{Data, forward_kinematics};
+
+fn control(c: &mut Criterion) {
+    let Some(s) = subjects().into_iter().find(|s| s.name == "rv4f") else {
+        return;
+    };
+    let model = &s.model;
+    let tcp = model.frame_id("tcp").expect("tcp");
+    let q = [0.0, 0.3, 1.5, 0.0, 0.9, 0.0];
+    let v = [0.1, -0.1, 0.2, 0.0, 0.3, -0.2];
+    let mut kin = Data::new(model);
+    forward_kinematics(model, &mut kin, &q).expect("fk");
+    let mut target = *kin.world_from_frame(tcp);
+    target.translation.x += 0.01;
+    let reference = TaskReference::hold(target);
+    let cfg = ControllerConfig {
+        law: Law::RobustAdaptive(RobustGains::paper()),
+        task: TaskSpaceConfig::default(),
+        torque_limits: true,
+    };
+    let mut ctl = TaskController::new(model, tcp, cfg).expect("controller");
+    let nominal = TaskSpaceModel {
+        lambda: nalgebra::Matrix6::identity() * 5.0,
+        mu: nalgebra::Matrix6::zeros(),
+        p: Vector6::zeros(),
+    };
+    let mut paper = PaperEstimator::new(&PaperEstimatorConfig::around(&nominal, 1e-3, 10.0, 50.0))
+        .expect("paper");
+    let mut g = c.benchmark_group("rv4f/control_tick");
+    g.bench_function("law_only_nominal", |b| {
+        b.iter(|| {
+            ctl.step(black_box(&q), &v, &reference, ModelSource::Nominal)
+                .expect("step");
+        })
+    });
+    g.bench_function("law_plus_paper_estimator", |b| {
+        b.iter(|| {
+            let m = paper.model();
+            ctl.step(black_box(&q), &v, &reference, ModelSource::Task(&m))
+                .expect("step");
+            let d = ctl.diagnostics();
+            black_box(paper.update(&d.e_dot, &d.force));
+        })
+    });
+    let pcfg = PhysicalEstimatorConfig {
+        dt: 1e-3,
+        cutoff_hz: 20.0,
+        alpha: 0.4,
+        forgetting: 0.1,
+        gamma0: 10.0,
+        rho_max: 1e3,
+        excitation_window: 1.0,
+        mode: PhysicalMode::Payload {
+            frame: tcp,
+            mass_max: 4.0,
+            com_max: 0.2,
+        },
+    };
+    let mut payload = PhysicalEstimator::new(model, &pcfg).expect("payload");
+    let tau = [1.0, 20.0, 5.0, 0.1, 0.5, 0.01];
+    g.bench_function("law_plus_payload_estimator", |b| {
+        b.iter(|| {
+            ctl.step(
+                black_box(&q),
+                &v,
+                &reference,
+                ModelSource::Inertias(payload.bodies()),
+            )
+            .expect("step");
+            black_box(payload.update(&q, &v, &tau).expect("update"));
+        })
+    });
+    g.finish();
+    let mut g = c.benchmark_group("rv4f/estimator_update");
+    g.bench_function("paper_18", |b| {
+        b.iter(|| black_box(paper.update(&Vector6::from_element(0.1), &Vector6::from_element(1.0))))
+    });
+    g.bench_function("payload_10", |b| {
+        b.iter(|| black_box(payload.update(black_box(&q), &v, &tau).expect("update")))
+    });
+    let mut full = PhysicalEstimator::new(
+        model,
+        &PhysicalEstimatorConfig {
+            mode: PhysicalMode::Full { spread: 0.5 },
+            ..pcfg
+        },
+    )
+    .expect("full");
+    g.bench_function("full_60", |b| {
+        b.iter(|| black_box(full.update(black_box(&q), &v, &tau).expect("update")))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, control);
+criterion_main!(benches);

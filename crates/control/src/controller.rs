@@ -1,0 +1,406 @@
+//! The task-space controllers: the paper's robust adaptive law (Eqs. 8–11, 14, 28), task-space
+//! PD with the same feedback, and computed torque with a nominal model; plus actuator limits,
+//! singularity handling and the safe output on bad measurements.
+
+use nalgebra::{DVector, Matrix6, Vector6};
+use rac_dynamics::{
+    Data, TaskSpaceConfig, TaskSpaceModel, gravity, task_space, task_space_with_inertias,
+};
+use rac_kinematics::{FrameId, Inertia, Model};
+
+use crate::gains::{FeedbackGain, RobustGains};
+use crate::pose::{TaskReference, pose_error};
+
+/// Errors of the controllers.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// A measurement or reference is NaN or infinite. The controller's output then holds the
+    /// safe torque (gravity hold when `q` is finite, else zero).
+    #[error("non-finite {what}: the output is the safe torque ({fallback})")]
+    NonFinite {
+        /// Which input.
+        what: &'static str,
+        /// `gravity hold` or `zero`.
+        fallback: &'static str,
+    },
+    /// A vector has the wrong length.
+    #[error("`{what}` has length {got}, expected {expected}")]
+    Dimension {
+        /// The argument.
+        what: &'static str,
+        /// Expected.
+        expected: usize,
+        /// Given.
+        got: usize,
+    },
+    /// A dynamics error (unknown frame, frame on the base…).
+    #[error(transparent)]
+    Dynamics(#[from] rac_dynamics::Error),
+    /// A configuration value is invalid.
+    #[error("configuration: {0}")]
+    Config(String),
+}
+
+/// Where `M̂, Ĉ, Ĝ` come from at a tick.
+#[derive(Clone, Copy, Debug)]
+pub enum ModelSource<'a> {
+    /// The controller's own (nominal) model.
+    Nominal,
+    /// An estimated model given by its body inertias (e.g. the physical estimator's).
+    Inertias(&'a [Inertia]),
+    /// Task-space terms given directly (e.g. the paper's per-axis estimates).
+    Task(&'a TaskSpaceModel),
+}
+
+/// The control law.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Law {
+    /// `F = M̂ ẍ_eq + Ĉ ẋ_eq + Ĝ + K s + β(Δ+η) sat(s/Φ)` (the paper).
+    RobustAdaptive(RobustGains),
+    /// `F = K s` (+ `Ĝ` when `gravity_compensation`), with the same `K`, `Λ_g` as given.
+    TaskPd {
+        /// The gains (only `lambda_g` and `k` are used).
+        gains: RobustGains,
+        /// Add the model's task gravity force.
+        gravity_compensation: bool,
+    },
+    /// `F = M̂ (ẍ_d + K_v ė + K_p e) + Ĉ ẋ + Ĝ`.
+    ComputedTorque {
+        /// Position gains (1/s²).
+        kp: Vector6<f64>,
+        /// Velocity gains (1/s).
+        kv: Vector6<f64>,
+    },
+}
+
+/// Settings of a [`TaskController`].
+#[derive(Clone, Debug)]
+pub struct ControllerConfig {
+    /// The law and its gains.
+    pub law: Law,
+    /// Singularity handling of the task-space transformation.
+    pub task: TaskSpaceConfig,
+    /// Clamp each joint torque to the model's effort limit.
+    pub torque_limits: bool,
+}
+
+/// What one tick computed, besides the torque.
+#[derive(Clone, Debug, Default)]
+pub struct Diagnostics {
+    /// Pose error `e`.
+    pub e: Vector6<f64>,
+    /// `ė = ẋ_d − ẋ`.
+    pub e_dot: Vector6<f64>,
+    /// Sliding variable `s = ė + Λ_g e`.
+    pub s: Vector6<f64>,
+    /// `V = ½ sᵀ M̂ s` (Eq. 6, with the model the law used).
+    pub lyapunov: f64,
+    /// Task force `F`.
+    pub force: Vector6<f64>,
+    /// The robust term `F_s2`.
+    pub robust_force: Vector6<f64>,
+    /// Axes whose robust term is saturated (`|s_k/Φ_k| ≥ 1`), as a bit mask.
+    pub robust_saturated: u8,
+    /// Joints whose torque was clamped to the effort limit, as a bit mask (first 32).
+    pub torque_saturated: u32,
+    /// Smallest singular value of `J` (see `TaskSpaceConfig`).
+    pub sigma_min: f64,
+    /// Whether the damped inverse was used.
+    pub damped: bool,
+}
+
+/// A task-space controller for one tip frame, with its workspace allocated once.
+#[derive(Clone, Debug)]
+pub struct TaskController {
+    model: Model,
+    data: Data,
+    tip: FrameId,
+    cfg: ControllerConfig,
+    tau: DVector<f64>,
+    diag: Diagnostics,
+}
+
+fn check_len(what: &'static str, x: &[f64], n: usize) -> Result<(), Error> {
+    if x.len() == n {
+        Ok(())
+    } else {
+        Err(Error::Dimension {
+            what,
+            expected: n,
+            got: x.len(),
+        })
+    }
+}
+
+impl TaskController {
+    /// A controller of frame `tip` of `model` (its nominal model, cloned).
+    pub fn new(model: &Model, tip: FrameId, cfg: ControllerConfig) -> Result<Self, Error> {
+        if model.nv() != 6 {
+            return Err(Error::Config(format!(
+                "the task-space law needs a 6-dof arm, this one has {}",
+                model.nv()
+            )));
+        }
+        let frame = model
+            .frames()
+            .get(tip.0)
+            .ok_or_else(|| Error::Config(format!("no frame #{}", tip.0)))?;
+        if frame.parent.is_none() {
+            return Err(rac_dynamics::Error::FrameOnBase(frame.name.clone()).into());
+        }
+        if let Law::RobustAdaptive(g) | Law::TaskPd { gains: g, .. } = &cfg.law {
+            g.validate()?;
+        }
+        Ok(Self {
+            model: model.clone(),
+            data: Data::new(model),
+            tip,
+            cfg,
+            tau: DVector::zeros(6),
+            diag: Diagnostics::default(),
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &ControllerConfig {
+        &self.cfg
+    }
+
+    /// The last torque (the safe torque after an error).
+    pub fn torque(&self) -> &DVector<f64> {
+        &self.tau
+    }
+
+    /// The last diagnostics.
+    pub fn diagnostics(&self) -> &Diagnostics {
+        &self.diag
+    }
+
+    /// The controller's model.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    fn safe_output(&mut self, q: &[f64], what: &'static str) -> Error {
+        let fallback = if q.iter().all(|x| x.is_finite()) {
+            match gravity(&self.model, &mut self.data, q) {
+                Ok(g) => {
+                    self.tau.copy_from(g);
+                    "gravity hold"
+                }
+                Err(_) => {
+                    self.tau.fill(0.0);
+                    "zero"
+                }
+            }
+        } else {
+            self.tau.fill(0.0);
+            "zero"
+        };
+        tracing::warn!(what, fallback, "controller input not finite");
+        Error::NonFinite { what, fallback }
+    }
+
+    /// One control tick from measured `q`, `q̇` (length 6) and the reference. Returns the
+    /// joint torque (also in [`TaskController::torque`]).
+    pub fn step(
+        &mut self,
+        q: &[f64],
+        v: &[f64],
+        reference: &TaskReference,
+        source: ModelSource<'_>,
+    ) -> Result<&DVector<f64>, Error> {
+        check_len("q", q, 6)?;
+        check_len("v", v, 6)?;
+        if !q.iter().all(|x| x.is_finite()) {
+            return Err(self.safe_output(q, "q"));
+        }
+        if !v.iter().all(|x| x.is_finite()) {
+            return Err(self.safe_output(q, "v"));
+        }
+        if !reference.is_finite() {
+            return Err(self.safe_output(q, "reference"));
+        }
+        let t = match source {
+            ModelSource::Inertias(b) => task_space_with_inertias(
+                &self.model,
+                b,
+                &mut self.data,
+                self.tip,
+                q,
+                v,
+                &self.cfg.task,
+            )?,
+            _ => task_space(&self.model, &mut self.data, self.tip, q, v, &self.cfg.task)?,
+        };
+        let m = match source {
+            ModelSource::Task(tm) => *tm,
+            _ => t.model(),
+        };
+        let e = pose_error(&reference.pose, &t.placement);
+        let xdot = t.velocity;
+        let e_dot = reference.twist - xdot;
+        let (force, s, robust, robust_sat) = match &self.cfg.law {
+            Law::RobustAdaptive(g) => {
+                let s = e_dot + g.lambda_g.component_mul(&e);
+                let xd_eq = reference.twist + g.lambda_g.component_mul(&e);
+                let xdd_eq = reference.accel + g.lambda_g.component_mul(&e_dot);
+                let k = feedback(&g.k, &t.lambda);
+                let mut robust = Vector6::zeros();
+                let mut sat_mask = 0u8;
+                for i in 0..6 {
+                    let r = s[i] / g.phi[i];
+                    if r.abs() >= 1.0 {
+                        sat_mask |= 1 << i;
+                    }
+                    robust[i] = g.beta * (g.delta[i] + g.eta) * crate::sat(r);
+                }
+                let f = m.lambda * xdd_eq + m.mu * xd_eq + m.p + k * s + robust;
+                (f, s, robust, sat_mask)
+            }
+            Law::TaskPd {
+                gains,
+                gravity_compensation,
+            } => {
+                let s = e_dot + gains.lambda_g.component_mul(&e);
+                let k = feedback(&gains.k, &t.lambda);
+                let mut f = k * s;
+                if *gravity_compensation {
+                    f += m.p;
+                }
+                (f, s, Vector6::zeros(), 0)
+            }
+            Law::ComputedTorque { kp, kv } => {
+                let acc = reference.accel + kv.component_mul(&e_dot) + kp.component_mul(&e);
+                let f = m.lambda * acc + m.mu * xdot + m.p;
+                (f, e_dot, Vector6::zeros(), 0)
+            }
+        };
+        let (sigma, damped) = (t.sigma_min, t.damped);
+        let lyapunov = 0.5 * s.dot(&(m.lambda * s));
+        t.jacobian.tr_mul_to(&force, &mut self.tau);
+        let mut torque_sat = 0u32;
+        if self.cfg.torque_limits {
+            for (i, j) in self.model.joints().iter().enumerate() {
+                let lim = j.limits.effort;
+                if self.tau[i].abs() > lim {
+                    self.tau[i] = self.tau[i].clamp(-lim, lim);
+                    if i < 32 {
+                        torque_sat |= 1 << i;
+                    }
+                }
+            }
+        }
+        self.diag = Diagnostics {
+            e,
+            e_dot,
+            s,
+            lyapunov,
+            force,
+            robust_force: robust,
+            robust_saturated: robust_sat,
+            torque_saturated: torque_sat,
+            sigma_min: sigma,
+            damped,
+        };
+        if !self.tau.iter().all(|x| x.is_finite()) {
+            return Err(self.safe_output(q, "computed torque"));
+        }
+        Ok(&self.tau)
+    }
+}
+
+/// `K` as a matrix: diagonal, or `ω·Λ` (inertia-shaped).
+fn feedback(k: &FeedbackGain, lambda: &Matrix6<f64>) -> Matrix6<f64> {
+    match k {
+        FeedbackGain::Diagonal(d) => Matrix6::from_diagonal(d),
+        FeedbackGain::InertiaShaped { omega } => lambda * *omega,
+    }
+}
+
+/// Joint-space PD `τ = K_p (q_d − q) + K_d (q̇_d − q̇)` (+ `g(q)`), with the same actuator
+/// limits and safe output as [`TaskController`].
+#[derive(Clone, Debug)]
+pub struct JointPd {
+    model: Model,
+    data: Data,
+    kp: Vec<f64>,
+    kd: Vec<f64>,
+    gravity_compensation: bool,
+    tau: DVector<f64>,
+}
+
+impl JointPd {
+    /// A joint PD with gains `kp`, `kd` (length nv, ≥ 0).
+    pub fn new(
+        model: &Model,
+        kp: &[f64],
+        kd: &[f64],
+        gravity_compensation: bool,
+    ) -> Result<Self, Error> {
+        check_len("kp", kp, model.nv())?;
+        check_len("kd", kd, model.nv())?;
+        if kp.iter().chain(kd).any(|x| !(x.is_finite() && *x >= 0.0)) {
+            return Err(Error::Config(
+                "joint PD gains must be finite and >= 0".into(),
+            ));
+        }
+        Ok(Self {
+            model: model.clone(),
+            data: Data::new(model),
+            kp: kp.to_vec(),
+            kd: kd.to_vec(),
+            gravity_compensation,
+            tau: DVector::zeros(model.nv()),
+        })
+    }
+
+    /// One tick.
+    pub fn step(
+        &mut self,
+        q: &[f64],
+        v: &[f64],
+        q_d: &[f64],
+        v_d: &[f64],
+    ) -> Result<&DVector<f64>, Error> {
+        let n = self.model.nv();
+        for (what, x) in [("q", q), ("v", v), ("q_d", q_d), ("v_d", v_d)] {
+            check_len(what, x, n)?;
+        }
+        if !q
+            .iter()
+            .chain(v)
+            .chain(q_d)
+            .chain(v_d)
+            .all(|x| x.is_finite())
+        {
+            self.tau.fill(0.0);
+            if q.iter().all(|x| x.is_finite())
+                && let Ok(g) = gravity(&self.model, &mut self.data, q)
+            {
+                self.tau.copy_from(g);
+                return Err(Error::NonFinite {
+                    what: "joint PD input",
+                    fallback: "gravity hold",
+                });
+            }
+            return Err(Error::NonFinite {
+                what: "joint PD input",
+                fallback: "zero",
+            });
+        }
+        if self.gravity_compensation {
+            let g = gravity(&self.model, &mut self.data, q)?;
+            self.tau.copy_from(g);
+        } else {
+            self.tau.fill(0.0);
+        }
+        for i in 0..n {
+            self.tau[i] += self.kp[i] * (q_d[i] - q[i]) + self.kd[i] * (v_d[i] - v[i]);
+            let lim = self.model.joints()[i].limits.effort;
+            self.tau[i] = self.tau[i].clamp(-lim, lim);
+        }
+        Ok(&self.tau)
+    }
+}

@@ -66,8 +66,14 @@ for name, parent, child, xyz, axis, lo, hi, vel, eff, damp, fric in joints:
             f'    <limit lower="{f(lo * deg)}" upper="{f(hi * deg)}" velocity="{f(vel * deg)}" effort="{f(eff)}"/>',
             f'    <dynamics damping="{f(damp)}" friction="{f(fric)}"/>',
             '  </joint>']
-# Tool frames: the flange face is link `flange`'s origin; `tcp` is a 60 mm gripper tip.
-out += ['  <link name="tcp"/>',
+# Tool frames: the flange face is link `flange`'s origin; `tcp` is a 60 mm gripper tip whose
+# body (massless here: its mass is part of the payload budget) collides as a cylinder.
+out += ['  <link name="tcp">',
+        '    <collision>',
+        '      <origin xyz="0 0 -0.03" rpy="0 0 0"/>',
+        '      <geometry><cylinder radius="0.03" length="0.06"/></geometry>',
+        '    </collision>',
+        '  </link>',
         '  <joint name="tcp_joint" type="fixed">',
         '    <parent link="flange"/>',
         '    <child link="tcp"/>',

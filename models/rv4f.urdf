@@ -126,7 +126,12 @@
     <limit lower="-6.28319" upper="6.28319" velocity="12.5664" effort="19"/>
     <dynamics damping="0.3" friction="0.8"/>
   </joint>
-  <link name="tcp"/>
+  <link name="tcp">
+    <collision>
+      <origin xyz="0 0 -0.03" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.03" length="0.06"/></geometry>
+    </collision>
+  </link>
   <joint name="tcp_joint" type="fixed">
     <parent link="flange"/>
     <child link="tcp"/>

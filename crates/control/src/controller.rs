@@ -182,6 +182,11 @@ impl TaskController {
         &self.model
     }
 
+    /// The task-space bundle of the last tick (its `J`, `J⁻¹`, `ẋ`, placement…).
+    pub fn task_space(&self) -> &rac_dynamics::TaskSpace {
+        self.data.task_space()
+    }
+
     fn safe_output(&mut self, q: &[f64], what: &'static str) -> Error {
         let fallback = if q.iter().all(|x| x.is_finite()) {
             match gravity(&self.model, &mut self.data, q) {

@@ -1,0 +1,244 @@
+//! Contacts between the controlled robot and a second robot (or obstacle), computed by parry
+//! on the links' collision shapes and turned into forces by a penalty model.
+//!
+//! Shapes: the URDF `<collision>` boxes, cylinders, spheres and capsules of each link; a link
+//! without one (or with a mesh) gets a capsule from its joint origin to its child joint's
+//! origin with the given radius. Penalty law per touching pair: with depth `δ = −dist` along
+//! the normal `n` (from the controlled robot's shape toward the other) and approach speed
+//! `δ̇ = (v_A − v_B)·n` at the contact point, `f = max(0, k δ + c δ̇)`; the controlled robot
+//! receives `−f n` at the contact point and the other robot (position-controlled, kinematic)
+//! is not affected. parry speaks glam: poses are converted at this boundary only.
+
+use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use parry3d_f64::shape::{Ball, Capsule, Cuboid, Cylinder, SharedShape};
+use rac_dynamics::world_force_in_joint_frame;
+use rac_kinematics::{Force, FrameId, JointId, Model, Se3, Shape};
+
+/// One collision shape of a link.
+#[derive(Clone)]
+pub struct LinkShape {
+    /// The link frame.
+    pub frame: FrameId,
+    /// The shape's placement in the frame (parry conventions folded in).
+    pub frame_from_shape: Se3,
+    /// The parry shape.
+    pub shape: SharedShape,
+    /// Radius of a sphere about the shape origin that contains it (broad phase).
+    pub bound: f64,
+}
+
+impl std::fmt::Debug for LinkShape {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LinkShape")
+            .field("frame", &self.frame)
+            .field("bound", &self.bound)
+            .finish()
+    }
+}
+
+/// The collision geometry of one robot.
+#[derive(Clone, Debug, Default)]
+pub struct CollisionBody {
+    /// Every shape.
+    pub shapes: Vec<LinkShape>,
+}
+
+fn to_pose(x: &Se3) -> parry3d_f64::math::Pose {
+    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(x.rotation));
+    Isometry3::from_parts(Translation3::from(x.translation), q).into()
+}
+
+fn to_vec(v: parry3d_f64::math::Vector) -> Vector3<f64> {
+    Vector3::new(v.x, v.y, v.z)
+}
+
+impl CollisionBody {
+    /// Shapes from the model's URDF collisions, with capsules of `radius` for links that have
+    /// none (or only meshes).
+    pub fn from_model(model: &Model, radius: f64) -> Self {
+        let mut shapes = Vec::new();
+        let mut has = vec![false; model.frames().len()];
+        // parry's cylinders are along y; URDF's along z: rotate +90° about x.
+        let y_to_z = Se3::new(
+            *Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2).matrix(),
+            Vector3::zeros(),
+        );
+        for c in model.collisions() {
+            let (shape, bound, fix) = match &c.shape {
+                Shape::Box { size } => (
+                    SharedShape::new(Cuboid::new(glamx::DVec3::new(
+                        size.x / 2.0,
+                        size.y / 2.0,
+                        size.z / 2.0,
+                    ))),
+                    size.norm() / 2.0,
+                    Se3::identity(),
+                ),
+                Shape::Cylinder { radius, length } => (
+                    SharedShape::new(Cylinder::new(length / 2.0, *radius)),
+                    (radius * radius + length * length / 4.0).sqrt(),
+                    y_to_z,
+                ),
+                Shape::Capsule { radius, length } => (
+                    SharedShape::new(Capsule::new_y(length / 2.0, *radius)),
+                    radius + length / 2.0,
+                    y_to_z,
+                ),
+                Shape::Sphere { radius } => (
+                    SharedShape::new(Ball::new(*radius)),
+                    *radius,
+                    Se3::identity(),
+                ),
+                Shape::Mesh { .. } => continue,
+            };
+            has[c.frame.0] = true;
+            shapes.push(LinkShape {
+                frame: c.frame,
+                frame_from_shape: c.frame_from_shape.compose(&fix),
+                shape,
+                bound,
+            });
+        }
+        // Capsules between a joint's origin and its first child joint's origin.
+        for (k, f) in model.frames().iter().enumerate() {
+            let Some(j) = f.parent else { continue };
+            if has[k] || f.joint_from_frame != Se3::identity() {
+                continue;
+            }
+            let child = model.joints().iter().find(|c| c.parent == Some(j));
+            let end = child.map_or(Vector3::new(0.0, 0.0, 0.05), |c| {
+                c.parent_from_joint.translation
+            });
+            let len = end.norm();
+            if len < 1e-6 {
+                continue;
+            }
+            let axis = end / len;
+            let rot = Rotation3::rotation_between(&Vector3::y(), &axis)
+                .unwrap_or_else(Rotation3::identity);
+            shapes.push(LinkShape {
+                frame: FrameId(k),
+                frame_from_shape: Se3::new(*rot.matrix(), end / 2.0),
+                shape: SharedShape::new(Capsule::new_y(len / 2.0, radius)),
+                bound: len / 2.0 + radius,
+            });
+        }
+        Self { shapes }
+    }
+}
+
+/// Penalty parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactConfig {
+    /// Normal stiffness (N/m); default 2e4.
+    pub stiffness: f64,
+    /// Normal damping (N·s/m); default 200.
+    pub damping: f64,
+}
+
+impl Default for ContactConfig {
+    fn default() -> Self {
+        Self {
+            stiffness: 2e4,
+            damping: 200.0,
+        }
+    }
+}
+
+/// What the contacts did at one evaluation.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ContactReport {
+    /// Sum of the normal force magnitudes (N).
+    pub force: f64,
+    /// Largest penetration depth (m).
+    pub depth: f64,
+    /// Number of touching pairs.
+    pub pairs: usize,
+}
+
+/// The kinematic state of the other robot: its world frame placements and point velocities.
+pub struct OtherRobot<'a> {
+    /// Its model.
+    pub model: &'a Model,
+    /// Its kinematics (placements and velocities in its base frame).
+    pub kin: &'a rac_kinematics::Data,
+    /// World placement of its base.
+    pub world_from_base: &'a Se3,
+    /// Its shapes.
+    pub body: &'a CollisionBody,
+}
+
+fn point_velocity(
+    model: &Model,
+    kin: &rac_kinematics::Data,
+    frame: FrameId,
+    p: &Vector3<f64>,
+) -> Vector3<f64> {
+    match model.frame(frame).parent {
+        Some(j) => {
+            let j: JointId = j;
+            kin.joint_origin_velocity(j.0)
+                + kin
+                    .body_angular_velocity(j.0)
+                    .cross(&(p - kin.world_from_joint(j.0).translation))
+        }
+        None => Vector3::zeros(),
+    }
+}
+
+/// Contact forces on the controlled robot `model` (kinematics with velocity in `kin`, world
+/// = its base) from `other`, added to `out` (one spatial force per joint, joint frames).
+pub fn contact_forces(
+    model: &Model,
+    kin: &rac_kinematics::Data,
+    body: &CollisionBody,
+    other: &OtherRobot<'_>,
+    cfg: &ContactConfig,
+    out: &mut [Force],
+) -> ContactReport {
+    let mut report = ContactReport::default();
+    let r_base = &other.world_from_base.rotation;
+    for sa in &body.shapes {
+        let Some(ja) = model.frame(sa.frame).parent else {
+            continue;
+        };
+        let xa = kin.world_from_frame(sa.frame).compose(&sa.frame_from_shape);
+        for sb in &other.body.shapes {
+            let xb = other.world_from_base.compose(
+                &other
+                    .kin
+                    .world_from_frame(sb.frame)
+                    .compose(&sb.frame_from_shape),
+            );
+            if (xa.translation - xb.translation).norm() > sa.bound + sb.bound {
+                continue;
+            }
+            let Ok(Some(c)) = parry3d_f64::query::contact(
+                &to_pose(&xa),
+                sa.shape.as_ref(),
+                &to_pose(&xb),
+                sb.shape.as_ref(),
+                0.0,
+            ) else {
+                continue;
+            };
+            if c.dist >= 0.0 {
+                continue;
+            }
+            let depth = -c.dist;
+            let n = to_vec(c.normal1);
+            let p = (to_vec(c.point1) + to_vec(c.point2)) * 0.5;
+            let va = point_velocity(model, kin, sa.frame, &p);
+            let p_b_local = other.world_from_base.inverse().transform_point(&p);
+            let vb = r_base * point_velocity(other.model, other.kin, sb.frame, &p_b_local);
+            let f = (cfg.stiffness * depth + cfg.damping * (va - vb).dot(&n)).max(0.0);
+            if f > 0.0 {
+                out[ja.0] += world_force_in_joint_frame(kin, ja.0, &(-n * f), &p);
+            }
+            report.force += f;
+            report.depth = report.depth.max(depth);
+            report.pairs += 1;
+        }
+    }
+    report
+}

@@ -68,6 +68,8 @@ fn control(c: &mut Criterion) {
             mass_max: 4.0,
             com_max: 0.2,
         },
+        friction: true,
+        velocity_filter_hz: Some(100.0),
     };
     let mut payload = PhysicalEstimator::new(model, &pcfg).expect("payload");
     let tau = [1.0, 20.0, 5.0, 0.1, 0.5, 0.01];

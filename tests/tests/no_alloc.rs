@@ -110,6 +110,8 @@ fn estimator_updates_do_not_allocate() {
             mass_max: 4.0,
             com_max: 0.2,
         },
+        friction: true,
+        velocity_filter_hz: Some(100.0),
     };
     let mut payload = PhysicalEstimator::new(&model, &base).expect("payload");
     let mut full = PhysicalEstimator::new(

@@ -29,7 +29,8 @@ pub enum PhysicalMode {
     /// All 10·nv inertial parameters.
     Full {
         /// Each parameter may range over `nominal ± spread·(|nominal| + scale)` with `scale`
-        /// 0.1 kg, 0.01 kg·m, 0.001 kg·m² by kind; masses stay ≥ 0.
+        /// 4 kg, 0.4 kg·m, 0.05 kg·m² by kind (room for a 4 kg payload 10 cm off any body);
+        /// masses stay ≥ 0.
         spread: f64,
     },
     /// Only a payload rigidly attached to `frame` (ten parameters in that frame's joint
@@ -63,6 +64,15 @@ pub struct PhysicalEstimatorConfig {
     pub excitation_window: f64,
     /// Which parameters.
     pub mode: PhysicalMode,
+    /// Also estimate joint friction: per joint a viscous `b_i ∈ [0, 50]` N·m·s/rad and a
+    /// Coulomb `F_i ∈ [0, 30]` N·m with regressor columns `q̇_i` and `tanh(q̇_i / 0.02)`
+    /// (the plant's smooth Coulomb law). Without them, friction is read as payload.
+    pub friction: bool,
+    /// Cut-off (Hz) of a first-order low-pass the velocity measurement has already been
+    /// through (a drive's velocity estimate from encoder differences, e.g. rac-sim's 100 Hz).
+    /// `q` and `τ` then pass through the same low-pass before the pre-filter, so that every
+    /// signal of the regression carries the same delay. `None`: velocities are unfiltered.
+    pub velocity_filter_hz: Option<f64>,
 }
 
 /// Joint-space least squares on the inertial parameters.
@@ -83,15 +93,21 @@ pub struct PhysicalEstimator {
     bodies: Vec<Inertia>,
     payload_joint: Option<usize>,
     frame_placement: rac_kinematics::Se3,
+    n_inertial: usize,
+    com_limit: f64,
+    /// Delay-matching filters for q and τ (see `velocity_filter_hz`).
+    lag: Option<(PreFilter, PreFilter)>,
 }
 
-/// Projects ten parameters onto a physical rigid body.
-pub fn physical_inertia(p: &[f64]) -> Inertia {
+/// Projects ten parameters onto a physical rigid body whose COM lies within `com_limit` of
+/// the origin per axis. (A small mass with a non-zero first moment would otherwise put the
+/// COM arbitrarily far away and, through the parallel-axis term, create a huge inertia.)
+pub fn physical_inertia(p: &[f64], com_limit: f64) -> Inertia {
     let mass = p[0].max(0.0);
-    if mass < 1e-9 {
+    if mass < 1e-6 {
         return Inertia::zero();
     }
-    let com = Vector3::new(p[1], p[2], p[3]) / mass;
+    let com = (Vector3::new(p[1], p[2], p[3]) / mass).map(|c| c.clamp(-com_limit, com_limit));
     let io = Matrix3::new(p[4], p[5], p[7], p[5], p[6], p[8], p[7], p[8], p[9]);
     let ic = io - (Matrix3::identity() * com.norm_squared() - com * com.transpose()) * mass;
     let eig = SymmetricEigen::new(ic);
@@ -113,7 +129,7 @@ impl PhysicalEstimator {
         let (p, lower, upper, initial, payload_joint, frame_placement) = match cfg.mode {
             PhysicalMode::Full { spread } => {
                 let pi = inertial_parameters(nominal);
-                let scale = [0.1, 0.01, 0.01, 0.01, 1e-3, 1e-3, 1e-3, 1e-3, 1e-3, 1e-3];
+                let scale = [4.0, 0.4, 0.4, 0.4, 0.05, 0.05, 0.05, 0.05, 0.05, 0.05];
                 let half: Vec<f64> = pi
                     .iter()
                     .enumerate()
@@ -151,7 +167,9 @@ impl PhysicalEstimator {
                 // Bounds in the joint frame: mass, first moment m·c within m_max·com_max,
                 // rotational inertia about the origin of a body of that size.
                 let h = mass_max * com_max;
-                let i_max = mass_max * 3.0 * com_max * com_max + 0.05 * mass_max;
+                // About the joint origin: the COM term m·|c|² plus a compact body's own
+                // inertia (radius of gyration ≤ 0.1 m).
+                let i_max = mass_max * (2.0 * com_max * com_max + 0.01);
                 let lower = vec![0.0, -h, -h, -h, 0.0, -i_max, 0.0, -i_max, -i_max, 0.0];
                 let upper = vec![mass_max, h, h, h, i_max, i_max, i_max, i_max, i_max, i_max];
                 (
@@ -164,6 +182,18 @@ impl PhysicalEstimator {
                 )
             }
         };
+        let (mut lower, mut upper, mut initial): (Vec<f64>, Vec<f64>, Vec<f64>) =
+            (lower, upper, initial);
+        let n_inertial = p;
+        let p = if cfg.friction {
+            lower.extend(std::iter::repeat_n(0.0, 2 * n));
+            upper.extend(std::iter::repeat_n(50.0, n));
+            upper.extend(std::iter::repeat_n(30.0, n));
+            initial.extend(std::iter::repeat_n(0.0, 2 * n));
+            p + 2 * n
+        } else {
+            p
+        };
         let ls = LeastSquares::new(LeastSquaresConfig {
             dt: cfg.dt,
             alpha: cfg.alpha,
@@ -175,7 +205,21 @@ impl PhysicalEstimator {
             upper,
             initial,
         })?;
+        let com_limit = match cfg.mode {
+            PhysicalMode::Payload { com_max, .. } => com_max,
+            PhysicalMode::Full { .. } => 1.0,
+        };
+        let lag = match cfg.velocity_filter_hz {
+            Some(hz) => Some((
+                PreFilter::new(n, hz, cfg.dt)?,
+                PreFilter::new(n, hz, cfg.dt)?,
+            )),
+            None => None,
+        };
         Ok(Self {
+            lag,
+            n_inertial,
+            com_limit,
             nominal: nominal.clone(),
             data: Data::new(nominal),
             q_filter: PreFilter::new(n, cfg.cutoff_hz, cfg.dt)?,
@@ -214,9 +258,21 @@ impl PhysicalEstimator {
             s.update.rejected = true;
             return Ok(s);
         }
-        self.q_filter.update(q);
+        match &mut self.lag {
+            Some((lq, lt)) => {
+                // The sensor's velocity is a backward difference (half a sample late) through
+                // a first-order low-pass: delay q and τ alike.
+                lq.update(q);
+                lt.update(tau);
+                self.q_filter.update(lq.value());
+                self.tau_filter.update(lt.value());
+            }
+            None => {
+                self.q_filter.update(q);
+                self.tau_filter.update(tau);
+            }
+        }
         self.v_filter.update(v);
-        self.tau_filter.update(tau);
         self.q_f.copy_from_slice(self.q_filter.value());
         self.v_f.copy_from_slice(self.v_filter.value());
         self.a_f.copy_from_slice(self.v_filter.derivative());
@@ -255,6 +311,13 @@ impl PhysicalEstimator {
                 }
             }
         }
+        if self.gamma_t.nrows() > self.n_inertial {
+            let k0 = self.n_inertial;
+            for r in 0..n {
+                self.gamma_t[(k0 + r, r)] = self.v_f[r];
+                self.gamma_t[(k0 + n + r, r)] = (self.v_f[r] / 0.02).tanh();
+            }
+        }
         self.monitor.update(&self.gamma_t);
         let update = self.ls.update(&self.gamma_t, &self.target)?;
         self.refresh_bodies();
@@ -271,12 +334,13 @@ impl PhysicalEstimator {
             None => {
                 for (i, b) in self.bodies.iter_mut().enumerate() {
                     p.copy_from_slice(&th.as_slice()[10 * i..10 * i + 10]);
-                    *b = physical_inertia(&p);
+                    *b = physical_inertia(&p, self.com_limit);
                 }
             }
             Some(j) => {
-                p.copy_from_slice(th.as_slice());
-                self.bodies[j] = self.nominal.body_inertias()[j].add(&physical_inertia(&p));
+                p.copy_from_slice(&th.as_slice()[..10]);
+                self.bodies[j] =
+                    self.nominal.body_inertias()[j].add(&physical_inertia(&p, self.com_limit));
             }
         }
     }
@@ -291,8 +355,8 @@ impl PhysicalEstimator {
     pub fn payload(&self) -> Option<Inertia> {
         self.payload_joint?;
         let mut p = [0.0; 10];
-        p.copy_from_slice(self.ls.estimate().as_slice());
-        Some(physical_inertia(&p).transformed(&self.frame_placement.inverse()))
+        p.copy_from_slice(&self.ls.estimate().as_slice()[..10]);
+        Some(physical_inertia(&p, self.com_limit).transformed(&self.frame_placement.inverse()))
     }
 
     /// The raw parameter estimates.

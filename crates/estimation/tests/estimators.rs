@@ -278,6 +278,8 @@ fn physical_estimator_identifies_a_payload_on_the_rv4f() {
             mass_max: 4.0,
             com_max: 0.2,
         },
+        friction: false,
+        velocity_filter_hz: None,
     };
     let mut est = PhysicalEstimator::new(&nominal, &cfg).expect("estimator");
     let mut d = Data::new(&truth);
@@ -336,4 +338,18 @@ fn prefilter_is_the_same_for_all_signals() {
         b.update(&x);
     }
     assert_eq!(a.value(), b.value());
+}
+
+#[test]
+fn a_tiny_mass_with_a_first_moment_does_not_become_a_huge_inertia() {
+    // m = 1e-5 kg with h = 0.01 kg·m would put the COM 1 km away.
+    let p = [1e-5, 0.01, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    let i = rac_estimation::physical_inertia(&p, 0.15);
+    assert!(i.com.norm() <= 0.15 * 3f64.sqrt() + 1e-12);
+    assert!(i.rot_inertia_at_origin().norm() < 1e-5, "{:?}", i);
+    let zero = rac_estimation::physical_inertia(
+        &[1e-9, 1.0, 1.0, 1.0, 1.0, 0.0, 1.0, 0.0, 0.0, 1.0],
+        0.15,
+    );
+    assert_eq!(zero.mass, 0.0);
 }

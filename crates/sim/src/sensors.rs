@@ -1,8 +1,9 @@
 //! What the controller sees: quantised encoders, a velocity estimate from them, noisy joint
 //! torques and a noisy load cell — all seeded.
 //!
-//! Encoder: `q_m = res · round(q / res)`, `res = 2π / counts` (default 2¹⁸ counts per joint
-//! revolution, coarser than the RV-4F's absolute encoders behind their reducers).
+//! Encoder: `q_m = res · round(q / res)`, `res = 2π / counts` (default 2²² counts per joint
+//! revolution: the RV-4F has 22-bit absolute motor encoders behind reducers of about 1:80,
+//! so this is still some 80 times coarser than the real arm).
 //! Velocity: the backward difference of `q_m` over the control period, low-passed at
 //! `velocity_cutoff_hz` (first order, exact ZOH pole). Torque: `τ + N(0, σ_τ²)`. Load cell:
 //! the contact wrench at the tool `+ N(0, σ_F²)` per component.
@@ -27,7 +28,7 @@ pub struct SensorConfig {
 impl Default for SensorConfig {
     fn default() -> Self {
         Self {
-            counts_per_rev: 262_144.0,
+            counts_per_rev: 4_194_304.0,
             velocity_cutoff_hz: 100.0,
             torque_noise: 0.2,
             force_noise: 0.5,

@@ -1,7 +1,13 @@
 //! `cargo xtask verify`: runs the scenarios, prints a table of named checks and writes
 //! `report.md` per scenario under the output folder (default `target/verify/`).
 
+mod common;
+mod estimation;
+mod metrics;
 mod models;
+mod paper;
+mod plot;
+mod robustness;
 
 use std::path::PathBuf;
 
@@ -65,7 +71,7 @@ pub struct Outcome {
     pub report: String,
 }
 
-const SCENARIOS: [&str; 1] = ["models"];
+const SCENARIOS: [&str; 4] = ["paper", "estimation", "robustness", "models"];
 
 /// Runs the scenarios; `Ok(false)` when a check failed.
 pub fn run(args: &Args) -> anyhow::Result<bool> {
@@ -91,13 +97,26 @@ pub fn run(args: &Args) -> anyhow::Result<bool> {
     }
     let mut outcomes = Vec::new();
     for name in selected {
+        let dir = out.join(name);
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        let started = std::time::Instant::now();
         let outcome = match name {
+            "paper" => paper::run(args, &dir)?,
+            "estimation" => estimation::run(args, &dir)?,
+            "robustness" => robustness::run(args, &dir)?,
             "models" => models::run(args)?,
             _ => unreachable!("scenario list and dispatch agree"),
         };
-        let dir = out.join(outcome.name);
-        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        println!(
+            "scenario `{name}` done in {:.1} s",
+            started.elapsed().as_secs_f64()
+        );
         let mut md = format!("# Scenario `{}`\n\n", outcome.name);
+        md += &format!(
+            "Command: `cargo xtask verify{}` (seed {}).\n\n",
+            if args.quick { " --quick" } else { "" },
+            args.seed
+        );
         md += &checks_table(&outcome.checks);
         md += "\n";
         md += &outcome.report;

@@ -1,0 +1,139 @@
+//! Line charts as PNG and SVG with plotters, drawing text with the font the repository ships
+//! (`xtask/assets/DejaVuSans.ttf`, through ab_glyph) so that a fresh machine needs no system
+//! font library.
+
+use std::path::Path;
+use std::sync::Once;
+
+use anyhow::anyhow;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+static FONT: Once = Once::new();
+
+fn register_font() {
+    FONT.call_once(|| {
+        let bytes: &'static [u8] = include_bytes!("../../assets/DejaVuSans.ttf");
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, bytes);
+    });
+}
+
+/// One curve.
+pub struct Series<'a> {
+    /// Legend label.
+    pub name: &'a str,
+    /// Points.
+    pub points: Vec<(f64, f64)>,
+    /// Colour index.
+    pub color: usize,
+}
+
+/// A chart.
+pub struct Chart<'a> {
+    /// Title.
+    pub title: &'a str,
+    /// Axis labels.
+    pub x_label: &'a str,
+    /// y label.
+    pub y_label: &'a str,
+    /// Curves.
+    pub series: Vec<Series<'a>>,
+    /// Vertical markers `(x, label)` (e.g. the collision time).
+    pub markers: Vec<(f64, &'a str)>,
+}
+
+const COLORS: [RGBColor; 6] = [
+    RGBColor(200, 40, 40),
+    RGBColor(30, 90, 200),
+    RGBColor(20, 150, 60),
+    RGBColor(150, 60, 170),
+    RGBColor(230, 140, 20),
+    RGBColor(90, 90, 90),
+];
+
+fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, chart: &Chart<'_>) -> anyhow::Result<()> {
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("plotting: {e:?}");
+    root.fill(&WHITE).map_err(err)?;
+    let (mut x0, mut x1, mut y0, mut y1) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for s in &chart.series {
+        for &(x, y) in &s.points {
+            if x.is_finite() && y.is_finite() {
+                x0 = x0.min(x);
+                x1 = x1.max(x);
+                y0 = y0.min(y);
+                y1 = y1.max(y);
+            }
+        }
+    }
+    if x0.partial_cmp(&x1) != Some(std::cmp::Ordering::Less) {
+        (x0, x1) = (0.0, 1.0);
+    }
+    if y0.partial_cmp(&y1) != Some(std::cmp::Ordering::Less) {
+        (y0, y1) = (y0.min(0.0) - 1.0, y1.max(0.0) + 1.0);
+    }
+    let pad = 0.05 * (y1 - y0);
+    let mut c = ChartBuilder::on(&root)
+        .caption(chart.title, ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))
+        .map_err(err)?;
+    c.configure_mesh()
+        .x_desc(chart.x_label)
+        .y_desc(chart.y_label)
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(err)?;
+    for s in &chart.series {
+        let color = COLORS[s.color % COLORS.len()];
+        c.draw_series(LineSeries::new(
+            s.points
+                .iter()
+                .copied()
+                .filter(|(x, y)| x.is_finite() && y.is_finite()),
+            color.stroke_width(2),
+        ))
+        .map_err(err)?
+        .label(s.name)
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
+    }
+    for &(x, label) in &chart.markers {
+        c.draw_series(LineSeries::new(
+            vec![(x, y0 - pad), (x, y1 + pad)],
+            BLACK.mix(0.5).stroke_width(1),
+        ))
+        .map_err(err)?
+        .label(label)
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.mix(0.5)));
+    }
+    c.configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()
+        .map_err(err)?;
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// Writes `<stem>.png` and `<stem>.svg`.
+pub fn save(stem: &Path, chart: &Chart<'_>) -> anyhow::Result<()> {
+    register_font();
+    let png = stem.with_extension("png");
+    let svg = stem.with_extension("svg");
+    draw(
+        BitMapBackend::new(&png, (1000, 520)).into_drawing_area(),
+        chart,
+    )?;
+    draw(
+        SVGBackend::new(&svg, (1000, 520)).into_drawing_area(),
+        chart,
+    )?;
+    Ok(())
+}

@@ -154,6 +154,9 @@ pub struct ContactReport {
     pub depth: f64,
     /// Number of touching pairs.
     pub pairs: usize,
+    /// Total contact force on the last body (the tool), world axes (N): what a load cell
+    /// between flange and tool would read.
+    pub tool_force: Vector3<f64>,
 }
 
 /// The kinematic state of the other robot: its world frame placements and point velocities.
@@ -234,6 +237,9 @@ pub fn contact_forces(
             let f = (cfg.stiffness * depth + cfg.damping * (va - vb).dot(&n)).max(0.0);
             if f > 0.0 {
                 out[ja.0] += world_force_in_joint_frame(kin, ja.0, &(-n * f), &p);
+                if ja.0 + 1 == model.nv() {
+                    report.tool_force -= n * f;
+                }
             }
             report.force += f;
             report.depth = report.depth.max(depth);

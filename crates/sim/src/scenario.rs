@@ -17,6 +17,11 @@ use crate::plant::{Plant, PlantConfig};
 use crate::sensors::{SensorConfig, Sensors};
 use crate::trajectory::{CartesianPath, JointQuintic, inverse_kinematics};
 
+/// The default control period (s).
+pub const DEFAULT_PERIOD: f64 = 1e-3;
+/// The RV-4F controller's real-time cycle (s).
+pub const RV4F_CYCLE: f64 = 7.1e-3;
+
 /// Which estimator feeds the controller.
 #[derive(Clone, Debug)]
 pub enum EstimatorChoice {
@@ -72,7 +77,7 @@ pub struct Scenario {
     pub plant: PlantConfig,
     /// Sensor settings.
     pub sensors: SensorConfig,
-    /// Control period (s): 1e-3 by default, 7.1e-3 for the RV-4F's own cycle.
+    /// Control period (s): 1e-3 by default, [`RV4F_CYCLE`] for the RV-4F's own cycle.
     pub control_period: f64,
     /// Duration (s).
     pub duration: f64,
@@ -127,6 +132,9 @@ pub struct Record {
     pub contact_force: Vec<f64>,
     /// Largest contact penetration (m).
     pub contact_depth: Vec<f64>,
+    /// Load-cell reading at the tool: contact force on the tool body with sensor noise,
+    /// `[f; 0]` in world axes (6 per row; Eq. 21's measured force).
+    pub load_cell: Vec<f64>,
     /// Smallest singular value of J.
     pub sigma_min: Vec<f64>,
     /// Payload attached.
@@ -157,7 +165,7 @@ impl Record {
         for p in ["q", "q_ref", "tau", "tau_meas"] {
             h.extend((1..=n).map(|i| format!("{p}{i}")));
         }
-        for p in ["x_ref", "x", "F", "s"] {
+        for p in ["x_ref", "x", "F", "s", "load_cell"] {
             h.extend(
                 ["x", "y", "z", "rx", "ry", "rz"]
                     .iter()
@@ -326,6 +334,7 @@ pub fn run(sc: &Scenario) -> Result<Record, Error> {
         rec.sigma_min,
     ) = (cap(1), cap(n), cap(n), cap(1), cap(1), cap(1));
     rec.estimates = cap(n_est);
+    rec.load_cell = cap(6);
     rec.q_ref = joint_reference(&sc.truth, tip, &sc.path, &sc.q0, sc.control_period, ticks)?;
     let body = CollisionBody::from_model(
         &sc.truth,
@@ -453,6 +462,15 @@ pub fn run(sc: &Scenario) -> Result<Record, Error> {
         rec.tau_pred.extend_from_slice(tau_pred.as_slice());
         rec.contact_force.push(report.force);
         rec.contact_depth.push(report.depth);
+        let lc = sensors.sample_force(&Vector6::new(
+            report.tool_force.x,
+            report.tool_force.y,
+            report.tool_force.z,
+            0.0,
+            0.0,
+            0.0,
+        ));
+        rec.load_cell.extend_from_slice(lc.as_slice());
         rec.sigma_min.push(d.sigma_min);
         rec.carrying.push(plant.carrying());
         // Divergence: far outside the joint ranges or speeds.

@@ -134,6 +134,8 @@ fn contact_force_grows_with_penetration_along_the_normal() {
         last = r.force;
         // The force on the tool body (joint 6) points away from the ball: −y in world.
         let f_world = kin.world_from_joint(5).act_force(&out[5]).linear;
+        // The load cell between flange and gripper reads the same force.
+        assert!((r.tool_force - f_world).norm() < 1e-9 * r.force.max(1.0));
         assert!(
             f_world.y < 0.0 && f_world.x.abs() < 1e-6 * f_world.norm() + 1e-9,
             "{f_world:?}"

@@ -82,7 +82,7 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
     for (sp, s) in specs.iter().zip(&sums) {
         writeln!(
             report,
-            "| {} ms | {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3} ({}) | {:.3} ({}) | {:.4} | {:.2} | {:.3} | {} | {:.1} | {:.1} | {:.1} | {} |",
+            "| {:.1} ms | {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3} ({}) | {:.3} ({}) | {:.4} | {:.2} | {:.3} | {} | {:.1} | {:.1} | {:.1} | {} |",
             sp.period * 1e3,
             sp.preset.name(),
             sp.ctl.name(),
@@ -193,13 +193,90 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
             .collect();
         writeln!(
             report,
-            "- {} ms: RA with Table 1 saturates a joint in {sat:.1} % of ticks, s changes sign {chat:.1} times per second, RMS tool error {rms:.3} mm; diverged: {}.",
+            "- {:.1} ms: RA with Table 1 saturates a joint in {sat:.1} % of ticks, s changes sign {chat:.1} times per second, RMS tool error {rms:.3} mm; diverged: {}.",
             period * 1e3,
             if div.is_empty() {
                 "none".into()
             } else {
                 div.join(", ")
             }
+        )?;
+    }
+    // Would a faster loop rescue Table 1? Sweep the control period (first seed).
+    let sweep: Vec<f64> = vec![5e-4, 2.5e-4];
+    let sweep_specs: Vec<RunSpec> = sweep
+        .iter()
+        .map(|&period| RunSpec {
+            ctl: Ctl::RaPaper,
+            preset: Preset::Paper,
+            period,
+            seed: seeds[0],
+            payload: PAYLOAD,
+            perturbation: Perturbation::default(),
+            noise: 1.0,
+            collision: Some((0.01, T_HIT)),
+            duration,
+        })
+        .collect();
+    let sweep_recs = run_all(&setup, &sweep_specs, "table 1")?;
+    let mut rescued: Option<f64> = None;
+    for (period, r) in sweep.iter().zip(&sweep_recs) {
+        let s = summarise(r, &eff, Some(T_HIT));
+        writeln!(
+            report,
+            "- {:.2} ms: saturated {:.1} % of ticks, RMS {:.3} mm, diverged: {}.",
+            period * 1e3,
+            s.saturated,
+            s.rms_mm,
+            fmt_opt(s.diverged)
+        )?;
+        // "Stable" here: bounded, no divergence, saturated less than 5 % of the time.
+        if rescued.is_none() && s.diverged.is_none() && s.saturated < 5.0 {
+            rescued = Some(*period);
+        }
+    }
+    match rescued {
+        Some(p) => writeln!(
+            report,
+            "\nTable 1's gains stop saturating (< 5 % of ticks, no divergence) at a control period of {:.2} ms.",
+            p * 1e3
+        )?,
+        None => writeln!(
+            report,
+            "\nNo control period down to {:.2} ms keeps Table 1's gains out of saturation.",
+            sweep.last().copied().unwrap_or(0.0) * 1e3
+        )?,
+    }
+    // Why: inside the boundary layer the robust term is a gain β(Δ+η)/Φ per axis; a sampled
+    // loop needs (K_k + β(Δ+η)/Φ)·T/Λ_kk well below 2 (DESIGN.md §4).
+    {
+        let tcp = setup.truth.frame_id("tcp")?;
+        let mut d = rac_dynamics::Data::new(&setup.truth);
+        let t = rac_dynamics::task_space(
+            &setup.truth,
+            &mut d,
+            tcp,
+            &setup.cycle.q0,
+            &[0.0; 6],
+            &rac_dynamics::TaskSpaceConfig::default(),
+        )?;
+        let g = rac_control::RobustGains::paper();
+        let rac_control::FeedbackGain::Diagonal(k) = g.k else {
+            anyhow::bail!("Table 1's K is diagonal")
+        };
+        let mut worst = f64::INFINITY;
+        let mut cells = Vec::new();
+        for a in 0..6 {
+            let gain = k[a] + g.beta * (g.delta[a] + g.eta) / g.phi[a];
+            let lam = t.lambda[(a, a)];
+            cells.push(format!("{:.3}", gain * 1e-3 / lam));
+            worst = worst.min(2.0 * lam / gain);
+        }
+        writeln!(
+            report,
+            "\nAt the start pose, (K_k + β(Δ+η)/Φ)·T/Λ_kk at T = 1 ms is [{}] for the axes [x, y, z, rx, ry, rz]: stability of the sampled loop would need T < {:.1} µs.",
+            cells.join(", "),
+            worst * 1e6
         )?;
     }
     writeln!(

@@ -77,7 +77,32 @@ pub struct LeastSquares {
     theta: DVector<f64>,
     gamma: DMatrix<f64>,
     gg: DVector<f64>,
+    nz: Vec<usize>,
     updates: u64,
+}
+
+/// `out = Γ g` using only the non-zero entries of `g` (exact: skipped terms are exact
+/// zeros), and the indices where `out` is non-zero into `nz`. Regressors of the per-axis and
+/// payload estimators are sparse, so this saves most of the work.
+fn sparse_gamma_g(
+    gamma: &DMatrix<f64>,
+    g: &nalgebra::DVectorView<'_, f64>,
+    out: &mut DVector<f64>,
+    nz: &mut Vec<usize>,
+) {
+    out.fill(0.0);
+    for (j, gj) in g.iter().enumerate() {
+        if *gj != 0.0 {
+            out.axpy(*gj, &gamma.column(j), 1.0);
+        }
+    }
+    nz.clear();
+    nz.extend(
+        out.iter()
+            .enumerate()
+            .filter(|(_, v)| **v != 0.0)
+            .map(|(i, _)| i),
+    );
 }
 
 fn gershgorin(m: &DMatrix<f64>) -> f64 {
@@ -136,6 +161,7 @@ impl LeastSquares {
             theta,
             gamma,
             gg: DVector::zeros(p),
+            nz: Vec::with_capacity(p),
             cfg,
             updates: 0,
         })
@@ -206,7 +232,7 @@ impl LeastSquares {
         let mut err2 = 0.0;
         for j in 0..gamma_t.ncols() {
             let g = gamma_t.column(j);
-            self.gamma.mul_to(&g, &mut self.gg);
+            sparse_gamma_g(&self.gamma, &g.as_view(), &mut self.gg, &mut self.nz);
             tr += g.dot(&self.gg);
             let e = g.dot(&self.theta) - f[j];
             err2 += e * e;
@@ -230,12 +256,18 @@ impl LeastSquares {
         let c = m2 / w;
         for j in 0..gamma_t.ncols() {
             let g = gamma_t.column(j);
-            self.gamma.mul_to(&g, &mut self.gg);
+            sparse_gamma_g(&self.gamma, &g.as_view(), &mut self.gg, &mut self.nz);
             let s = c + g.dot(&self.gg);
             let e = f[j] - g.dot(&self.theta);
-            // Γ ← Γ − Γg gᵀΓ / s, then ϑ ← ϑ + Γ_new g e / c (= Γ_old g e / s).
+            // Γ ← Γ − Γg gᵀΓ / s, then ϑ ← ϑ + Γ_new g e / c (= Γ_old g e / s); the rank-one
+            // term is non-zero only on the rows and columns where Γg is.
             self.theta.axpy(e / s, &self.gg, 1.0);
-            self.gamma.ger(-1.0 / s, &self.gg, &self.gg, 1.0);
+            for &a in &self.nz {
+                let ga = self.gg[a] / s;
+                for &b in &self.nz {
+                    self.gamma[(a, b)] -= ga * self.gg[b];
+                }
+            }
         }
         // Rank-one downdates drift from symmetry in floating point (the classic RLS
         // instability with a large Γ₀): restore it every step.

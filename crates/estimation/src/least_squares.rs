@@ -84,12 +84,18 @@ pub struct LeastSquares {
 /// `out = Γ g` using only the non-zero entries of `g` (exact: skipped terms are exact
 /// zeros), and the indices where `out` is non-zero into `nz`. Regressors of the per-axis and
 /// payload estimators are sparse, so this saves most of the work.
+/// Returns whether the sparse path was taken (dense regressors use the dense kernels).
 fn sparse_gamma_g(
     gamma: &DMatrix<f64>,
     g: &nalgebra::DVectorView<'_, f64>,
     out: &mut DVector<f64>,
     nz: &mut Vec<usize>,
-) {
+) -> bool {
+    let nnz = g.iter().filter(|v| **v != 0.0).count();
+    if 3 * nnz > g.len() {
+        gamma.mul_to(g, out);
+        return false;
+    }
     out.fill(0.0);
     for (j, gj) in g.iter().enumerate() {
         if *gj != 0.0 {
@@ -103,6 +109,7 @@ fn sparse_gamma_g(
             .filter(|(_, v)| **v != 0.0)
             .map(|(i, _)| i),
     );
+    3 * nz.len() <= g.len()
 }
 
 fn gershgorin(m: &DMatrix<f64>) -> f64 {
@@ -256,17 +263,21 @@ impl LeastSquares {
         let c = m2 / w;
         for j in 0..gamma_t.ncols() {
             let g = gamma_t.column(j);
-            sparse_gamma_g(&self.gamma, &g.as_view(), &mut self.gg, &mut self.nz);
+            let sparse = sparse_gamma_g(&self.gamma, &g.as_view(), &mut self.gg, &mut self.nz);
             let s = c + g.dot(&self.gg);
             let e = f[j] - g.dot(&self.theta);
             // Γ ← Γ − Γg gᵀΓ / s, then ϑ ← ϑ + Γ_new g e / c (= Γ_old g e / s); the rank-one
             // term is non-zero only on the rows and columns where Γg is.
             self.theta.axpy(e / s, &self.gg, 1.0);
-            for &a in &self.nz {
-                let ga = self.gg[a] / s;
-                for &b in &self.nz {
-                    self.gamma[(a, b)] -= ga * self.gg[b];
+            if sparse {
+                for &a in &self.nz {
+                    let ga = self.gg[a] / s;
+                    for &b in &self.nz {
+                        self.gamma[(a, b)] -= ga * self.gg[b];
+                    }
                 }
+            } else {
+                self.gamma.ger(-1.0 / s, &self.gg, &self.gg, 1.0);
             }
         }
         // Rank-one downdates drift from symmetry in floating point (the classic RLS

@@ -74,6 +74,7 @@ pub struct Plant {
     tmp_q: DVector<f64>,
     tmp_v: DVector<f64>,
     tau_total: DVector<f64>,
+    forces: Vec<Force>,
 }
 
 impl Plant {
@@ -105,6 +106,7 @@ impl Plant {
             tmp_q: z(),
             tmp_v: z(),
             tau_total: z(),
+            forces: vec![Force::zero(); n],
         })
     }
 
@@ -164,8 +166,7 @@ impl Plant {
         } else {
             &self.unloaded
         };
-        let mut forces = [Force::zero(); 32];
-        let n = model.nv();
+        let forces = &mut self.forces;
         let mut accel = |data: &mut Data,
                          q: &DVector<f64>,
                          v: &DVector<f64>,
@@ -176,23 +177,17 @@ impl Plant {
             Self::passive_torque(model, &self.cfg, q, v, tau_total);
             rac_kinematics::forward_kinematics_unchecked(model, &mut data.kin, q.as_slice());
             rac_kinematics::velocities_unchecked(model, &mut data.kin, v.as_slice());
-            for f in forces[..n].iter_mut() {
+            for f in forces.iter_mut() {
                 *f = Force::zero();
             }
-            fext(
-                model,
-                &data.kin,
-                q.as_slice(),
-                v.as_slice(),
-                &mut forces[..n],
-            );
+            fext(model, &data.kin, q.as_slice(), v.as_slice(), forces);
             let a = aba_with_external_forces(
                 model,
                 data,
                 q.as_slice(),
                 v.as_slice(),
                 tau_total.as_slice(),
-                &forces[..n],
+                forces,
             )?;
             out.copy_from(a);
             Ok(())

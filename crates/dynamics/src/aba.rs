@@ -100,25 +100,7 @@ pub fn aba_with_external_forces<'d>(
     check_vector("q", q, model.nq())?;
     check_vector("v", v, model.nv())?;
     check_vector("tau", tau, model.nv())?;
-    if fext.len() != model.nv() {
-        return Err(rac_kinematics::Error::DimensionMismatch {
-            what: "fext",
-            expected: model.nv(),
-            got: fext.len(),
-        }
-        .into());
-    }
-    if let Some(i) = fext
-        .iter()
-        .position(|f| !f.to_vector().iter().all(|x| x.is_finite()))
-    {
-        return Err(rac_kinematics::Error::NonFiniteInput {
-            what: "fext",
-            index: i,
-            value: f64::NAN,
-        }
-        .into());
-    }
+    crate::rnea::check_fext(model, fext)?;
     forward_kinematics_unchecked(model, &mut data.kin, q);
     aba_impl(model, data, v, tau, Some(fext))?;
     Ok(&data.ddq)

@@ -82,7 +82,8 @@ fn check3(model: &Model, q: &[f64], v: &[f64], a: &[f64]) -> Result<(), Error> {
     Ok(())
 }
 
-fn check_fext(model: &Model, fext: &[Force]) -> Result<(), Error> {
+/// Checks one finite external force per joint.
+pub(crate) fn check_fext(model: &Model, fext: &[Force]) -> Result<(), Error> {
     if fext.len() != model.nv() {
         return Err(rac_kinematics::Error::DimensionMismatch {
             what: "fext",

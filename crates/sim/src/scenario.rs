@@ -200,6 +200,7 @@ impl Record {
                 (&self.x, 6),
                 (&self.force, 6),
                 (&self.s, 6),
+                (&self.load_cell, 6),
             ] {
                 row.extend(v[r * w..(r + 1) * w].iter().map(|x| format!("{x:.6e}")));
             }

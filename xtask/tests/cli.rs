@@ -104,3 +104,15 @@ fn dynamics_round_trips_and_rejects_bad_files() {
     ]);
     assert!(!ok && text.contains("ghost"), "{text}");
 }
+
+#[test]
+fn verify_rejects_an_unknown_scenario() {
+    let (ok, text) = xtask(&["verify", "--scenario", "nope"]);
+    assert!(!ok);
+    assert!(
+        text.contains("unknown scenario") && text.contains("paper"),
+        "{text}"
+    );
+    let (ok, _) = xtask(&["verify", "--seed", "not-a-number"]);
+    assert!(!ok);
+}

@@ -399,6 +399,7 @@ pub fn run(sc: &Scenario) -> Result<Record, Error> {
         }
         // Plant substeps with the torque held (zero-order hold).
         let mut report = crate::contact::ContactReport::default();
+        let mut blew_up: Option<String> = None;
         for sub in 0..substeps {
             let ts = t + sub as f64 * plant.config().dt;
             match &mut other {
@@ -421,15 +422,30 @@ pub fn run(sc: &Scenario) -> Result<Record, Error> {
                     };
                     let cfg = intr.contact;
                     let mut last = crate::contact::ContactReport::default();
-                    plant.step(&tau, &mut |model, kin, _q, _v, out| {
+                    let stepped = plant.step(&tau, &mut |model, kin, _q, _v, out| {
                         last = contact_forces(model, kin, &body, &o, &cfg, out);
-                    })?;
+                    });
+                    if let Err(e) = stepped {
+                        blew_up = Some(e.to_string());
+                        break;
+                    }
                     if last.force > report.force {
                         report = last;
                     }
                 }
-                None => plant.step(&tau, &mut |_, _, _, _, _| {})?,
+                None => {
+                    if let Err(e) = plant.step(&tau, &mut |_, _, _, _, _| {}) {
+                        blew_up = Some(e.to_string());
+                        break;
+                    }
+                }
             }
+        }
+        // A plant that left the finite numbers ends the run as diverged (it is a result, not
+        // an error of the harness).
+        if let Some(why) = blew_up {
+            rec.diverged = Some((t, why));
+            break;
         }
         // Record the state reached at the end of the period.
         forward_kinematics_with_velocity(

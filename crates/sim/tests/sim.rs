@@ -250,3 +250,19 @@ fn robust_adaptive_tracks_pick_and_place_with_unknown_payload_at_least_twice_as_
         "RMS tool error: robust adaptive {ra:.3} mm vs PD {pd:.3} mm"
     );
 }
+
+#[test]
+fn a_diverging_run_is_stopped_and_reported_not_crashed() {
+    // Table 1's gains without actuator limits at the RV-4F's 7.1 ms cycle: the wrist axes'
+    // sampled loop is far beyond its stability limit.
+    let mut sc = quick_scenario(Law::RobustAdaptive(RobustGains::paper()), 7.1e-3, 3.0, 1);
+    sc.torque_limits = false;
+    let r = run(&sc).expect("a diverging run is a result, not an error");
+    let (t, why) = r.diverged.clone().expect("should diverge");
+    assert!(t < 3.0 && !why.is_empty());
+    assert!(r.len() < (3.0f64 / 7.1e-3) as usize, "stopped early");
+    assert!(
+        r.q.iter().all(|x| x.is_finite()),
+        "no NaN reaches the record"
+    );
+}

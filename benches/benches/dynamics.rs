@@ -16,15 +16,28 @@ fn dynamics(c: &mut Criterion) {
         let tip = model.frame_id(s.tip).expect("tip");
         let mut d = Data::new(model);
         let tau = rnea(model, &mut d, &s.q, &s.v, &s.a).expect("rnea").clone();
-        let mut robot = dynibo::Robot::from_urdf(&s.urdf).expect("dynibo");
-        let order: Vec<usize> = (0..robot.joint_count())
-            .map(|i| {
-                model
-                    .joint_id(robot.joint_name(i).expect("name"))
-                    .expect("joint")
-                    .0
-            })
-            .collect();
+        // dynibo rejects some URDFs (panda's mimic finger): then there is no dynibo baseline.
+        let mut robot = match dynibo::Robot::from_urdf(&s.urdf) {
+            Ok(r) => Some(r),
+            Err(e) => {
+                eprintln!(
+                    "note: dynibo cannot load {}: {e:?}; no dynibo baseline",
+                    s.name
+                );
+                None
+            }
+        };
+        let order: Vec<usize> = match &robot {
+            Some(robot) => (0..robot.joint_count())
+                .map(|i| {
+                    model
+                        .joint_id(robot.joint_name(i).expect("name"))
+                        .expect("joint")
+                        .0
+                })
+                .collect(),
+            None => (0..n).collect(),
+        };
         let pick = |x: &[f64]| order.iter().map(|&i| x[i]).collect::<Vec<f64>>();
         let (dq, dv, da, dtau) = (pick(&s.q), pick(&s.v), pick(&s.a), pick(tau.as_slice()));
         let mut out = vec![0.0; n];
@@ -36,13 +49,15 @@ fn dynamics(c: &mut Criterion) {
                 rnea(model, &mut d, black_box(&s.q), &s.v, &s.a).expect("rnea");
             })
         });
-        g.bench_function("dynibo", |b| {
-            b.iter(|| {
-                robot
-                    .inverse_dynamics(black_box(&dq), &dv, &da, &[], &mut out)
-                    .expect("id")
-            })
-        });
+        if let Some(robot) = robot.as_mut() {
+            g.bench_function("dynibo", |b| {
+                b.iter(|| {
+                    robot
+                        .inverse_dynamics(black_box(&dq), &dv, &da, &[], &mut out)
+                        .expect("id")
+                })
+            });
+        }
         g.finish();
         let mut g = c.benchmark_group(format!("{}/gravity", s.name));
         g.bench_function("rac", |b| {
@@ -50,9 +65,11 @@ fn dynamics(c: &mut Criterion) {
                 gravity(model, &mut d, black_box(&s.q)).expect("g");
             })
         });
-        g.bench_function("dynibo", |b| {
-            b.iter(|| robot.gravity(black_box(&dq), &[], &mut out).expect("g"))
-        });
+        if let Some(robot) = robot.as_mut() {
+            g.bench_function("dynibo", |b| {
+                b.iter(|| robot.gravity(black_box(&dq), &[], &mut out).expect("g"))
+            });
+        }
         g.finish();
         let mut g = c.benchmark_group(format!("{}/crba", s.name));
         g.bench_function("rac", |b| {
@@ -60,9 +77,11 @@ fn dynamics(c: &mut Criterion) {
                 crba(model, &mut d, black_box(&s.q)).expect("crba");
             })
         });
-        g.bench_function("dynibo", |b| {
-            b.iter(|| robot.mass_matrix(black_box(&dq), &mut out_m).expect("M"))
-        });
+        if let Some(robot) = robot.as_mut() {
+            g.bench_function("dynibo", |b| {
+                b.iter(|| robot.mass_matrix(black_box(&dq), &mut out_m).expect("M"))
+            });
+        }
         g.finish();
         let mut g = c.benchmark_group(format!("{}/coriolis", s.name));
         g.bench_function("rac", |b| {
@@ -77,13 +96,15 @@ fn dynamics(c: &mut Criterion) {
                 aba(model, &mut d, black_box(&s.q), &s.v, tau.as_slice()).expect("aba");
             })
         });
-        g.bench_function("dynibo", |b| {
-            b.iter(|| {
-                robot
-                    .forward_dynamics(black_box(&dq), &dv, &dtau, &[], &mut out)
-                    .expect("fd")
-            })
-        });
+        if let Some(robot) = robot.as_mut() {
+            g.bench_function("dynibo", |b| {
+                b.iter(|| {
+                    robot
+                        .forward_dynamics(black_box(&dq), &dv, &dtau, &[], &mut out)
+                        .expect("fd")
+                })
+            });
+        }
         g.finish();
         let mut g = c.benchmark_group(format!("{}/minv", s.name));
         g.bench_function("rac", |b| {

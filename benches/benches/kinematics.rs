@@ -31,27 +31,41 @@ fn kinematics(c: &mut Criterion) {
                 black_box(serial.update_transforms());
             })
         });
-        let mut robot = dynibo::Robot::from_urdf(&s.urdf).expect("dynibo");
-        let dq: Vec<f64> = (0..robot.joint_count())
-            .map(|i| {
-                s.q[model
-                    .joint_id(robot.joint_name(i).expect("name"))
-                    .expect("joint")
-                    .0]
-            })
-            .collect();
-        let dtip = robot.link_id(s.tip).expect("dynibo tip");
-        let mut frames = vec![dynibo::Frame::identity(); robot.link_count()];
-        g.bench_function("dynibo_all_links", |b| {
-            b.iter(|| {
-                robot
-                    .forward_kinematics_all(black_box(&dq), &mut frames)
-                    .expect("fk")
-            })
+        // dynibo rejects some URDFs (panda's mimic finger): then there is no dynibo baseline.
+        let mut robot = match dynibo::Robot::from_urdf(&s.urdf) {
+            Ok(r) => Some(r),
+            Err(e) => {
+                eprintln!(
+                    "note: dynibo cannot load {}: {e:?}; no dynibo baseline",
+                    s.name
+                );
+                None
+            }
+        };
+        let dyn_in = robot.as_ref().map(|robot| {
+            let dq: Vec<f64> = (0..robot.joint_count())
+                .map(|i| {
+                    s.q[model
+                        .joint_id(robot.joint_name(i).expect("name"))
+                        .expect("joint")
+                        .0]
+                })
+                .collect();
+            (dq, robot.link_id(s.tip).expect("dynibo tip"))
         });
-        g.bench_function("dynibo_tip", |b| {
-            b.iter(|| black_box(robot.forward_kinematics(black_box(&dq), dtip).expect("fk")))
-        });
+        if let (Some(robot), Some((dq, dtip))) = (robot.as_mut(), dyn_in.as_ref()) {
+            let mut frames = vec![dynibo::Frame::identity(); robot.link_count()];
+            g.bench_function("dynibo_all_links", |b| {
+                b.iter(|| {
+                    robot
+                        .forward_kinematics_all(black_box(dq), &mut frames)
+                        .expect("fk")
+                })
+            });
+            g.bench_function("dynibo_tip", |b| {
+                b.iter(|| black_box(robot.forward_kinematics(black_box(dq), *dtip).expect("fk")))
+            });
+        }
         g.finish();
 
         let mut g = c.benchmark_group(format!("{}/fk_and_jacobian", s.name));
@@ -68,10 +82,12 @@ fn kinematics(c: &mut Criterion) {
                 black_box(k::jacobian(&serial));
             })
         });
-        let mut dj = vec![0.0; 6 * robot.generalized_count()];
-        g.bench_function("dynibo", |b| {
-            b.iter(|| robot.jacobian(black_box(&dq), dtip, &mut dj).expect("J"))
-        });
+        if let (Some(robot), Some((dq, dtip))) = (robot.as_mut(), dyn_in.as_ref()) {
+            let mut dj = vec![0.0; 6 * robot.generalized_count()];
+            g.bench_function("dynibo", |b| {
+                b.iter(|| robot.jacobian(black_box(dq), *dtip, &mut dj).expect("J"))
+            });
+        }
         g.finish();
     }
 }

@@ -3,7 +3,7 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use rac_benches::subjects;
+use rac_benches::{dynibo_robot, subjects};
 use rac_dynamics::{
     Data, TaskSpaceConfig, aba, coriolis_matrix, crba, gravity, joint_torque_regressor,
     mass_matrix_inverse, rnea, task_space,
@@ -16,27 +16,9 @@ fn dynamics(c: &mut Criterion) {
         let tip = model.frame_id(s.tip).expect("tip");
         let mut d = Data::new(model);
         let tau = rnea(model, &mut d, &s.q, &s.v, &s.a).expect("rnea").clone();
-        // dynibo rejects some URDFs (panda's mimic finger): then there is no dynibo baseline.
-        let mut robot = match dynibo::Robot::from_urdf(&s.urdf) {
-            Ok(r) => Some(r),
-            Err(e) => {
-                eprintln!(
-                    "note: dynibo cannot load {}: {e:?}; no dynibo baseline",
-                    s.name
-                );
-                None
-            }
-        };
-        let order: Vec<usize> = match &robot {
-            Some(robot) => (0..robot.joint_count())
-                .map(|i| {
-                    model
-                        .joint_id(robot.joint_name(i).expect("name"))
-                        .expect("joint")
-                        .0
-                })
-                .collect(),
-            None => (0..n).collect(),
+        let (mut robot, order) = match dynibo_robot(&s) {
+            Some((r, order)) => (Some(r), order),
+            None => (None, (0..n).collect()),
         };
         let pick = |x: &[f64]| order.iter().map(|&i| x[i]).collect::<Vec<f64>>();
         let (dq, dv, da, dtau) = (pick(&s.q), pick(&s.v), pick(&s.a), pick(tau.as_slice()));

@@ -4,7 +4,7 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Matrix6xX;
-use rac_benches::subjects;
+use rac_benches::{dynibo_robot, subjects};
 use rac_kinematics::{Data, forward_kinematics, frame_jacobian};
 
 fn kinematics(c: &mut Criterion) {
@@ -31,28 +31,14 @@ fn kinematics(c: &mut Criterion) {
                 black_box(serial.update_transforms());
             })
         });
-        // dynibo rejects some URDFs (panda's mimic finger): then there is no dynibo baseline.
-        let mut robot = match dynibo::Robot::from_urdf(&s.urdf) {
-            Ok(r) => Some(r),
-            Err(e) => {
-                eprintln!(
-                    "note: dynibo cannot load {}: {e:?}; no dynibo baseline",
-                    s.name
-                );
-                None
+        let (mut robot, dyn_in) = match dynibo_robot(&s) {
+            Some((robot, order)) => {
+                let dq: Vec<f64> = order.iter().map(|&i| s.q[i]).collect();
+                let dtip = robot.link_id(s.tip).expect("dynibo tip");
+                (Some(robot), Some((dq, dtip)))
             }
+            None => (None, None),
         };
-        let dyn_in = robot.as_ref().map(|robot| {
-            let dq: Vec<f64> = (0..robot.joint_count())
-                .map(|i| {
-                    s.q[model
-                        .joint_id(robot.joint_name(i).expect("name"))
-                        .expect("joint")
-                        .0]
-                })
-                .collect();
-            (dq, robot.link_id(s.tip).expect("dynibo tip"))
-        });
         if let (Some(robot), Some((dq, dtip))) = (robot.as_mut(), dyn_in.as_ref()) {
             let mut frames = vec![dynibo::Frame::identity(); robot.link_count()];
             g.bench_function("dynibo_all_links", |b| {

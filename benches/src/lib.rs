@@ -70,3 +70,29 @@ pub fn subjects() -> Vec<Subject> {
         })
         .collect()
 }
+
+/// The dynibo baseline for a subject and, for each dynibo joint, the index of the same joint
+/// in the rac model; `None` (with a note) when dynibo rejects the URDF (it refuses panda's
+/// mimic finger).
+pub fn dynibo_robot(s: &Subject) -> Option<(dynibo::Robot, Vec<usize>)> {
+    let robot = match dynibo::Robot::from_urdf(&s.urdf) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!(
+                "note: dynibo cannot load {}: {e:?}; no dynibo baseline",
+                s.name
+            );
+            return None;
+        }
+    };
+    let order = (0..robot.joint_count())
+        .map(|i| {
+            robot
+                .joint_name(i)
+                .ok()
+                .and_then(|n| s.model.joint_id(n).ok())
+                .map(|j| j.0)
+        })
+        .collect::<Option<Vec<usize>>>()?;
+    Some((robot, order))
+}

@@ -9,8 +9,8 @@ use rac_control::{Law, RobustGains, SuitedSpec};
 use rac_dynamics::TaskSpaceConfig;
 use rac_kinematics::{Inertia, Model};
 use rac_sim::{
-    EstimatorChoice, PlantConfig, Scenario, SensorConfig, paper_cycle, paper_intruder, perturbed,
-    run,
+    EstimatorChoice, PlantConfig, Scenario, SensorConfig, Tracking, paper_cycle, paper_intruder,
+    perturbed, run,
 };
 
 fn sim(c: &mut Criterion) {
@@ -27,11 +27,13 @@ fn sim(c: &mut Criterion) {
         controller_model: perturbed(&truth, &Default::default(), 1).expect("perturbed"),
         truth,
         tip: "tcp".into(),
-        law: Law::RobustAdaptive(gains),
+        tracking: Tracking::Tool {
+            path: cyc.path,
+            law: Law::RobustAdaptive(gains),
+        },
         task: TaskSpaceConfig::default(),
         torque_limits: true,
         estimator: EstimatorChoice::None,
-        path: cyc.path,
         q0: cyc.q0,
         payload: Some((payload, cyc.pick, cyc.release)),
         intruder: Some(intruder),

@@ -8,39 +8,9 @@ use rac_dynamics::{
 };
 use rac_kinematics::{FrameId, Inertia, Model};
 
+use crate::error::Error;
 use crate::gains::{FeedbackGain, RobustGains};
 use crate::pose::{TaskReference, pose_error};
-
-/// Errors of the controllers.
-#[derive(Debug, thiserror::Error)]
-#[non_exhaustive]
-pub enum Error {
-    /// A measurement or reference is NaN or infinite. The controller's output then holds the
-    /// safe torque (gravity hold when `q` is finite, else zero).
-    #[error("non-finite {what}: the output is the safe torque ({fallback})")]
-    NonFinite {
-        /// Which input.
-        what: &'static str,
-        /// `gravity hold` or `zero`.
-        fallback: &'static str,
-    },
-    /// A vector has the wrong length.
-    #[error("`{what}` has length {got}, expected {expected}")]
-    Dimension {
-        /// The argument.
-        what: &'static str,
-        /// Expected.
-        expected: usize,
-        /// Given.
-        got: usize,
-    },
-    /// A dynamics error (unknown frame, frame on the base…).
-    #[error(transparent)]
-    Dynamics(#[from] rac_dynamics::Error),
-    /// A configuration value is invalid.
-    #[error("configuration: {0}")]
-    Config(String),
-}
 
 /// Where `M̂, Ĉ, Ĝ` come from at a tick.
 #[derive(Clone, Copy, Debug)]
@@ -58,6 +28,10 @@ pub enum ModelSource<'a> {
 pub enum Law {
     /// `F = M̂ ẍ_eq + Ĉ ẋ_eq + Ĝ + K s + β(Δ+η) sat(s/Φ)` (the paper).
     RobustAdaptive(RobustGains),
+    /// The paper's law without its robust term: `F = M̂ ẍ_eq + Ĉ ẋ_eq + Ĝ + K s` (only
+    /// `lambda_g` and `k` of the gains are used). With an estimated model this is adaptation
+    /// alone, the ablation that isolates what the robust term adds.
+    Adaptive(RobustGains),
     /// `F = K s` (+ `Ĝ` when `gravity_compensation`), with the same `K`, `Λ_g` as given.
     TaskPd {
         /// The gains (only `lambda_g` and `k` are used).
@@ -149,8 +123,18 @@ impl TaskController {
         if frame.parent.is_none() {
             return Err(rac_dynamics::Error::FrameOnBase(frame.name.clone()).into());
         }
-        if let Law::RobustAdaptive(g) | Law::TaskPd { gains: g, .. } = &cfg.law {
+        if let Law::RobustAdaptive(g) | Law::Adaptive(g) | Law::TaskPd { gains: g, .. } = &cfg.law {
             g.validate()?;
+        }
+        if let Law::ComputedTorque { kp, kv } = &cfg.law
+            && !kp
+                .iter()
+                .chain(kv.iter())
+                .all(|x| x.is_finite() && *x >= 0.0)
+        {
+            return Err(Error::Config(
+                "computed torque: kp and kv must be finite and >= 0".into(),
+            ));
         }
         Ok(Self {
             model: model.clone(),
@@ -263,6 +247,14 @@ impl TaskController {
                 }
                 let f = m.lambda * xdd_eq + m.mu * xd_eq + m.p + k * s + robust;
                 (f, s, robust, sat_mask)
+            }
+            Law::Adaptive(g) => {
+                let s = e_dot + g.lambda_g.component_mul(&e);
+                let xd_eq = reference.twist + g.lambda_g.component_mul(&e);
+                let xdd_eq = reference.accel + g.lambda_g.component_mul(&e_dot);
+                let k = feedback(&g.k, &t.lambda);
+                let f = m.lambda * xdd_eq + m.mu * xd_eq + m.p + k * s;
+                (f, s, Vector6::zeros(), 0)
             }
             Law::TaskPd {
                 gains,
@@ -405,6 +397,97 @@ impl JointPd {
             self.tau[i] += self.kp[i] * (q_d[i] - q[i]) + self.kd[i] * (v_d[i] - v[i]);
             let lim = self.model.joints()[i].limits.effort;
             self.tau[i] = self.tau[i].clamp(-lim, lim);
+        }
+        Ok(&self.tau)
+    }
+}
+
+/// Joint-space computed torque on the controller's model,
+/// `τ = M̂(q)(q̈_d + K_d (q̇_d − q̇) + K_p (q_d − q)) + ĉ(q, q̇) + ĝ(q)` (one RNEA), clamped to the
+/// effort limits; the tracking controller of identification runs (exciting trajectories).
+#[derive(Clone, Debug)]
+pub struct JointComputedTorque {
+    model: Model,
+    data: Data,
+    kp: f64,
+    kd: f64,
+    acc: Vec<f64>,
+    tau: DVector<f64>,
+}
+
+impl JointComputedTorque {
+    /// A controller with position gain `kp` (1/s²) and velocity gain `kd` (1/s), both ≥ 0.
+    pub fn new(model: &Model, kp: f64, kd: f64) -> Result<Self, Error> {
+        if !(kp.is_finite() && kp >= 0.0 && kd.is_finite() && kd >= 0.0) {
+            return Err(Error::Config(format!(
+                "joint computed torque: kp = {kp}, kd = {kd} must be finite and >= 0"
+            )));
+        }
+        Ok(Self {
+            model: model.clone(),
+            data: Data::new(model),
+            kp,
+            kd,
+            acc: vec![0.0; model.nv()],
+            tau: DVector::zeros(model.nv()),
+        })
+    }
+
+    /// The last torque.
+    pub fn torque(&self) -> &DVector<f64> {
+        &self.tau
+    }
+
+    /// One tick from measured `q`, `q̇` and the reference `(q_d, q̇_d, q̈_d)` (length nv each).
+    /// On a non-finite input the output is the gravity hold (or zero) and an error.
+    pub fn step(
+        &mut self,
+        q: &[f64],
+        v: &[f64],
+        q_d: &[f64],
+        v_d: &[f64],
+        a_d: &[f64],
+    ) -> Result<&DVector<f64>, Error> {
+        let n = self.model.nv();
+        for (what, x) in [("q", q), ("v", v), ("q_d", q_d), ("v_d", v_d), ("a_d", a_d)] {
+            check_len(what, x, n)?;
+        }
+        if !q
+            .iter()
+            .chain(v)
+            .chain(q_d)
+            .chain(v_d)
+            .chain(a_d)
+            .all(|x| x.is_finite())
+        {
+            self.tau.fill(0.0);
+            let mut fallback = "zero";
+            if q.iter().all(|x| x.is_finite())
+                && let Ok(g) = gravity(&self.model, &mut self.data, q)
+            {
+                self.tau.copy_from(g);
+                fallback = "gravity hold";
+            }
+            return Err(Error::NonFinite {
+                what: "joint computed-torque input",
+                fallback,
+            });
+        }
+        for i in 0..n {
+            self.acc[i] = a_d[i] + self.kd * (v_d[i] - v[i]) + self.kp * (q_d[i] - q[i]);
+        }
+        let tau = rac_dynamics::rnea(&self.model, &mut self.data, q, v, &self.acc)?;
+        self.tau.copy_from(tau);
+        for (i, j) in self.model.joints().iter().enumerate() {
+            let lim = j.limits.effort;
+            self.tau[i] = self.tau[i].clamp(-lim, lim);
+        }
+        if !self.tau.iter().all(|x| x.is_finite()) {
+            self.tau.fill(0.0);
+            return Err(Error::NonFinite {
+                what: "computed torque",
+                fallback: "zero",
+            });
         }
         Ok(&self.tau)
     }

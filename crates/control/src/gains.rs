@@ -5,7 +5,7 @@ use nalgebra::Vector6;
 use rac_dynamics::{Data, TaskSpaceConfig, task_space};
 use rac_kinematics::{FrameId, Model};
 
-use crate::controller::Error;
+use crate::error::Error;
 
 /// The feedback gain `K` of Eq. 11.
 #[derive(Clone, Debug, PartialEq)]

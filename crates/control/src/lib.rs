@@ -26,12 +26,14 @@
 //! ```
 
 mod controller;
+mod error;
 mod gains;
 mod pose;
 
 pub use controller::{
-    ControllerConfig, Diagnostics, Error, JointPd, Law, ModelSource, TaskController,
+    ControllerConfig, Diagnostics, JointComputedTorque, JointPd, Law, ModelSource, TaskController,
 };
+pub use error::Error;
 pub use gains::{FeedbackGain, RobustGains, SuitedReport, SuitedSpec};
 pub use pose::{TaskReference, pose_error, so3_log};
 

@@ -1,11 +1,15 @@
 //! A scenario = plant + sensors + controller (+ estimator) + reference + disturbances +
-//! duration + seed. [`run`] simulates it and returns a preallocated time-series [`Record`].
+//! duration + seed. [`Simulation`] builds everything once and advances the closed loop one
+//! control tick per [`Simulation::step`] (Drake's `AdvanceTo`, MuJoCo's `mj_step`, in the
+//! Model/Data shape); [`run`] is the loop over `step` and returns the preallocated
+//! time-series [`Record`].
 
 use nalgebra::{DVector, Vector3, Vector6};
 use rac_control::{
-    ControllerConfig, Law, ModelSource, TaskController, TaskReference, pose_error, so3_log,
+    ControllerConfig, JointComputedTorque, Law, ModelSource, TaskController, TaskReference,
+    pose_error, so3_log,
 };
-use rac_dynamics::{TaskSpaceConfig, TaskSpaceModel};
+use rac_dynamics::{TaskSpaceConfig, TaskSpaceModel, task_space};
 use rac_estimation::{
     PaperEstimator, PaperEstimatorConfig, PhysicalEstimator, PhysicalEstimatorConfig,
 };
@@ -15,7 +19,7 @@ use crate::Error;
 use crate::contact::{CollisionBody, ContactConfig, OtherRobot, contact_forces};
 use crate::plant::{Plant, PlantConfig};
 use crate::sensors::{SensorConfig, Sensors};
-use crate::trajectory::{CartesianPath, JointQuintic, inverse_kinematics};
+use crate::trajectory::{CartesianPath, FourierTrajectory, JointQuintic, inverse_kinematics};
 
 /// The default control period (s).
 pub const DEFAULT_PERIOD: f64 = 1e-3;
@@ -48,6 +52,41 @@ pub struct Intruder {
     pub capsule_radius: f64,
 }
 
+/// What the controller tracks, and with which law.
+// Built once per run and never moved in a loop: the variants' size difference costs nothing,
+// and boxing the law would make every scenario literal noisier.
+#[allow(clippy::large_enum_variant)]
+#[derive(Clone, Debug)]
+pub enum Tracking {
+    /// A tool path, tracked by a task-space law ([`TaskController`]).
+    Tool {
+        /// The tool reference.
+        path: CartesianPath,
+        /// The task-space law.
+        law: Law,
+    },
+    /// A joint trajectory (e.g. an exciting one for identification), tracked by joint
+    /// computed torque on the controller's model ([`JointComputedTorque`]).
+    Joint {
+        /// The joint reference.
+        trajectory: FourierTrajectory,
+        /// Position gain (1/s²).
+        kp: f64,
+        /// Velocity gain (1/s).
+        kd: f64,
+    },
+}
+
+impl Tracking {
+    /// The task-space law, if any.
+    pub fn law(&self) -> Option<&Law> {
+        match self {
+            Tracking::Tool { law, .. } => Some(law),
+            Tracking::Joint { .. } => None,
+        }
+    }
+}
+
 /// Everything a run needs.
 #[derive(Clone, Debug)]
 pub struct Scenario {
@@ -57,16 +96,14 @@ pub struct Scenario {
     pub tip: String,
     /// The controller's model (e.g. [`crate::perturbed`]).
     pub controller_model: Model,
-    /// The control law.
-    pub law: Law,
+    /// The reference and the law that tracks it.
+    pub tracking: Tracking,
     /// Task-space singularity handling.
     pub task: TaskSpaceConfig,
     /// Clamp torques to the effort limits.
     pub torque_limits: bool,
     /// The estimator.
     pub estimator: EstimatorChoice,
-    /// The tool reference.
-    pub path: CartesianPath,
     /// Initial joint configuration (at rest).
     pub q0: Vec<f64>,
     /// Payload `(inertia in the tip frame, pick time, release time)`.
@@ -269,141 +306,396 @@ enum Est {
     Physical(Box<PhysicalEstimator>),
 }
 
-/// Simulates the scenario.
-pub fn run(sc: &Scenario) -> Result<Record, Error> {
-    let n = sc.truth.nv();
-    if sc.q0.len() != n || sc.controller_model.nv() != n {
-        return Err(Error::Config(
-            "q0 and the controller model must match the plant".into(),
-        ));
+enum Ctl {
+    Task(Box<TaskController>),
+    Joint(Box<JointComputedTorque>),
+}
+
+/// What one [`Simulation::step`] did.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StepStatus {
+    /// A tick was simulated and recorded; more remain.
+    Running,
+    /// The last tick was simulated: the run is complete.
+    Finished,
+    /// The plant left the physical envelope; the run ends (see [`Record::diverged`]).
+    Diverged,
+    /// Nothing was done: the run had already ended.
+    Done,
+}
+
+/// A closed loop built once from a [`Scenario`] and advanced one control tick at a time.
+///
+/// Everything is allocated in [`Simulation::new`] (the record's columns included), so
+/// [`Simulation::step`] does not allocate. Between steps the state can be read: the true
+/// plant ([`Simulation::plant`]), the last measurements ([`Simulation::sensors`]), the
+/// controller's diagnostics, the estimator's parameters and the record so far. Stepping to
+/// the end gives the same record, bit for bit, as [`run`].
+pub struct Simulation {
+    sc: Scenario,
+    tip: FrameId,
+    ctl_tip: FrameId,
+    substeps: usize,
+    ticks: usize,
+    k: usize,
+    done: bool,
+    plant: Plant,
+    sensors: Sensors,
+    ctl: Ctl,
+    est: Est,
+    /// Controller-model workspace for the paper estimator under joint tracking.
+    ctl_data: rac_dynamics::Data,
+    body: CollisionBody,
+    other: Option<(CollisionBody, Data)>,
+    kin: Data,
+    qb: Vec<f64>,
+    vb: Vec<f64>,
+    ab: Vec<f64>,
+    qd: Vec<f64>,
+    vd: Vec<f64>,
+    ad: Vec<f64>,
+    tau_pred: DVector<f64>,
+    tau: DVector<f64>,
+    rec: Record,
+}
+
+impl std::fmt::Debug for Simulation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Simulation")
+            .field("tick", &self.k)
+            .field("ticks", &self.ticks)
+            .field("done", &self.done)
+            .finish_non_exhaustive()
     }
-    if !(sc.control_period > 0.0 && sc.duration > 0.0) {
-        return Err(Error::Config(
-            "control period and duration must be positive".into(),
-        ));
-    }
-    let tip = sc.truth.frame_id(&sc.tip)?;
-    let ctl_tip = sc.controller_model.frame_id(&sc.tip)?;
-    let loaded = match &sc.payload {
-        Some((p, _, _)) => sc.truth.clone().with_payload(tip, p)?,
-        None => sc.truth.clone(),
-    };
-    // The plant step divides the control period exactly (≤ the configured step), so the
-    // torque is held for exactly one period and every measurement is taken once per period.
-    let substeps = ((sc.control_period / sc.plant.dt).ceil() as usize).max(1);
-    let mut plant_cfg = sc.plant.clone();
-    plant_cfg.dt = sc.control_period / substeps as f64;
-    let mut plant = Plant::new(&sc.truth, &loaded, &sc.q0, plant_cfg)?;
-    let mut sensors = Sensors::new(n, sc.sensors.clone(), sc.seed ^ 0x5EED);
-    let mut ctl = TaskController::new(
-        &sc.controller_model,
-        ctl_tip,
-        ControllerConfig {
-            law: sc.law.clone(),
-            task: sc.task,
-            torque_limits: sc.torque_limits,
-        },
-    )?;
-    let mut est = match &sc.estimator {
-        EstimatorChoice::None => Est::None,
-        EstimatorChoice::Paper(c) => Est::Paper(Box::new(PaperEstimator::new(c)?)),
-        EstimatorChoice::Physical(c) => {
-            Est::Physical(Box::new(PhysicalEstimator::new(&sc.controller_model, c)?))
+}
+
+impl Simulation {
+    /// Builds the loop: checks the scenario, computes the joint reference (IK along a tool
+    /// path), allocates the plant, sensors, controller, estimator and record.
+    pub fn new(sc: &Scenario) -> Result<Self, Error> {
+        let n = sc.truth.nv();
+        if sc.q0.len() != n || sc.controller_model.nv() != n {
+            return Err(Error::Config(
+                "q0 and the controller model must match the plant".into(),
+            ));
         }
-    };
-    let n_est = match &est {
-        Est::None => 0,
-        Est::Paper(_) => 18,
-        Est::Physical(p) => p.parameters().len(),
-    };
-    let ticks = (sc.duration / sc.control_period).round() as usize;
-    let mut rec = Record {
-        nv: n,
-        n_est,
-        ..Default::default()
-    };
-    let cap = |w: usize| Vec::with_capacity(ticks * w);
-    (rec.t, rec.q, rec.q_meas, rec.x_ref, rec.x) = (cap(1), cap(n), cap(n), cap(6), cap(6));
-    (rec.pos_err_mm, rec.rot_err_deg, rec.tau, rec.force, rec.s) =
-        (cap(1), cap(1), cap(n), cap(6), cap(6));
-    (
-        rec.lyapunov,
-        rec.tau_meas,
-        rec.tau_pred,
-        rec.contact_force,
-        rec.contact_depth,
-        rec.sigma_min,
-    ) = (cap(1), cap(n), cap(n), cap(1), cap(1), cap(1));
-    rec.estimates = cap(n_est);
-    rec.load_cell = cap(6);
-    rec.q_ref = joint_reference(&sc.truth, tip, &sc.path, &sc.q0, sc.control_period, ticks)?;
-    let body = CollisionBody::from_model(
-        &sc.truth,
-        sc.intruder.as_ref().map_or(0.05, |i| i.capsule_radius),
-    );
-    let other = sc.intruder.as_ref().map(|i| {
-        (
-            i,
-            CollisionBody::from_model(&i.model, i.capsule_radius),
-            Data::new(&i.model),
-        )
-    });
-    let mut other = other;
-    let mut kin = Data::new(&sc.truth);
-    let (mut qb, mut vb, mut ab) = (vec![0.0; 6], vec![0.0; 6], vec![0.0; 6]);
-    let mut tau_pred = DVector::zeros(n);
-    let mut tau = DVector::zeros(n);
-    for k in 0..ticks {
-        let t = k as f64 * sc.control_period;
-        if let Some((_, pick, release)) = sc.payload {
-            plant.set_carrying(t >= pick && t < release);
+        if !(sc.control_period > 0.0
+            && sc.duration > 0.0
+            && sc.control_period.is_finite()
+            && sc.duration.is_finite())
+        {
+            return Err(Error::Config(
+                "control period and duration must be positive".into(),
+            ));
         }
-        sensors.sample_motion(plant.q.as_slice(), plant.v.as_slice(), sc.control_period);
-        let reference: TaskReference = sc.path.sample(t);
-        let paper_model: TaskSpaceModel;
-        let source = match &est {
-            Est::None => ModelSource::Nominal,
-            Est::Paper(p) => {
-                paper_model = p.model();
-                ModelSource::Task(&paper_model)
-            }
-            Est::Physical(p) => ModelSource::Inertias(p.bodies()),
+        if !(sc.plant.dt > 0.0 && sc.plant.dt.is_finite()) {
+            return Err(Error::Config("the plant step must be positive".into()));
+        }
+        let tip = sc.truth.frame_id(&sc.tip)?;
+        let ctl_tip = sc.controller_model.frame_id(&sc.tip)?;
+        let loaded = match &sc.payload {
+            Some((p, _, _)) => sc.truth.clone().with_payload(tip, p)?,
+            None => sc.truth.clone(),
         };
-        match ctl.step(&sensors.q, &sensors.v, &reference, source) {
-            Ok(t) => tau.copy_from(t),
-            Err(_) => {
-                rec.controller_errors += 1;
-                tau.copy_from(ctl.torque());
+        // The plant step divides the control period exactly (≤ the configured step), so the
+        // torque is held for exactly one period and every measurement is taken once per period.
+        let substeps = ((sc.control_period / sc.plant.dt).ceil() as usize).max(1);
+        let mut plant_cfg = sc.plant.clone();
+        plant_cfg.dt = sc.control_period / substeps as f64;
+        let plant = Plant::new(&sc.truth, &loaded, &sc.q0, plant_cfg)?;
+        let sensors = Sensors::new(n, sc.sensors.clone(), sc.seed ^ 0x5EED);
+        let ctl = match &sc.tracking {
+            Tracking::Tool { law, .. } => Ctl::Task(Box::new(TaskController::new(
+                &sc.controller_model,
+                ctl_tip,
+                ControllerConfig {
+                    law: law.clone(),
+                    task: sc.task,
+                    torque_limits: sc.torque_limits,
+                },
+            )?)),
+            Tracking::Joint { trajectory, kp, kd } => {
+                if trajectory.centre.len() != n {
+                    return Err(Error::Config(format!(
+                        "the joint trajectory has {} joints, the plant {n}",
+                        trajectory.centre.len()
+                    )));
+                }
+                Ctl::Joint(Box::new(JointComputedTorque::new(
+                    &sc.controller_model,
+                    *kp,
+                    *kd,
+                )?))
             }
+        };
+        let est = match &sc.estimator {
+            EstimatorChoice::None => Est::None,
+            EstimatorChoice::Paper(c) => Est::Paper(Box::new(PaperEstimator::new(c)?)),
+            EstimatorChoice::Physical(c) => {
+                Est::Physical(Box::new(PhysicalEstimator::new(&sc.controller_model, c)?))
+            }
+        };
+        let n_est = match &est {
+            Est::None => 0,
+            Est::Paper(_) => 18,
+            Est::Physical(p) => p.parameters().len(),
+        };
+        let ticks = (sc.duration / sc.control_period).round() as usize;
+        let mut rec = Record {
+            nv: n,
+            n_est,
+            ..Default::default()
+        };
+        let cap = |w: usize| Vec::with_capacity(ticks * w);
+        (rec.t, rec.q, rec.q_meas, rec.x_ref, rec.x) = (cap(1), cap(n), cap(n), cap(6), cap(6));
+        (rec.pos_err_mm, rec.rot_err_deg, rec.tau, rec.force, rec.s) =
+            (cap(1), cap(1), cap(n), cap(6), cap(6));
+        (
+            rec.lyapunov,
+            rec.tau_meas,
+            rec.tau_pred,
+            rec.contact_force,
+            rec.contact_depth,
+            rec.sigma_min,
+        ) = (cap(1), cap(n), cap(n), cap(1), cap(1), cap(1));
+        rec.torque_saturated = Vec::with_capacity(ticks);
+        rec.robust_saturated = Vec::with_capacity(ticks);
+        rec.est_frozen = Vec::with_capacity(ticks);
+        rec.carrying = Vec::with_capacity(ticks);
+        rec.excitation = cap(1);
+        rec.estimates = cap(n_est);
+        rec.load_cell = cap(6);
+        rec.q_ref = match &sc.tracking {
+            Tracking::Tool { path, .. } => {
+                joint_reference(&sc.truth, tip, path, &sc.q0, sc.control_period, ticks)?
+            }
+            Tracking::Joint { trajectory, .. } => {
+                let mut out = Vec::with_capacity(ticks * n);
+                let (mut q, mut v, mut a) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+                for k in 0..ticks {
+                    trajectory.sample((k + 1) as f64 * sc.control_period, &mut q, &mut v, &mut a);
+                    out.extend_from_slice(&q);
+                }
+                out
+            }
+        };
+        let body = CollisionBody::from_model(
+            &sc.truth,
+            sc.intruder.as_ref().map_or(0.05, |i| i.capsule_radius),
+        );
+        let other = sc.intruder.as_ref().map(|i| {
+            (
+                CollisionBody::from_model(&i.model, i.capsule_radius),
+                Data::new(&i.model),
+            )
+        });
+        Ok(Self {
+            tip,
+            ctl_tip,
+            substeps,
+            ticks,
+            k: 0,
+            done: ticks == 0,
+            plant,
+            sensors,
+            ctl,
+            est,
+            ctl_data: rac_dynamics::Data::new(&sc.controller_model),
+            body,
+            other,
+            kin: Data::new(&sc.truth),
+            qb: vec![0.0; 6],
+            vb: vec![0.0; 6],
+            ab: vec![0.0; 6],
+            qd: vec![0.0; n],
+            vd: vec![0.0; n],
+            ad: vec![0.0; n],
+            tau_pred: DVector::zeros(n),
+            tau: DVector::zeros(n),
+            rec,
+            sc: sc.clone(),
+        })
+    }
+
+    /// The scenario being run.
+    pub fn scenario(&self) -> &Scenario {
+        &self.sc
+    }
+
+    /// Ticks simulated so far.
+    pub fn tick(&self) -> usize {
+        self.k
+    }
+
+    /// Ticks of the whole run (`duration / control_period`, rounded).
+    pub fn ticks(&self) -> usize {
+        self.ticks
+    }
+
+    /// Simulated time (s): the end of the last simulated tick.
+    pub fn time(&self) -> f64 {
+        self.k as f64 * self.sc.control_period
+    }
+
+    /// Whether the run has ended (complete or diverged).
+    pub fn is_done(&self) -> bool {
+        self.done
+    }
+
+    /// The true plant (state `q`, `v`, payload switch).
+    pub fn plant(&self) -> &Plant {
+        &self.plant
+    }
+
+    /// The sensors, holding the last tick's measurements (`q`, `v`, `tau`).
+    pub fn sensors(&self) -> &Sensors {
+        &self.sensors
+    }
+
+    /// The task-space controller (its diagnostics, task-space bundle), under tool tracking.
+    pub fn controller(&self) -> Option<&TaskController> {
+        match &self.ctl {
+            Ctl::Task(c) => Some(c),
+            Ctl::Joint(_) => None,
         }
-        sensors.sample_torque(tau.as_slice());
+    }
+
+    /// The torque applied during the last tick (after limits).
+    pub fn torque(&self) -> &DVector<f64> {
+        &self.tau
+    }
+
+    /// The estimator's current parameters (empty without an estimator).
+    pub fn estimates(&self) -> &[f64] {
+        match &self.est {
+            Est::None => &[],
+            Est::Paper(p) => p.parameters().as_slice(),
+            Est::Physical(p) => p.parameters().as_slice(),
+        }
+    }
+
+    /// The physical estimator, if that is the one running.
+    pub fn physical_estimator(&self) -> Option<&PhysicalEstimator> {
+        match &self.est {
+            Est::Physical(p) => Some(p),
+            _ => None,
+        }
+    }
+
+    /// The paper estimator, if that is the one running.
+    pub fn paper_estimator(&self) -> Option<&PaperEstimator> {
+        match &self.est {
+            Est::Paper(p) => Some(p),
+            _ => None,
+        }
+    }
+
+    /// The record so far.
+    pub fn record(&self) -> &Record {
+        &self.rec
+    }
+
+    /// Ends the run and hands over its record.
+    pub fn finish(self) -> Record {
+        self.rec
+    }
+
+    /// Advances the closed loop by one control tick: sample the sensors, run the controller
+    /// and the estimator, hold the torque over the plant substeps (contacts included), record
+    /// the state reached at the end of the period. Errors only on a fault of the harness
+    /// (a kinematics error); a plant that blows up is [`StepStatus::Diverged`].
+    pub fn step(&mut self) -> Result<StepStatus, Error> {
+        if self.done {
+            return Ok(StepStatus::Done);
+        }
+        let sc = &self.sc;
+        let period = sc.control_period;
+        let t = self.k as f64 * period;
+        let rec = &mut self.rec;
+        if let Some((_, pick, release)) = sc.payload {
+            self.plant.set_carrying(t >= pick && t < release);
+        }
+        self.sensors
+            .sample_motion(self.plant.q.as_slice(), self.plant.v.as_slice(), period);
+        match (&mut self.ctl, &sc.tracking) {
+            (Ctl::Task(ctl), Tracking::Tool { path, .. }) => {
+                let reference: TaskReference = path.sample(t);
+                let paper_model: TaskSpaceModel;
+                let source = match &self.est {
+                    Est::None => ModelSource::Nominal,
+                    Est::Paper(p) => {
+                        paper_model = p.model();
+                        ModelSource::Task(&paper_model)
+                    }
+                    Est::Physical(p) => ModelSource::Inertias(p.bodies()),
+                };
+                match ctl.step(&self.sensors.q, &self.sensors.v, &reference, source) {
+                    Ok(t) => self.tau.copy_from(t),
+                    Err(_) => {
+                        rec.controller_errors += 1;
+                        self.tau.copy_from(ctl.torque());
+                    }
+                }
+            }
+            (Ctl::Joint(ctl), Tracking::Joint { trajectory, .. }) => {
+                trajectory.sample(t, &mut self.qd, &mut self.vd, &mut self.ad);
+                match ctl.step(
+                    &self.sensors.q,
+                    &self.sensors.v,
+                    &self.qd,
+                    &self.vd,
+                    &self.ad,
+                ) {
+                    Ok(t) => self.tau.copy_from(t),
+                    Err(_) => {
+                        rec.controller_errors += 1;
+                        self.tau.copy_from(ctl.torque());
+                    }
+                }
+            }
+            _ => unreachable!("the controller is built from the tracking mode"),
+        }
+        self.sensors.sample_torque(self.tau.as_slice());
         let mut status_frozen = false;
         let mut excitation = 0.0;
-        match &mut est {
+        match &mut self.est {
             Est::None => {}
             Est::Paper(p) => {
-                let ts = ctl.task_space();
-                let f = ts.j_inv.transpose() * Vector6::from_column_slice(&sensors.tau);
+                let ts = match &self.ctl {
+                    Ctl::Task(c) => c.task_space(),
+                    Ctl::Joint(_) => {
+                        task_space(
+                            &sc.controller_model,
+                            &mut self.ctl_data,
+                            self.ctl_tip,
+                            &self.sensors.q,
+                            &self.sensors.v,
+                            &sc.task,
+                        )?;
+                        self.ctl_data.task_space()
+                    }
+                };
+                let f = ts.j_inv.transpose() * Vector6::from_column_slice(&self.sensors.tau);
                 let s = p.update(&ts.velocity, &f);
                 status_frozen = s.update.frozen;
                 excitation = s.excitation;
                 rec.estimates.extend_from_slice(p.parameters().as_slice());
             }
             Est::Physical(p) => {
-                let s = p.update(&sensors.q, &sensors.v, &sensors.tau)?;
+                let s = p.update(&self.sensors.q, &self.sensors.v, &self.sensors.tau)?;
                 status_frozen = s.update.frozen;
                 excitation = s.excitation;
-                p.predicted_torque(&mut tau_pred);
+                p.predicted_torque(&mut self.tau_pred);
                 rec.estimates.extend_from_slice(p.parameters().as_slice());
             }
         }
         // Plant substeps with the torque held (zero-order hold).
         let mut report = crate::contact::ContactReport::default();
         let mut blew_up: Option<String> = None;
-        for sub in 0..substeps {
-            let ts = t + sub as f64 * plant.config().dt;
-            match &mut other {
-                Some((intr, obody, okin)) => {
+        for sub in 0..self.substeps {
+            let ts = t + sub as f64 * self.plant.config().dt;
+            match (&mut self.other, &sc.intruder) {
+                (Some((obody, okin)), Some(intr)) => {
                     if let Some(m) = intr
                         .moves
                         .iter()
@@ -411,9 +703,9 @@ pub fn run(sc: &Scenario) -> Result<Record, Error> {
                         .find(|m| ts >= m.t0)
                         .or(intr.moves.first())
                     {
-                        m.sample(ts, &mut qb, &mut vb, &mut ab);
+                        m.sample(ts, &mut self.qb, &mut self.vb, &mut self.ab);
                     }
-                    forward_kinematics_with_velocity(&intr.model, okin, &qb, &vb)?;
+                    forward_kinematics_with_velocity(&intr.model, okin, &self.qb, &self.vb)?;
                     let o = OtherRobot {
                         model: &intr.model,
                         kin: okin,
@@ -421,9 +713,10 @@ pub fn run(sc: &Scenario) -> Result<Record, Error> {
                         body: obody,
                     };
                     let cfg = intr.contact;
+                    let body = &self.body;
                     let mut last = crate::contact::ContactReport::default();
-                    let stepped = plant.step(&tau, &mut |model, kin, _q, _v, out| {
-                        last = contact_forces(model, kin, &body, &o, &cfg, out);
+                    let stepped = self.plant.step(&self.tau, &mut |model, kin, _q, _v, out| {
+                        last = contact_forces(model, kin, body, &o, &cfg, out);
                     });
                     if let Err(e) = stepped {
                         blew_up = Some(e.to_string());
@@ -433,8 +726,8 @@ pub fn run(sc: &Scenario) -> Result<Record, Error> {
                         report = last;
                     }
                 }
-                None => {
-                    if let Err(e) = plant.step(&tau, &mut |_, _, _, _, _| {}) {
+                _ => {
+                    if let Err(e) = self.plant.step(&self.tau, &mut |_, _, _, _, _| {}) {
                         blew_up = Some(e.to_string());
                         break;
                     }
@@ -445,41 +738,73 @@ pub fn run(sc: &Scenario) -> Result<Record, Error> {
         // an error of the harness).
         if let Some(why) = blew_up {
             rec.diverged = Some((t, why));
-            break;
+            self.done = true;
+            return Ok(StepStatus::Diverged);
         }
         // Record the state reached at the end of the period.
         forward_kinematics_with_velocity(
-            plant.model(),
-            &mut kin,
-            plant.q.as_slice(),
-            plant.v.as_slice(),
+            self.plant.model(),
+            &mut self.kin,
+            self.plant.q.as_slice(),
+            self.plant.v.as_slice(),
         )?;
-        let x = *kin.world_from_frame(tip);
-        let next_ref = sc.path.sample(t + sc.control_period);
-        let e = pose_error(&next_ref.pose, &x);
-        let d = ctl.diagnostics();
-        rec.t.push(t + sc.control_period);
-        rec.q.extend_from_slice(plant.q.as_slice());
-        rec.q_meas.extend_from_slice(&sensors.q);
-        rec.x_ref.extend_from_slice(&pose6(&next_ref.pose));
+        let x = *self.kin.world_from_frame(self.tip);
+        let next_ref = match &sc.tracking {
+            Tracking::Tool { path, .. } => path.sample(t + period).pose,
+            Tracking::Joint { .. } => {
+                // The tool pose of the joint reference at the end of the period (the
+                // kinematics workspace is free again: `x` is a copy).
+                let n = sc.truth.nv();
+                let q_ref = &rec.q_ref[self.k * n..(self.k + 1) * n];
+                rac_kinematics::forward_kinematics(&sc.truth, &mut self.kin, q_ref)?;
+                *self.kin.world_from_frame(self.tip)
+            }
+        };
+        let e = pose_error(&next_ref, &x);
+        let (force, s, lyapunov, torque_saturated, robust_saturated, sigma_min) = match &self.ctl {
+            Ctl::Task(c) => {
+                let d = c.diagnostics();
+                (
+                    d.force,
+                    d.s,
+                    d.lyapunov,
+                    d.torque_saturated,
+                    d.robust_saturated,
+                    d.sigma_min,
+                )
+            }
+            Ctl::Joint(c) => {
+                let mut mask = 0u32;
+                for (i, j) in sc.controller_model.joints().iter().enumerate().take(32) {
+                    if c.torque()[i].abs() >= j.limits.effort {
+                        mask |= 1 << i;
+                    }
+                }
+                (Vector6::zeros(), Vector6::zeros(), 0.0, mask, 0, f64::NAN)
+            }
+        };
+        rec.t.push(t + period);
+        rec.q.extend_from_slice(self.plant.q.as_slice());
+        rec.q_meas.extend_from_slice(&self.sensors.q);
+        rec.x_ref.extend_from_slice(&pose6(&next_ref));
         rec.x.extend_from_slice(&pose6(&x));
         rec.pos_err_mm
             .push(Vector3::new(e[0], e[1], e[2]).norm() * 1e3);
         rec.rot_err_deg
             .push(Vector3::new(e[3], e[4], e[5]).norm().to_degrees());
-        rec.tau.extend_from_slice(tau.as_slice());
-        rec.force.extend_from_slice(d.force.as_slice());
-        rec.s.extend_from_slice(d.s.as_slice());
-        rec.lyapunov.push(d.lyapunov);
-        rec.torque_saturated.push(d.torque_saturated);
-        rec.robust_saturated.push(d.robust_saturated);
+        rec.tau.extend_from_slice(self.tau.as_slice());
+        rec.force.extend_from_slice(force.as_slice());
+        rec.s.extend_from_slice(s.as_slice());
+        rec.lyapunov.push(lyapunov);
+        rec.torque_saturated.push(torque_saturated);
+        rec.robust_saturated.push(robust_saturated);
         rec.est_frozen.push(status_frozen);
         rec.excitation.push(excitation);
-        rec.tau_meas.extend_from_slice(&sensors.tau);
-        rec.tau_pred.extend_from_slice(tau_pred.as_slice());
+        rec.tau_meas.extend_from_slice(&self.sensors.tau);
+        rec.tau_pred.extend_from_slice(self.tau_pred.as_slice());
         rec.contact_force.push(report.force);
         rec.contact_depth.push(report.depth);
-        let lc = sensors.sample_force(&Vector6::new(
+        let lc = self.sensors.sample_force(&Vector6::new(
             report.tool_force.x,
             report.tool_force.y,
             report.tool_force.z,
@@ -488,9 +813,11 @@ pub fn run(sc: &Scenario) -> Result<Record, Error> {
             0.0,
         ));
         rec.load_cell.extend_from_slice(lc.as_slice());
-        rec.sigma_min.push(d.sigma_min);
-        rec.carrying.push(plant.carrying());
+        rec.sigma_min.push(sigma_min);
+        rec.carrying.push(self.plant.carrying());
+        self.k += 1;
         // Divergence: far outside the joint ranges or speeds.
+        let plant = &self.plant;
         let bad = plant.model().joints().iter().enumerate().find(|(i, j)| {
             let q = plant.q[*i];
             q < j.limits.lower - 0.5
@@ -505,8 +832,22 @@ pub fn run(sc: &Scenario) -> Result<Record, Error> {
                     j.name, plant.q[i], plant.v[i]
                 ),
             ));
-            break;
+            self.done = true;
+            return Ok(StepStatus::Diverged);
         }
+        if self.k >= self.ticks {
+            self.done = true;
+            return Ok(StepStatus::Finished);
+        }
+        Ok(StepStatus::Running)
     }
-    Ok(rec)
+}
+
+/// Simulates the scenario: [`Simulation::new`], then [`Simulation::step`] until the run ends.
+pub fn run(sc: &Scenario) -> Result<Record, Error> {
+    let mut sim = Simulation::new(sc)?;
+    while !sim.is_done() {
+        sim.step()?;
+    }
+    Ok(sim.finish())
 }

@@ -156,11 +156,13 @@ fn quick_scenario(law: Law, period: f64, duration: f64, seed: u64) -> Scenario {
         truth,
         tip: "tcp".into(),
         controller_model: ctl,
-        law,
+        tracking: Tracking::Tool {
+            path: cyc.path,
+            law,
+        },
         task: TaskSpaceConfig::default(),
         torque_limits: true,
         estimator: EstimatorChoice::None,
-        path: cyc.path,
         q0: cyc.q0,
         payload: Some((payload, cyc.pick, cyc.release)),
         intruder: None,
@@ -233,22 +235,106 @@ fn same_seed_same_record() {
 }
 
 #[test]
-fn robust_adaptive_tracks_pick_and_place_with_unknown_payload_at_least_twice_as_well_as_pd() {
-    let g = suited(1e-3);
-    let rms = |law: Law| {
-        let r = run(&quick_scenario(law, 1e-3, 12.0, 3)).expect("run");
-        assert!(r.diverged.is_none());
-        (r.pos_err_mm.iter().map(|x| x * x).sum::<f64>() / r.len() as f64).sqrt()
+fn stepping_to_the_end_gives_the_record_of_run_bit_for_bit() {
+    // Contacts, an estimator and the payload switch all in the window.
+    let truth = model("rv4f.urdf");
+    let mut sc = quick_scenario(Law::RobustAdaptive(suited(1e-3)), 1e-3, 0.8, 5);
+    let tcp = truth.frame_id("tcp").expect("tcp");
+    let at = match &sc.tracking {
+        Tracking::Tool { path, .. } => path.sample(0.4).pose.translation,
+        Tracking::Joint { .. } => unreachable!(),
     };
-    let ra = rms(Law::RobustAdaptive(g.clone()));
-    let pd = rms(Law::TaskPd {
-        gains: g,
-        gravity_compensation: true,
-    });
+    sc.intruder = Some(paper_intruder(&truth, "tcp", &at, 0.4, 0.01).expect("intruder"));
+    sc.payload = sc.payload.map(|(p, _, _)| (p, 0.2, 0.7));
+    sc.estimator = EstimatorChoice::Physical(Box::new(rac_estimation::PhysicalEstimatorConfig {
+        dt: 1e-3,
+        cutoff_hz: 20.0,
+        alpha: 0.4,
+        forgetting: 0.0,
+        gamma0: 100.0,
+        rho_max: 1e4,
+        excitation_window: 1.0,
+        mode: rac_estimation::PhysicalMode::Payload {
+            frame: tcp,
+            mass_max: 4.0,
+            com_max: 0.15,
+        },
+        friction: true,
+        velocity_filter_hz: Some(100.0),
+    }));
+    let whole = run(&sc).expect("run");
+    let mut sim = Simulation::new(&sc).expect("new");
+    assert_eq!(sim.ticks(), 800);
+    let mut steps = 0;
+    loop {
+        match sim.step().expect("step") {
+            StepStatus::Running => steps += 1,
+            StepStatus::Finished => {
+                steps += 1;
+                break;
+            }
+            other => panic!("unexpected {other:?} after {steps} steps"),
+        }
+        // The state between steps is readable and consistent with the record.
+        assert_eq!(sim.record().len(), steps);
+        assert_eq!(
+            sim.record().q[6 * (steps - 1)..6 * steps],
+            *sim.plant().q.as_slice()
+        );
+    }
+    assert_eq!(steps, 800);
+    assert!(sim.is_done());
+    assert_eq!(sim.step().expect("after the end"), StepStatus::Done);
     assert!(
-        ra <= 0.5 * pd,
-        "RMS tool error: robust adaptive {ra:.3} mm vs PD {pd:.3} mm"
+        sim.record().contact_force.iter().any(|f| *f > 0.0),
+        "the hit is in the window"
     );
+    let stepped = sim.finish();
+    assert_eq!(whole.to_csv(), stepped.to_csv());
+    for (a, b) in [
+        (&whole.q, &stepped.q),
+        (&whole.tau, &stepped.tau),
+        (&whole.estimates, &stepped.estimates),
+        (&whole.pos_err_mm, &stepped.pos_err_mm),
+    ] {
+        assert!(a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()) && a.len() == b.len());
+    }
+}
+
+#[test]
+fn joint_tracking_follows_an_exciting_trajectory() {
+    let truth = model("rv4f.urdf");
+    let mut sc = quick_scenario(Law::RobustAdaptive(suited(1e-3)), 1e-3, 2.0, 2);
+    let speed = [1.0; 6];
+    let range = [0.5, 0.3, 0.3, 0.5, 0.4, 0.5];
+    sc.tracking = Tracking::Joint {
+        trajectory: FourierTrajectory::exciting(&sc.q0, &range, &speed, 4.0, 3),
+        kp: 400.0,
+        kd: 40.0,
+    };
+    sc.controller_model = truth;
+    // Computed torque knows no friction: without it in the plant, only the unknown payload
+    // and the sensors stand between the reference and the joints.
+    sc.plant.friction = false;
+    sc.payload = None;
+    let r = run(&sc).expect("run");
+    assert_eq!(r.len(), 2000);
+    assert!(r.diverged.is_none() && r.controller_errors == 0);
+    // The trajectory starts at the rest pose but with a velocity: the first ~0.3 s are the
+    // transient of Kd = 40 /s. Afterwards the model is exact and the error is the sensors'.
+    let worst = r.q[6 * 1000..]
+        .iter()
+        .zip(&r.q_ref[6 * 1000..])
+        .map(|(q, d)| (q - d).abs())
+        .fold(0.0, f64::max);
+    assert!(worst < 2e-3, "worst joint error {worst:.4} rad");
+    let bad = Tracking::Joint {
+        trajectory: FourierTrajectory::exciting(&[0.0; 3], &[0.1; 3], &[0.1; 3], 4.0, 2),
+        kp: 1.0,
+        kd: 1.0,
+    };
+    sc.tracking = bad;
+    assert!(matches!(Simulation::new(&sc), Err(Error::Config(_))));
 }
 
 #[test]

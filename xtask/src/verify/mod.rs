@@ -1,9 +1,9 @@
 //! `cargo xtask verify`: runs the scenarios, prints a table of named checks and writes
-//! `report.md` per scenario under the output folder (default `target/verify/`).
+//! `report.md` per scenario under the output folder (default `target/verify/`), and a
+//! top-level `report.md` that opens with the paper's claims and whether they hold.
 
 mod common;
 mod estimation;
-mod metrics;
 mod models;
 mod paper;
 mod plot;
@@ -29,8 +29,8 @@ pub struct Args {
     #[arg(long)]
     pub quick: bool,
     /// Worker threads for parallel runs (default: all cores).
-    #[arg(long)]
-    pub jobs: Option<usize>,
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+    pub jobs: Option<u16>,
 }
 
 /// One named check: the measured value against its threshold.
@@ -54,11 +54,24 @@ impl Check {
         Self {
             name: name.into(),
             measured,
-            threshold: format!("< {limit:e}"),
+            threshold: format!("< {}", common::sig(limit, 3)),
             pass: measured.is_finite() && measured < limit,
             paper: String::new(),
         }
     }
+}
+
+/// One of the paper's claims, judged under the fair comparison.
+#[derive(Debug, Clone)]
+pub struct Verdict {
+    /// The claim, in one line.
+    pub claim: String,
+    /// The paper's figure.
+    pub paper: String,
+    /// Our measured figure (with how it was measured).
+    pub measured: String,
+    /// Whether it holds.
+    pub holds: bool,
 }
 
 /// What a scenario returns.
@@ -69,12 +82,25 @@ pub struct Outcome {
     pub checks: Vec<Check>,
     /// Markdown body of its report.
     pub report: String,
+    /// The paper's claims this scenario judges.
+    pub verdicts: Vec<Verdict>,
+    /// Markdown the top-level report shows after the verdicts (e.g. the ablation table).
+    pub headline: String,
 }
 
 const SCENARIOS: [&str; 4] = ["paper", "estimation", "robustness", "models"];
 
-/// Runs the scenarios; `Ok(false)` when a check failed.
+/// Runs the scenarios on a pool of `--jobs` workers; `Ok(false)` when a check failed.
 pub fn run(args: &Args) -> anyhow::Result<bool> {
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = args.jobs {
+        pool = pool.num_threads(usize::from(n));
+    }
+    let pool = pool.build().context("building the worker pool")?;
+    pool.install(|| run_on_pool(args))
+}
+
+fn run_on_pool(args: &Args) -> anyhow::Result<bool> {
     let out = args
         .out
         .clone()
@@ -89,12 +115,11 @@ pub fn run(args: &Args) -> anyhow::Result<bool> {
         ),
         None => SCENARIOS.to_vec(),
     };
-    if args.scenario.is_none() {
-        println!(
-            "note: the closed-loop scenarios (paper, estimation, robustness) are not implemented yet; running: {}",
-            SCENARIOS.join(", ")
-        );
-    }
+    println!(
+        "running {} on {} worker thread(s)",
+        selected.join(", "),
+        rayon::current_num_threads()
+    );
     let mut outcomes = Vec::new();
     for name in selected {
         let dir = out.join(name);
@@ -124,21 +149,10 @@ pub fn run(args: &Args) -> anyhow::Result<bool> {
             .with_context(|| format!("writing report in {}", dir.display()))?;
         outcomes.push(outcome);
     }
-    let mut top = String::from("# rac verification report\n\n");
-    for o in &outcomes {
-        let failed = o.checks.iter().filter(|c| !c.pass).count();
-        top += &format!(
-            "- [`{}`]({}/report.md): {} checks, {} failed\n",
-            o.name,
-            o.name,
-            o.checks.len(),
-            failed
-        );
-    }
     std::fs::create_dir_all(&out)?;
-    std::fs::write(out.join("report.md"), top)?;
+    std::fs::write(out.join("report.md"), top_report(args, &outcomes))?;
     println!(
-        "\n{:<64} {:>14} {:>14} {:>6}",
+        "\n{:<78} {:>12} {:>22} {:>6}",
         "check", "measured", "threshold", ""
     );
     let mut all = true;
@@ -146,11 +160,22 @@ pub fn run(args: &Args) -> anyhow::Result<bool> {
         for c in &o.checks {
             all &= c.pass;
             println!(
-                "{:<64} {:>14.4e} {:>14} {:>6}",
+                "{:<78} {:>12} {:>22} {:>6}",
                 format!("{}: {}", o.name, c.name),
-                c.measured,
+                common::sig(c.measured, 4),
                 c.threshold,
                 if c.pass { "ok" } else { "FAIL" }
+            );
+        }
+    }
+    let verdicts: Vec<&Verdict> = outcomes.iter().flat_map(|o| &o.verdicts).collect();
+    if !verdicts.is_empty() {
+        println!("\nthe paper's claims, at equal feedback:");
+        for v in verdicts {
+            println!(
+                "  {:<15} {}",
+                if v.holds { "holds" } else { "DOES NOT HOLD" },
+                v.claim
             );
         }
     }
@@ -166,15 +191,75 @@ pub fn run(args: &Args) -> anyhow::Result<bool> {
     Ok(all)
 }
 
+/// The top-level report: the verdicts first, then the scenarios' headlines, then links.
+fn top_report(args: &Args, outcomes: &[Outcome]) -> String {
+    let mut top = String::from("# rac verification report\n\n");
+    top += &format!(
+        "Command: `cargo xtask verify{}{}` (seed {}).\n\n",
+        if args.quick { " --quick" } else { "" },
+        args.scenario
+            .as_ref()
+            .map_or(String::new(), |s| format!(" --scenario {s}")),
+        args.seed
+    );
+    let verdicts: Vec<&Verdict> = outcomes.iter().flat_map(|o| &o.verdicts).collect();
+    if !verdicts.is_empty() {
+        top += "## The paper's claims, under the fair comparison\n\n";
+        top += "| claim | paper | measured | verdict |\n|---|---|---|---|\n";
+        for v in verdicts {
+            top += &format!(
+                "| {} | {} | {} | {} |\n",
+                v.claim,
+                v.paper,
+                v.measured,
+                if v.holds {
+                    "**holds**"
+                } else {
+                    "**does not hold**"
+                }
+            );
+        }
+        top += "\n";
+    }
+    for o in outcomes {
+        if !o.headline.is_empty() {
+            top += &o.headline;
+            top += "\n";
+        }
+    }
+    top += "## Reports\n\n";
+    for o in outcomes {
+        let failed: Vec<&str> = o
+            .checks
+            .iter()
+            .filter(|c| !c.pass)
+            .map(|c| c.name.as_str())
+            .collect();
+        top += &format!(
+            "- [`{}`]({}/report.md): {} checks, {} failed{}\n",
+            o.name,
+            o.name,
+            o.checks.len(),
+            failed.len(),
+            if failed.is_empty() {
+                String::new()
+            } else {
+                format!(" ({})", failed.join("; "))
+            }
+        );
+    }
+    top
+}
+
 /// A Markdown table of checks.
 pub fn checks_table(checks: &[Check]) -> String {
     let mut s =
         String::from("| check | measured | threshold | paper | result |\n|---|---|---|---|---|\n");
     for c in checks {
         s += &format!(
-            "| {} | {:.4e} | {} | {} | {} |\n",
+            "| {} | {} | {} | {} | {} |\n",
             c.name,
-            c.measured,
+            common::sig(c.measured, 4),
             c.threshold,
             c.paper,
             if c.pass { "pass" } else { "**FAIL**" }

@@ -222,5 +222,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         name: "models",
         checks,
         report,
+        verdicts: vec![],
+        headline: String::new(),
     })
 }

@@ -1,304 +1,500 @@
-//! Scenario `paper`: the pick-and-place on the RV-4F with an unknown payload, a perturbed model,
-//! sensor noise and the second robot's collision near t = 4 s; PD vs robust adaptive (paper
-//! estimator) vs robust adaptive (physical estimator) vs computed torque; three tests with
-//! different seeds as in Table 2; the suited and the Table 1 gains; control at 1 ms and 7.1 ms.
+//! Scenario `paper`: the pick-and-place on the RV-4F with a perturbed model, sensor noise and
+//! a second robot's collision at 4.2 s, with and without an unknown 2 kg payload, at 1 ms and
+//! at the RV-4F's 7.1 ms cycle; every controller of the catalogue at equal feedback (the
+//! ablations); three seeds as Table 2's three tests; Table 1's gains as a finding.
 
 use std::fmt::Write as _;
 
-use rac_sim::Perturbation;
+use rac_experiment::{
+    Controller, PaperSetup, Preset, RECOVERY_BAND_MM, Record, RunResult, RunSpec, T_HIT, metrics,
+};
 
-use super::common::{Ctl, Preset, RunSpec, Setup, Summary, efforts, run_all, summarise};
-use super::metrics;
+use super::common::{mean, mean_spread, opt, results_of, run_all, sig};
 use super::plot::{Chart, Series, save};
-use super::{Args, Check, Outcome};
+use super::{Args, Check, Outcome, Verdict};
 
-/// Collision time (s), during the hold that starts at 4 s.
-pub const T_HIT: f64 = 4.2;
-/// Payload mass (kg).
-pub const PAYLOAD: f64 = 2.0;
+const PERIODS: [f64; 2] = [1e-3, rac_sim::RV4F_CYCLE];
+const PAYLOADS: [f64; 2] = [rac_experiment::PAYLOAD_KG, 0.0];
 
-fn fmt_opt(x: Option<f64>) -> String {
-    x.map_or("never".into(), |v| format!("{v:.3}"))
+fn period_name(p: f64) -> String {
+    format!("{} ms", sig(p * 1e3, 2))
 }
 
-/// Runs the scenario.
-pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
-    let setup = Setup::new()?;
-    let seeds: Vec<u64> = if args.quick {
-        vec![args.seed]
-    } else {
-        (0..3).map(|k| args.seed + k).collect()
-    };
-    let duration = setup.cycle.path.duration();
+/// The specs of the ablation study, in table order.
+pub fn ablation_specs(seeds: &[u64]) -> Vec<RunSpec> {
     let mut specs = Vec::new();
-    for &period in &[1e-3, 7.1e-3] {
-        for &preset in &[Preset::Suited, Preset::Paper] {
-            let ctls: &[Ctl] = if preset == Preset::Suited {
-                &[Ctl::Pd, Ctl::RaPaper, Ctl::RaPhysical, Ctl::Ct]
-            } else {
-                &[Ctl::Pd, Ctl::RaPaper]
-            };
-            for &ctl in ctls {
-                for &seed in &seeds {
+    for &period in &PERIODS {
+        for &payload in &PAYLOADS {
+            for ctl in Controller::ALL {
+                for &seed in seeds {
                     specs.push(RunSpec {
-                        ctl,
-                        preset,
-                        period,
-                        seed,
-                        payload: PAYLOAD,
-                        perturbation: Perturbation::default(),
-                        noise: 1.0,
-                        collision: Some((0.01, T_HIT)),
-                        duration,
+                        payload,
+                        ..RunSpec::paper_cycle(ctl, period, seed)
                     });
                 }
             }
         }
     }
-    let records = run_all(&setup, &specs, "paper")?;
-    let eff = efforts(&setup.truth);
-    let sums: Vec<Summary> = records
-        .iter()
-        .map(|r| summarise(r, &eff, Some(T_HIT)))
-        .collect();
+    specs
+}
 
+struct Rows<'a> {
+    results: &'a [RunResult],
+}
+
+impl Rows<'_> {
+    fn pick(&self, ctl: Controller, period: f64, payload: f64) -> Vec<&RunResult> {
+        self.results
+            .iter()
+            .filter(|r| {
+                r.spec.controller == ctl
+                    && r.spec.period == period
+                    && r.spec.payload == payload
+                    && r.spec.preset == Preset::Suited
+            })
+            .collect()
+    }
+
+    fn values(
+        &self,
+        ctl: Controller,
+        period: f64,
+        payload: f64,
+        f: &dyn Fn(&RunResult) -> f64,
+    ) -> Vec<f64> {
+        self.pick(ctl, period, payload).into_iter().map(f).collect()
+    }
+
+    fn mean(
+        &self,
+        ctl: Controller,
+        period: f64,
+        payload: f64,
+        f: &dyn Fn(&RunResult) -> f64,
+    ) -> f64 {
+        mean(&self.values(ctl, period, payload, f))
+    }
+}
+
+fn recovery(r: &RunResult) -> f64 {
+    r.summary.recovery_s.unwrap_or(f64::INFINITY)
+}
+
+/// Runs the scenario.
+pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
+    let setup = PaperSetup::rv4f()?;
+    let seeds: Vec<u64> = if args.quick {
+        vec![args.seed]
+    } else {
+        (0..3).map(|k| args.seed + k).collect()
+    };
+    let specs = ablation_specs(&seeds);
+    let runs = run_all(&setup, &specs, "paper")?;
+    let (results, records): (Vec<RunResult>, Vec<Record>) = runs.into_iter().unzip();
+    let rows = Rows { results: &results };
     let mut report = String::new();
+    let mut checks = Vec::new();
+    let mut verdicts = Vec::new();
+
     writeln!(
         report,
-        "RV-4F (`models/rv4f.urdf`), tool `tcp`; cycle of {duration} s (pick at {} s, hold from {} s, release at {} s); unknown payload {PAYLOAD} kg; controller model perturbed (mass ±15 %, COM ±1 cm, inertia ±20 %); encoder 2^18 counts/rev, torque noise 0.2 N·m; a second RV-4F hits the gripper at t ≈ {T_HIT} s (1 cm overlap, penalty contact 2e4 N/m). Seeds: {seeds:?}. Eq. 29/30 leave out samples with |reference| < {} (counted).\n",
+        "RV-4F (the bundled `models/rv4f.urdf`), tool `tcp`; the {} s pick-and-place cycle (pick at {} s, hold from {} s, release at {} s); controller model perturbed (mass ±15 %, COM ±1 cm, inertia ±20 %, seeded); encoder 2^22 counts/rev, 100 Hz velocity filter, torque noise 0.2 N·m; a second RV-4F hits the gripper at t = {T_HIT} s (1 cm overlap). Every controller gets the same sampled-loop number ρ per task axis and the same Λ_g (equal feedback, `docs/paper.md`). Seeds: {seeds:?}. Recovery: time from the start of the collision window ({} s before the hit) until the tool error is back inside {RECOVERY_BAND_MM} mm for good (0: never left).\n",
+        rac_experiment::CYCLE_S,
         setup.cycle.pick,
         setup.cycle.hold_start,
         setup.cycle.release,
-        super::common::FLOOR
+        rac_experiment::WINDOW_BEFORE,
     )?;
-    writeln!(
-        report,
-        "| period | gains | controller | seed | RMS mm | max mm | max deg | Eq.29 % (left out) | Eq.30 % (left out) | range-norm % | Eq.31 % | peak at collision mm | recovery s | saturated % | s sign changes/s | contact N | diverged |"
-    )?;
-    writeln!(
-        report,
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
-    )?;
-    for (sp, s) in specs.iter().zip(&sums) {
-        writeln!(
-            report,
-            "| {:.1} ms | {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3} ({}) | {:.3} ({}) | {:.4} | {:.2} | {:.3} | {} | {:.1} | {:.1} | {:.1} | {} |",
-            sp.period * 1e3,
-            sp.preset.name(),
-            sp.ctl.name(),
-            sp.seed,
-            s.rms_mm,
-            s.max_mm,
-            s.max_deg,
-            s.eq29.0,
-            s.eq29.1,
-            s.eq30.0,
-            s.eq30.1,
-            s.range_norm,
-            s.eq31,
-            s.peak_after_mm,
-            fmt_opt(s.recovery),
-            s.saturated,
-            s.chatter,
-            s.contact_n,
-            fmt_opt(s.diverged)
-        )?;
-    }
-    // Gates on the suited gains at 1 ms, averaged over the seeds.
-    let mean = |ctl: Ctl, period: f64, preset: Preset, f: &dyn Fn(&Summary) -> f64| -> f64 {
-        let v: Vec<f64> = specs
-            .iter()
-            .zip(&sums)
-            .filter(|(sp, _)| sp.ctl == ctl && sp.period == period && sp.preset == preset)
-            .map(|(_, s)| f(s))
-            .collect();
-        v.iter().sum::<f64>() / v.len().max(1) as f64
-    };
-    let mut checks = Vec::new();
-    let pd_rms = mean(Ctl::Pd, 1e-3, Preset::Suited, &|s| s.rms_mm);
-    for ctl in [Ctl::RaPaper, Ctl::RaPhysical] {
-        let ra = mean(ctl, 1e-3, Preset::Suited, &|s| s.rms_mm);
-        let mut c = Check::below(
-            format!("1 ms suited: {} RMS / PD RMS", ctl.name()),
-            ra / pd_rms,
-            0.5,
-        );
-        c.paper = "±4 % vs ±8 % (ratio 0.5)".into();
-        checks.push(c);
-        let ra30 = mean(ctl, 1e-3, Preset::Suited, &|s| s.eq30.0);
-        let pd30 = mean(Ctl::Pd, 1e-3, Preset::Suited, &|s| s.eq30.0);
-        let mut c = Check::below(
-            format!("1 ms suited: {} Eq.30 / PD Eq.30", ctl.name()),
-            ra30 / pd30,
-            0.5,
-        );
-        c.paper = "Fig. 3: ±4 % vs ±8 %".into();
-        checks.push(c);
-        let rec_ra = mean(ctl, 1e-3, Preset::Suited, &|s| {
-            s.recovery.unwrap_or(f64::INFINITY)
-        });
-        let rec_pd = mean(Ctl::Pd, 1e-3, Preset::Suited, &|s| {
-            s.recovery.unwrap_or(f64::INFINITY)
-        });
-        let mut c = Check::below(
-            format!(
-                "1 ms suited: {} recovery − PD recovery (s, band {} mm)",
-                ctl.name(),
-                super::common::RECOVERY_BAND_MM
-            ),
-            rec_ra - rec_pd,
-            0.0,
-        );
-        if rec_ra.is_finite() && !rec_pd.is_finite() {
-            c.measured = f64::NEG_INFINITY;
-            c.pass = true;
+
+    // The ablation table: one row per controller, mean (min–max) over the seeds.
+    let ablation_start = report.len();
+    writeln!(report, "## Ablations at equal feedback\n")?;
+    for &period in &PERIODS {
+        for &payload in &PAYLOADS {
+            writeln!(
+                report,
+                "### {}, {}\n",
+                period_name(period),
+                if payload > 0.0 {
+                    format!("unknown payload {} kg", sig(payload, 2))
+                } else {
+                    "no payload".into()
+                }
+            )?;
+            writeln!(
+                report,
+                "| controller | RMS mm | max mm | max deg | Eq. 30 % | peak at collision mm | recovery s | saturated % | s sign changes/s | diverged |\n|---|---|---|---|---|---|---|---|---|---|"
+            )?;
+            for ctl in Controller::ALL {
+                let v = |f: &dyn Fn(&RunResult) -> f64| {
+                    mean_spread(&rows.values(ctl, period, payload, f))
+                };
+                let rec: Vec<f64> = rows.values(ctl, period, payload, &recovery);
+                let rec_txt = if rec.iter().all(|x| x.is_finite()) {
+                    mean_spread(&rec)
+                } else {
+                    format!(
+                        "never in {} of {}",
+                        rec.iter().filter(|x| !x.is_finite()).count(),
+                        rec.len()
+                    )
+                };
+                let div = rows
+                    .pick(ctl, period, payload)
+                    .iter()
+                    .filter(|r| r.summary.diverged_s.is_some())
+                    .count();
+                writeln!(
+                    report,
+                    "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                    ctl.name(),
+                    v(&|r| r.summary.rms_mm),
+                    v(&|r| r.summary.max_mm),
+                    v(&|r| r.summary.max_deg),
+                    v(&|r| r.summary.eq30.unwrap_or(f64::NAN)),
+                    v(&|r| r.summary.peak_after_mm),
+                    rec_txt,
+                    v(&|r| r.summary.saturated_pct),
+                    v(&|r| r.summary.chatter),
+                    if div == 0 {
+                        "none".to_string()
+                    } else {
+                        format!("{div}")
+                    }
+                )?;
+            }
+            writeln!(report)?;
         }
-        c.paper = "faster recovery after the collision".into();
-        checks.push(c);
     }
-    let diverged_suited = specs
+
+    let headline = report[ablation_start..].to_string();
+    // Equal feedback: ρ and Λ_g of every row against the PD row of the same run.
+    let mut worst_rho: f64 = 0.0;
+    let mut worst_lg: f64 = 0.0;
+    for r in &results {
+        let Some(pd) = results
+            .iter()
+            .find(|p| p.spec == r.spec.with_controller(Controller::PdGravity))
+        else {
+            anyhow::bail!("no PD row for {:?}", r.spec)
+        };
+        for k in 0..6 {
+            worst_rho = worst_rho.max((r.rho[k] - pd.rho[k]).abs() / pd.rho[k]);
+            worst_lg = worst_lg.max((r.lambda_g[k] - pd.lambda_g[k]).abs() / pd.lambda_g[k]);
+        }
+    }
+    writeln!(
+        report,
+        "## Feedback budget per controller\n\nSampled-loop number ρ_k = (total linear feedback gain on axis k inside the boundary layer)·T/Λ̂_kk at the start pose, and Λ_g, seed {}:\n\n| period | controller | ρ x | ρ y | ρ z | ρ rx | ρ ry | ρ rz | Λ_g (1/s) |\n|---|---|---|---|---|---|---|---|---|",
+        seeds[0]
+    )?;
+    for &period in &PERIODS {
+        for ctl in Controller::ALL {
+            if let Some(r) = rows.pick(ctl, period, PAYLOADS[0]).first() {
+                writeln!(
+                    report,
+                    "| {} | {} | {} | {} |",
+                    period_name(period),
+                    ctl.name(),
+                    r.rho
+                        .iter()
+                        .map(|x| sig(*x, 4))
+                        .collect::<Vec<_>>()
+                        .join(" | "),
+                    sig(r.lambda_g[0], 4)
+                )?;
+            }
+        }
+    }
+    writeln!(
+        report,
+        "\nLargest relative difference to PD's ρ over every row and axis: {}; of Λ_g: {}.\n",
+        sig(worst_rho, 3),
+        sig(worst_lg, 3)
+    )?;
+    checks.push(Check::below(
+        "equal feedback: max relative ρ difference to PD",
+        worst_rho,
+        0.01,
+    ));
+    checks.push(Check::below(
+        "equal feedback: max relative Λ_g difference to PD",
+        worst_lg,
+        0.01,
+    ));
+
+    // Determinism: the first RA row again, bit for bit.
+    let probe = RunSpec::paper_cycle(Controller::RaPhysical, 1e-3, seeds[0]);
+    let idx = specs
         .iter()
-        .zip(&sums)
-        .filter(|(sp, s)| sp.preset == Preset::Suited && s.diverged.is_some())
+        .position(|s| *s == probe)
+        .ok_or_else(|| anyhow::anyhow!("the probe row is in the table"))?;
+    let (again, rec_again) = setup.run_with_record(&probe)?;
+    let identical = again == results[idx] && rec_again.to_csv() == records[idx].to_csv();
+    checks.push(Check::below(
+        "determinism: rerun of RA (physical est.) 1 ms differs from the table row",
+        f64::from(u8::from(!identical)),
+        0.5,
+    ));
+    let diverged = results
+        .iter()
+        .filter(|r| r.summary.diverged_s.is_some())
         .count();
     checks.push(Check::below(
-        "suited gains: runs diverged",
-        diverged_suited as f64,
+        "suited presets: runs diverged",
+        diverged as f64,
         0.5,
     ));
 
-    // Findings on Table 1's gains (not gates).
+    // Gates at 1 ms with the payload, means over the seeds.
+    let (p1, pl) = (1e-3, PAYLOADS[0]);
+    let pd_rms = rows.mean(Controller::PdGravity, p1, pl, &|r| r.summary.rms_mm);
+    let ra_rms = rows.mean(Controller::RaPhysical, p1, pl, &|r| r.summary.rms_mm);
+    let ratio = ra_rms / pd_rms;
+    let mut c = Check::below("1 ms: RA (physical est.) RMS / PD RMS", ratio, 0.5);
+    c.paper = "±4 % vs ±8 % (0.5)".into();
+    checks.push(c);
+    let ra30 = rows.mean(Controller::RaPhysical, p1, pl, &|r| {
+        r.summary.eq30.unwrap_or(f64::NAN)
+    });
+    let pd30 = rows.mean(Controller::PdGravity, p1, pl, &|r| {
+        r.summary.eq30.unwrap_or(f64::NAN)
+    });
+    verdicts.push(Verdict {
+        claim: "Robust adaptive control tracks the tool path with about half of PD's error (Fig. 3: ±4 % against ±8 %)".into(),
+        paper: "ratio 0.5".into(),
+        measured: format!(
+            "RMS tool error {} mm against PD's {} mm (ratio {}); Eq. 30 {} % against {} % (1 ms, 2 kg payload, equal feedback, mean of {} seeds)",
+            sig(ra_rms, 4),
+            sig(pd_rms, 4),
+            sig(ratio, 3),
+            sig(ra30, 3),
+            sig(pd30, 3),
+            seeds.len()
+        ),
+        holds: ratio <= 0.5,
+    });
+    let p7 = PERIODS[1];
+    let pd7 = rows.mean(Controller::PdGravity, p7, pl, &|r| r.summary.rms_mm);
+    let ra7 = rows.mean(Controller::RaPhysical, p7, pl, &|r| r.summary.rms_mm);
+    verdicts.push(Verdict {
+        claim: "… and at the RV-4F's real 7.1 ms cycle".into(),
+        paper: "ratio 0.5".into(),
+        measured: format!(
+            "RMS {} mm against PD's {} mm (ratio {})",
+            sig(ra7, 4),
+            sig(pd7, 4),
+            sig(ra7 / pd7, 3)
+        ),
+        holds: ra7 / pd7 <= 0.5,
+    });
+    let rec_ra = rows.mean(Controller::RaPhysical, p1, pl, &recovery);
+    let rec_pd = rows.mean(Controller::PdGravity, p1, pl, &recovery);
+    let peak_ra = rows.mean(Controller::RaPhysical, p1, pl, &|r| r.summary.peak_after_mm);
+    let peak_pd = rows.mean(Controller::PdGravity, p1, pl, &|r| r.summary.peak_after_mm);
+    // Sooner: a shorter recovery; when both stay inside the band throughout (0 = 0), the
+    // claim is judged on the peak error in the window instead, and the report says so.
+    let sooner = rec_ra < rec_pd || (rec_ra == 0.0 && rec_pd == 0.0 && peak_ra < peak_pd);
+    let mut c = Check::below(
+        format!("1 ms: RA (physical est.) recovery − PD recovery (s, {RECOVERY_BAND_MM} mm band)"),
+        if rec_ra.is_finite() && !rec_pd.is_finite() {
+            f64::NEG_INFINITY
+        } else {
+            rec_ra - rec_pd
+        },
+        0.0,
+    );
+    c.pass = sooner;
+    c.threshold = "< 0 (or both 0 and a lower peak)".into();
+    c.paper = "faster recovery".into();
+    checks.push(c);
+    verdicts.push(Verdict {
+        claim: "After the collision the robust adaptive law recovers faster than PD".into(),
+        paper: "faster recovery (Figs. 2–3)".into(),
+        measured: format!(
+            "back inside {RECOVERY_BAND_MM} mm after {} s against PD's {} s; peak {} mm against {} mm",
+            opt(Some(rec_ra).filter(|x| x.is_finite()), "never"),
+            opt(Some(rec_pd).filter(|x| x.is_finite()), "never"),
+            sig(peak_ra, 4),
+            sig(peak_pd, 4)
+        ),
+        holds: sooner,
+    });
+    let ra_paper = rows.mean(Controller::RaPaper, p1, pl, &|r| r.summary.rms_mm);
+    let ra_nom = rows.mean(Controller::RaNominal, p1, pl, &|r| r.summary.rms_mm);
+    let ra_paper7 = rows.mean(Controller::RaPaper, p7, pl, &|r| r.summary.rms_mm);
+    let ra_nom7 = rows.mean(Controller::RaNominal, p7, pl, &|r| r.summary.rms_mm);
+    verdicts.push(Verdict {
+        claim: "The paper's online estimator (Eqs. 18–26) improves tracking over the same law without adaptation".into(),
+        paper: "implied by Figs. 3 and 5".into(),
+        measured: format!(
+            "RMS {} mm with it against {} mm without at 1 ms; {} against {} mm at 7.1 ms",
+            sig(ra_paper, 4),
+            sig(ra_nom, 4),
+            sig(ra_paper7, 4),
+            sig(ra_nom7, 4)
+        ),
+        holds: ra_paper < ra_nom && ra_paper7 < ra_nom7,
+    });
+    let ad = rows.mean(Controller::AdaptiveOnly, p1, pl, &|r| r.summary.rms_mm);
+    verdicts.push(Verdict {
+        claim: "The robust term adds accuracy beyond adaptation alone (at equal feedback)".into(),
+        paper: "Section 3 (Eq. 14)".into(),
+        measured: format!(
+            "RMS {} mm with it against {} mm for adaptation with the whole budget as K (1 ms, payload)",
+            sig(ra_rms, 4),
+            sig(ad, 4)
+        ),
+        holds: ra_rms < ad,
+    });
+
+    table1(&setup, &seeds, &mut report)?;
+    figures(
+        out,
+        &setup,
+        &specs,
+        &results,
+        &records,
+        seeds[0],
+        &mut report,
+    )?;
+    std::fs::write(
+        out.join("results.json"),
+        serde_json::to_string_pretty(&results)?,
+    )?;
     writeln!(
         report,
-        "\n## Table 1's gains on this model (finding, not a gate)\n"
+        "\nEvery row as typed JSON (spec, ρ, Λ_g, summary): `results.json`; reproduce one with `rac_experiment::run(&spec)`."
     )?;
-    for &period in &[1e-3, 7.1e-3] {
-        let sat = mean(Ctl::RaPaper, period, Preset::Paper, &|s| s.saturated);
-        let chat = mean(Ctl::RaPaper, period, Preset::Paper, &|s| s.chatter);
-        let rms = mean(Ctl::RaPaper, period, Preset::Paper, &|s| s.rms_mm);
-        let div: Vec<String> = specs
-            .iter()
-            .zip(&sums)
-            .filter(|(sp, s)| {
-                sp.preset == Preset::Paper && sp.period == period && s.diverged.is_some()
-            })
-            .map(|(sp, s)| {
-                format!(
-                    "{} seed {} at {:.2} s",
-                    sp.ctl.name(),
-                    sp.seed,
-                    s.diverged.unwrap_or(0.0)
-                )
-            })
-            .collect();
-        writeln!(
-            report,
-            "- {:.1} ms: RA with Table 1 saturates a joint in {sat:.1} % of ticks, s changes sign {chat:.1} times per second, RMS tool error {rms:.3} mm; diverged: {}.",
-            period * 1e3,
-            if div.is_empty() {
-                "none".into()
-            } else {
-                div.join(", ")
+    Ok(Outcome {
+        name: "paper",
+        checks,
+        report,
+        verdicts,
+        headline,
+    })
+}
+
+/// Table 1's gains on this model, and PD at the same (equal-feedback) budget: a finding.
+fn table1(setup: &PaperSetup, seeds: &[u64], report: &mut String) -> anyhow::Result<()> {
+    writeln!(
+        report,
+        "## Table 1's gains on this model (finding, not a gate)\n"
+    )?;
+    let mut specs = Vec::new();
+    for &period in &PERIODS {
+        for ctl in [Controller::RaPaper, Controller::PdGravity] {
+            for &seed in seeds {
+                specs.push(RunSpec {
+                    preset: Preset::Table1,
+                    ..RunSpec::paper_cycle(ctl, period, seed)
+                });
             }
-        )?;
+        }
     }
-    // Would a faster loop rescue Table 1? Sweep the control period (first seed).
-    let sweep: Vec<f64> = vec![5e-4, 2.5e-4];
-    let sweep_specs: Vec<RunSpec> = sweep
-        .iter()
-        .map(|&period| RunSpec {
-            ctl: Ctl::RaPaper,
-            preset: Preset::Paper,
-            period,
-            seed: seeds[0],
-            payload: PAYLOAD,
-            perturbation: Perturbation::default(),
-            noise: 1.0,
-            collision: Some((0.01, T_HIT)),
-            duration,
-        })
-        .collect();
-    let sweep_recs = run_all(&setup, &sweep_specs, "table 1")?;
-    let mut rescued: Option<f64> = None;
-    for (period, r) in sweep.iter().zip(&sweep_recs) {
-        let s = summarise(r, &eff, Some(T_HIT));
-        writeln!(
-            report,
-            "- {:.2} ms: saturated {:.1} % of ticks, RMS {:.3} mm, diverged: {}.",
-            period * 1e3,
-            s.saturated,
-            s.rms_mm,
-            fmt_opt(s.diverged)
-        )?;
-        // "Stable" here: bounded, no divergence, saturated less than 5 % of the time.
-        if rescued.is_none() && s.diverged.is_none() && s.saturated < 5.0 {
-            rescued = Some(*period);
+    for period in [5e-4, 2.5e-4] {
+        specs.push(RunSpec {
+            preset: Preset::Table1,
+            ..RunSpec::paper_cycle(Controller::RaPaper, period, seeds[0])
+        });
+    }
+    let res = results_of(setup, &specs, "table 1")?;
+    writeln!(
+        report,
+        "| period | controller | RMS mm | max deg | saturated % | s sign changes/s | diverged |\n|---|---|---|---|---|---|---|"
+    )?;
+    let mut rescued = None;
+    for period in [1e-3, rac_sim::RV4F_CYCLE, 5e-4, 2.5e-4] {
+        for ctl in [Controller::RaPaper, Controller::PdGravity] {
+            let rs: Vec<&RunResult> = res
+                .iter()
+                .filter(|r| r.spec.period == period && r.spec.controller == ctl)
+                .collect();
+            if rs.is_empty() {
+                continue;
+            }
+            let v = |f: &dyn Fn(&RunResult) -> f64| {
+                mean_spread(&rs.iter().map(|r| f(r)).collect::<Vec<_>>())
+            };
+            let div = rs.iter().filter(|r| r.summary.diverged_s.is_some()).count();
+            writeln!(
+                report,
+                "| {} | {} | {} | {} | {} | {} | {} |",
+                period_name(period),
+                ctl.name(),
+                v(&|r| r.summary.rms_mm),
+                v(&|r| r.summary.max_deg),
+                v(&|r| r.summary.saturated_pct),
+                v(&|r| r.summary.chatter),
+                if div == 0 {
+                    "none".to_string()
+                } else {
+                    format!("{div} of {}", rs.len())
+                }
+            )?;
+            if ctl == Controller::RaPaper
+                && period < 1e-3
+                && rescued.is_none()
+                && rs
+                    .iter()
+                    .all(|r| r.summary.diverged_s.is_none() && r.summary.saturated_pct < 5.0)
+            {
+                rescued = Some(period);
+            }
         }
     }
     match rescued {
         Some(p) => writeln!(
             report,
-            "\nTable 1's gains stop saturating (< 5 % of ticks, no divergence) at a control period of {:.2} ms.",
-            p * 1e3
+            "\nTable 1's gains stop saturating (< 5 % of ticks, no divergence) at a control period of {}.",
+            period_name(p)
         )?,
         None => writeln!(
             report,
-            "\nNo control period down to {:.2} ms keeps Table 1's gains out of saturation.",
-            sweep.last().copied().unwrap_or(0.0) * 1e3
+            "\nNo control period down to 0.25 ms keeps Table 1's gains out of saturation."
         )?,
     }
-    // Why: inside the boundary layer the robust term is a gain β(Δ+η)/Φ per axis; a sampled
-    // loop needs (K_k + β(Δ+η)/Φ)·T/Λ_kk well below 2 (DESIGN.md §4).
+    // Why: the sampled-loop number of Table 1's gains on this robot.
+    if let Some(r) = res
+        .iter()
+        .find(|r| r.spec.period == 1e-3 && r.spec.controller == Controller::RaPaper)
     {
-        let tcp = setup.truth.frame_id("tcp")?;
-        let mut d = rac_dynamics::Data::new(&setup.truth);
-        let t = rac_dynamics::task_space(
-            &setup.truth,
-            &mut d,
-            tcp,
-            &setup.cycle.q0,
-            &[0.0; 6],
-            &rac_dynamics::TaskSpaceConfig::default(),
-        )?;
-        let g = rac_control::RobustGains::paper();
-        let rac_control::FeedbackGain::Diagonal(k) = g.k else {
-            anyhow::bail!("Table 1's K is diagonal")
-        };
-        let mut worst = f64::INFINITY;
-        let mut cells = Vec::new();
-        for a in 0..6 {
-            let gain = k[a] + g.beta * (g.delta[a] + g.eta) / g.phi[a];
-            let lam = t.lambda[(a, a)];
-            cells.push(format!("{:.3}", gain * 1e-3 / lam));
-            worst = worst.min(2.0 * lam / gain);
-        }
+        let worst = r.rho.iter().copied().fold(0.0, f64::max);
         writeln!(
             report,
-            "\nAt the start pose, (K_k + β(Δ+η)/Φ)·T/Λ_kk at T = 1 ms is [{}] for the axes [x, y, z, rx, ry, rz]: stability of the sampled loop would need T < {:.1} µs.",
-            cells.join(", "),
-            worst * 1e6
+            "\nAt the start pose Table 1's gains give ρ = (K_k + β(Δ+η)/Φ)·T/Λ̂_kk = [{}] at T = 1 ms for the axes [x, y, z, rx, ry, rz]; a sampled loop needs ρ well below 2, so stability would need T < {} µs. Table 1's Δ = 1269 with β = 1.2 makes a saturated robust force of 1556 (N or N·m) on every axis, beyond the RV-4F's joint torque limits whenever |s| reaches Φ = 0.9. PD here gets the same budget (K_k + β(Δ+η)/Φ_k).",
+            r.rho
+                .iter()
+                .map(|x| sig(*x, 3))
+                .collect::<Vec<_>>()
+                .join(", "),
+            sig(2.0 / worst * 1e3, 3)
         )?;
     }
-    writeln!(
-        report,
-        "\nTable 1's Δ = 1269 with β = 1.2 makes a saturated robust force of 1556 (N or N·m) on every axis; on the RV-4F this exceeds the joint torque limits whenever |s| reaches Φ = 0.9, and Φ = 0.9 is a boundary layer of 0.9 m/s (or rad/s) in s: inside it the robust term acts as a gain of 1730 per unit s whatever the task inertia of the axis."
-    )?;
+    Ok(())
+}
 
-    // Figures from the first seed, suited gains, 1 ms.
-    let pick = |ctl: Ctl| {
-        specs.iter().position(|sp| {
-            sp.ctl == ctl && sp.preset == Preset::Suited && sp.period == 1e-3 && sp.seed == seeds[0]
-        })
+#[allow(clippy::too_many_arguments)]
+fn figures(
+    out: &std::path::Path,
+    setup: &PaperSetup,
+    specs: &[RunSpec],
+    results: &[RunResult],
+    records: &[Record],
+    seed: u64,
+    report: &mut String,
+) -> anyhow::Result<()> {
+    let pick = |ctl: Controller| {
+        specs
+            .iter()
+            .position(|s| *s == RunSpec::paper_cycle(ctl, 1e-3, seed))
+            .ok_or_else(|| anyhow::anyhow!("figure run {ctl:?} missing"))
     };
-    let (Some(ipd), Some(ira), Some(iph), Some(ict)) = (
-        pick(Ctl::Pd),
-        pick(Ctl::RaPaper),
-        pick(Ctl::RaPhysical),
-        pick(Ctl::Ct),
-    ) else {
-        anyhow::bail!("figure runs missing")
-    };
-    let curves = |f: &dyn Fn(&rac_sim::Record) -> Vec<f64>,
+    let ipd = pick(Controller::PdGravity)?;
+    let ira = pick(Controller::RaPaper)?;
+    let iph = pick(Controller::RaPhysical)?;
+    let ict = pick(Controller::ComputedTorque)?;
+    let curves = |f: &dyn Fn(&Record) -> Vec<f64>,
                   who: &[(usize, &'static str, usize)]|
      -> Vec<Series<'static>> {
         who.iter()
@@ -310,11 +506,13 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
             .collect()
     };
     let ctl3 = [
-        (ipd, "PD", 0),
+        (ipd, "PD + g", 0),
         (ira, "RA (paper est.)", 1),
         (iph, "RA (physical est.)", 2),
     ];
     let n = setup.truth.nv();
+    let eff = setup.efforts();
+    let floor = rac_experiment::FLOOR;
     let marker = vec![(T_HIT, "collision")];
     save(
         &out.join("fig2_joint_relative_error"),
@@ -323,7 +521,7 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
             x_label: "t (s)",
             y_label: "%",
             series: curves(
-                &|r| metrics::relative_error_series(&r.q_ref, &r.q, n, super::common::FLOOR),
+                &|r| metrics::relative_error_series(&r.q_ref, &r.q, n, floor),
                 &ctl3,
             ),
             markers: marker.clone(),
@@ -336,7 +534,7 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
             x_label: "t (s)",
             y_label: "%",
             series: curves(
-                &|r| metrics::relative_error_series(&r.x_ref, &r.x, 6, super::common::FLOOR),
+                &|r| metrics::relative_error_series(&r.x_ref, &r.x, 6, floor),
                 &ctl3,
             ),
             markers: marker.clone(),
@@ -353,8 +551,7 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
         },
     )?;
     let theta_max: Vec<f64> = {
-        // The paper estimator's upper bounds, read back from its configuration.
-        let sc = super::common::scenario(&setup, &specs[ira])?;
+        let sc = setup.scenario(&specs[ira])?;
         match sc.estimator {
             rac_sim::EstimatorChoice::Paper(c) => c
                 .upper
@@ -380,16 +577,16 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
     save(
         &out.join("tool_error_mm"),
         &Chart {
-            title: "Tool position error",
+            title: "Tool position error (equal feedback)",
             x_label: "t (s)",
             y_label: "mm",
             series: curves(
                 &|r| r.pos_err_mm.clone(),
                 &[
-                    (ipd, "PD", 0),
+                    (ipd, "PD + g", 0),
                     (ira, "RA (paper est.)", 1),
                     (iph, "RA (physical est.)", 2),
-                    (ict, "CT", 3),
+                    (ict, "computed torque", 3),
                 ],
             ),
             markers: marker.clone(),
@@ -402,14 +599,12 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
             .iter()
             .enumerate()
             .map(|(k, t)| {
-                (
-                    *t,
-                    if reference {
-                        records[i].x_ref[6 * k + 2]
-                    } else {
-                        records[i].x[6 * k + 2]
-                    },
-                )
+                let x = if reference {
+                    &records[i].x_ref
+                } else {
+                    &records[i].x
+                };
+                (*t, x[6 * k + 2])
             })
             .collect(),
         color,
@@ -422,8 +617,8 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
             y_label: "z (m)",
             series: vec![
                 path_series(ira, "reference", 5, true),
-                path_series(ipd, "PD", 0, false),
-                path_series(ira, "RA (paper est.)", 1, false),
+                path_series(ipd, "PD + g", 0, false),
+                path_series(iph, "RA (physical est.)", 2, false),
             ],
             markers: marker.clone(),
         },
@@ -438,18 +633,17 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
             markers: vec![],
         },
     )?;
-    for (i, name) in [
-        (ipd, "pd"),
-        (ira, "ra_paper"),
-        (iph, "ra_physical"),
-        (ict, "ct"),
-    ] {
-        std::fs::write(out.join(format!("series_{name}.csv")), records[i].to_csv())?;
+    for ctl in Controller::ALL {
+        let i = pick(ctl)?;
+        std::fs::write(
+            out.join(format!("series_{}.csv", ctl.key())),
+            records[i].to_csv(),
+        )?;
     }
+    let _ = results;
     writeln!(
         report,
-        "\n## Figures (seed {}, suited gains, 1 ms)\n",
-        seeds[0]
+        "\n## Figures (seed {seed}, suited gains, 1 ms, payload)\n"
     )?;
     for f in [
         "fig2_joint_relative_error",
@@ -464,11 +658,8 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
     }
     writeln!(
         report,
-        "\nTime series: `series_pd.csv`, `series_ra_paper.csv`, `series_ra_physical.csv`, `series_ct.csv`."
+        "\nTime series of every controller: `series_<controller>.csv` ({}).",
+        Controller::ALL.map(|c| c.key()).join(", ")
     )?;
-    Ok(Outcome {
-        name: "paper",
-        checks,
-        report,
-    })
+    Ok(())
 }

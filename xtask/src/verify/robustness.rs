@@ -1,111 +1,124 @@
 //! Scenario `robustness`: Monte Carlo over parameter error, payload (0–4 kg), sensor noise,
-//! collision size and timing; robust adaptive (physical estimator) against PD with the same
-//! suited gains, at 1 ms.
+//! collision size and timing (`rac_experiment::MonteCarlo`), every controller of the study at
+//! equal feedback on the same draws, at 1 ms; the distribution of the tool error per
+//! controller.
 
 use std::fmt::Write as _;
 
-use rac_sim::Perturbation;
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
+use rac_experiment::{Controller, MonteCarlo, PaperSetup, RunResult};
 
-use super::common::{Ctl, Preset, RunSpec, Setup, efforts, run_all, summarise};
-use super::{Args, Check, Outcome};
+use super::common::{quantile, results_of, sig};
+use super::{Args, Check, Outcome, Verdict};
+
+/// "Bounded": the tool error stays within this (mm) over the whole run, and no divergence.
+pub const BOUND_MM: f64 = 5.0;
+
+const CONTROLLERS: [Controller; 3] = [
+    Controller::RaPhysical,
+    Controller::PdGravity,
+    Controller::ComputedTorque,
+];
 
 /// Runs the scenario.
-pub fn run(args: &Args, _out: &std::path::Path) -> anyhow::Result<Outcome> {
-    let setup = Setup::new()?;
-    let runs = if args.quick { 16 } else { 200 };
-    let mut rng = ChaCha8Rng::seed_from_u64(args.seed ^ 0xB0B);
-    let mut specs = Vec::new();
-    let duration = 8.0;
-    for k in 0..runs {
-        let spread: f64 = rng.random_range(0.0..=1.0);
-        let p = Perturbation {
-            mass: 0.3 * spread,
-            com: 0.02 * spread,
-            inertia: 0.4 * spread,
-        };
-        let payload = rng.random_range(0.0..=4.0);
-        let noise = rng.random_range(0.5..=2.0);
-        let overlap = rng.random_range(0.0..=0.02);
-        let t_hit = rng.random_range(3.5..=5.0);
-        for ctl in [Ctl::RaPhysical, Ctl::Pd] {
-            specs.push(RunSpec {
-                ctl,
-                preset: Preset::Suited,
-                period: 1e-3,
-                seed: args.seed + 1000 + k as u64,
-                payload,
-                perturbation: p,
-                noise,
-                collision: Some((overlap, t_hit)),
-                duration,
-            });
-        }
-    }
-    let records = run_all(&setup, &specs, "robustness")?;
-    let eff = efforts(&setup.truth);
-    let mut bounded = 0;
-    let mut better = 0;
-    let mut ra_rms = Vec::new();
-    let mut pd_rms = Vec::new();
-    for k in 0..runs {
-        let (ra, pd) = (&records[2 * k], &records[2 * k + 1]);
-        let (sr, sp) = (summarise(ra, &eff, None), summarise(pd, &eff, None));
-        // Bounded: not diverged and the tool never more than 50 mm off.
-        if sr.diverged.is_none() && sr.max_mm < 50.0 {
-            bounded += 1;
-        }
-        if sr.rms_mm < sp.rms_mm {
-            better += 1;
-        }
-        ra_rms.push(sr.rms_mm);
-        pd_rms.push(sp.rms_mm);
-    }
-    let pct = |v: &mut Vec<f64>, p: f64| {
-        v.sort_by(|a, b| a.total_cmp(b));
-        v[((v.len() - 1) as f64 * p).round() as usize]
+pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
+    let setup = PaperSetup::rv4f()?;
+    let draws = if args.quick { 16 } else { 200 };
+    let mc = MonteCarlo::default();
+    let specs = mc.sample(draws, args.seed, &CONTROLLERS);
+    let results = results_of(&setup, &specs, "robustness")?;
+    let of = |ctl: Controller| -> Vec<&RunResult> {
+        results
+            .iter()
+            .filter(|r| r.spec.controller == ctl)
+            .collect()
     };
+    let bounded = |r: &RunResult| r.summary.diverged_s.is_none() && r.summary.max_mm <= BOUND_MM;
     let mut report = String::new();
     writeln!(
         report,
-        "{runs} draws (seeded): parameter error up to mass ±30 %, COM ±2 cm, inertia ±40 %; payload 0–4 kg; noise ×0.5–2; collision overlap 0–2 cm at 3.5–5 s; {duration} s of the cycle at 1 ms.\n"
+        "{draws} seeded draws, each run by every controller at equal feedback: parameter error up to mass ±{} %, COM ±{} cm, inertia ±{} %; payload {}–{} kg; noise ×{}–{}; collision overlap {}–{} cm at {}–{} s; {} s of the cycle at {} ms. Bounded: the tool error stays within {BOUND_MM} mm and the run does not diverge.\n",
+        sig(mc.uncertainty.mass * 100.0, 2),
+        sig(mc.uncertainty.com * 100.0, 2),
+        sig(mc.uncertainty.inertia * 100.0, 2),
+        mc.payload.0,
+        mc.payload.1,
+        mc.noise.0,
+        mc.noise.1,
+        mc.overlap.0 * 100.0,
+        mc.overlap.1 * 100.0,
+        mc.t_hit.0,
+        mc.t_hit.1,
+        mc.duration,
+        sig(mc.period * 1e3, 2),
     )?;
     writeln!(
         report,
-        "| controller | RMS p10 mm | median mm | p90 mm | max mm |\n|---|---|---|---|---|"
+        "| controller | RMS median mm | RMS p95 mm | RMS worst mm | max median mm | max p95 mm | max worst mm | bounded |\n|---|---|---|---|---|---|---|---|"
     )?;
-    for (name, v) in [("RA (physical est.)", &mut ra_rms), ("PD", &mut pd_rms)] {
+    for ctl in CONTROLLERS {
+        let rs = of(ctl);
+        let rms: Vec<f64> = rs.iter().map(|r| r.summary.rms_mm).collect();
+        let max: Vec<f64> = rs.iter().map(|r| r.summary.max_mm).collect();
         writeln!(
             report,
-            "| {name} | {:.3} | {:.3} | {:.3} | {:.3} |",
-            pct(v, 0.1),
-            pct(v, 0.5),
-            pct(v, 0.9),
-            pct(v, 1.0)
+            "| {} | {} | {} | {} | {} | {} | {} | {} of {} |",
+            ctl.name(),
+            sig(quantile(&rms, 0.5), 4),
+            sig(quantile(&rms, 0.95), 4),
+            sig(quantile(&rms, 1.0), 4),
+            sig(quantile(&max, 0.5), 4),
+            sig(quantile(&max, 0.95), 4),
+            sig(quantile(&max, 1.0), 4),
+            rs.iter().filter(|r| bounded(r)).count(),
+            rs.len()
         )?;
     }
-    let fb = bounded as f64 / runs as f64;
-    let fw = better as f64 / runs as f64;
+    let ra = of(Controller::RaPhysical);
+    let pd = of(Controller::PdGravity);
+    let ra_bounded = ra.iter().filter(|r| bounded(r)).count();
+    let better = ra
+        .iter()
+        .zip(&pd)
+        .filter(|(a, b)| a.summary.rms_mm < b.summary.rms_mm)
+        .count();
     writeln!(
         report,
-        "\nRA bounded in {bounded}/{runs} runs; RA's RMS below PD's in {better}/{runs}."
+        "\nRA (physical est.) bounded in {ra_bounded}/{draws} draws; its RMS below PD's in {better}/{draws}."
     )?;
+    std::fs::write(
+        out.join("results.json"),
+        serde_json::to_string_pretty(&results)?,
+    )?;
+    writeln!(report, "\nEvery run as typed JSON: `results.json`.")?;
+    let share_unbounded = 1.0 - ra_bounded as f64 / draws as f64;
     let mut c1 = Check::below(
-        "share of runs where RA is not bounded",
-        1.0 - fb,
+        format!("share of draws where RA is not bounded ({BOUND_MM} mm)"),
+        share_unbounded,
         0.01 + 1e-12,
     );
     c1.paper = "stable regardless of uncertainty".into();
     let mut c2 = Check::below(
-        "share of runs where RA does not beat PD",
-        1.0 - fw,
+        "share of draws where RA does not beat PD (equal feedback)",
+        1.0 - better as f64 / draws as f64,
         0.1 + 1e-12,
     );
     c2.paper = "RA better than PD".into();
+    let worst = ra.iter().map(|r| r.summary.max_mm).fold(0.0, f64::max);
     Ok(Outcome {
         name: "robustness",
         checks: vec![c1, c2],
         report,
+        verdicts: vec![Verdict {
+            claim: format!(
+                "The tracking error stays bounded under parametric uncertainty and disturbance (here: within {BOUND_MM} mm)"
+            ),
+            paper: "bounded (Lyapunov, Eq. 17)".into(),
+            measured: format!(
+                "RA (physical est.) bounded in {ra_bounded} of {draws} Monte Carlo draws, worst tool error {} mm",
+                sig(worst, 4)
+            ),
+            holds: ra_bounded == draws,
+        }],
+        headline: String::new(),
     })
 }

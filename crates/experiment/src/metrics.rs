@@ -1,4 +1,5 @@
-//! The paper's metrics (Eqs. 29–33, DESIGN.md §4) and the robust ones, on recorded series.
+//! The paper's metrics (Eqs. 29–33; their reading in `docs/paper.md`) and the robust ones, on
+//! recorded series.
 //!
 //! Eqs. 29–30 divide by the reference, which is zero at the start (the paper resets every
 //! joint to 0): samples whose `|reference|` is below a stated floor are left out and counted.

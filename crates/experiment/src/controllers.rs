@@ -1,0 +1,272 @@
+//! The controller catalogue and the gains of a fair comparison.
+//!
+//! **Equal feedback.** Inside its boundary layer the robust term `β(Δ+η) sat(s/Φ)` is the
+//! linear gain `β(Δ_k+η)/Φ_k` on axis `k`, so the robust adaptive law's total feedback on `s`
+//! there is `K_kk + β(Δ_k+η)/Φ_k`. Every controller of a comparison gets the same
+//! *sampled-loop number* on every task axis,
+//!
+//! `ρ_k = (total linear feedback gain on ṡ-axis k) · T / Λ̂_kk`,
+//!
+//! and the same error-convergence rate `Λ_g`. PD gets the whole budget as `K` (with gravity
+//! compensation from the nominal model); computed torque `F = Λ̂(ẍ_d + k_v ė + k_p e) + μ̂ẋ + p̂`
+//! gets `k_v = ρ/T` and `k_p = k_v Λ_g`, so its feedback is `Λ̂ k_v s`, the same loop number;
+//! adaptation without the robust term gets the whole budget as `K`. The controllers then
+//! differ only in what the paper adds: model compensation, adaptation, the robust term.
+//! The derivation is in `docs/paper.md`; [`loop_numbers`] reads ρ back from a law so that a
+//! report can print it and a gate can compare.
+
+use nalgebra::Vector6;
+use rac_control::{FeedbackGain, Law, RobustGains, SuitedReport, SuitedSpec};
+use rac_dynamics::{Data, TaskSpaceConfig, task_space};
+use rac_kinematics::{FrameId, Model};
+use serde::{Deserialize, Serialize};
+
+use crate::Error;
+
+/// The controllers an experiment can run, from the plainest baseline to the paper's law.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Controller {
+    /// Task-space PD `F = K s + p̂` with gravity compensation from the nominal model.
+    PdGravity,
+    /// Computed torque with the nominal model.
+    ComputedTorque,
+    /// The robust adaptive law with the nominal model and no adaptation.
+    RaNominal,
+    /// Adaptation (physical estimator) without the robust term.
+    AdaptiveOnly,
+    /// The robust adaptive law with the paper's per-axis estimator (Eqs. 18–26).
+    RaPaper,
+    /// The robust adaptive law with the physical (payload) estimator.
+    RaPhysical,
+}
+
+impl Controller {
+    /// Every controller, in report order.
+    pub const ALL: [Controller; 6] = [
+        Controller::PdGravity,
+        Controller::ComputedTorque,
+        Controller::RaNominal,
+        Controller::AdaptiveOnly,
+        Controller::RaPaper,
+        Controller::RaPhysical,
+    ];
+
+    /// Short name for tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            Controller::PdGravity => "PD + g",
+            Controller::ComputedTorque => "computed torque",
+            Controller::RaNominal => "RA, no adaptation",
+            Controller::AdaptiveOnly => "adaptation, no robust term",
+            Controller::RaPaper => "RA (paper est.)",
+            Controller::RaPhysical => "RA (physical est.)",
+        }
+    }
+
+    /// A file-name-safe key (`pd_gravity`, …).
+    pub fn key(self) -> &'static str {
+        match self {
+            Controller::PdGravity => "pd_gravity",
+            Controller::ComputedTorque => "computed_torque",
+            Controller::RaNominal => "ra_nominal",
+            Controller::AdaptiveOnly => "adaptive_only",
+            Controller::RaPaper => "ra_paper",
+            Controller::RaPhysical => "ra_physical",
+        }
+    }
+
+    /// Which estimator feeds it.
+    pub fn estimator(self) -> Estimator {
+        match self {
+            Controller::PdGravity | Controller::ComputedTorque | Controller::RaNominal => {
+                Estimator::None
+            }
+            Controller::RaPaper => Estimator::Paper,
+            Controller::AdaptiveOnly | Controller::RaPhysical => Estimator::PhysicalPayload,
+        }
+    }
+}
+
+/// Which estimator a controller uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Estimator {
+    /// None: the nominal (perturbed) model.
+    None,
+    /// The paper's 18 per-axis parameters.
+    Paper,
+    /// The physical estimator, payload mode.
+    PhysicalPayload,
+}
+
+/// Which gains the robust adaptive law starts from; the baselines get the same budget.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Preset {
+    /// Derived for the model and period ([`RobustGains::suited`]).
+    Suited,
+    /// Table 1 exactly.
+    Table1,
+}
+
+impl Preset {
+    /// Name for tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::Suited => "suited",
+            Preset::Table1 => "Table 1",
+        }
+    }
+}
+
+/// The budget of a comparison: the robust adaptive law's gains and the nominal task inertia
+/// diagonal `Λ̂_kk` at the design pose, from which every other controller's gains follow.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Budget {
+    /// The robust adaptive gains.
+    pub robust: RobustGains,
+    /// `Λ̂_kk` of the controller's model at the design pose.
+    pub lambda_diag: Vector6<f64>,
+    /// Control period T (s).
+    pub period: f64,
+    /// The derivation's figures when the preset is [`Preset::Suited`].
+    pub suited: Option<SuitedReport>,
+}
+
+impl Budget {
+    /// The budget for `model`'s frame `tip` at `q_ref` with period `period` (s).
+    pub fn new(
+        model: &Model,
+        tip: FrameId,
+        q_ref: &[f64],
+        period: f64,
+        preset: Preset,
+    ) -> Result<Self, Error> {
+        if !(period.is_finite() && period > 0.0) {
+            return Err(Error::Spec(format!(
+                "control period {period} s must be positive"
+            )));
+        }
+        let mut data = Data::new(model);
+        let t = task_space(
+            model,
+            &mut data,
+            tip,
+            q_ref,
+            &vec![0.0; model.nv()],
+            &TaskSpaceConfig::default(),
+        )?;
+        let lambda_diag = Vector6::from_fn(|k, _| t.lambda[(k, k)]);
+        let (robust, suited) = match preset {
+            Preset::Suited => {
+                let (g, r) = RobustGains::suited(
+                    model,
+                    tip,
+                    q_ref,
+                    &SuitedSpec {
+                        period,
+                        ..Default::default()
+                    },
+                )?;
+                (g, Some(r))
+            }
+            Preset::Table1 => (RobustGains::paper(), None),
+        };
+        Ok(Self {
+            robust,
+            lambda_diag,
+            period,
+            suited,
+        })
+    }
+
+    /// The robust term's in-layer gain per axis, `β(Δ_k+η)/Φ_k`.
+    pub fn robust_gain(&self) -> Vector6<f64> {
+        let g = &self.robust;
+        Vector6::from_fn(|k, _| g.beta * (g.delta[k] + g.eta) / g.phi[k])
+    }
+
+    /// The whole linear budget as a feedback gain `K`: an inertia-shaped `K` stays
+    /// inertia-shaped (its rate plus the robust term's mean rate `β(Δ_k+η)/(Φ_k Λ̂_kk)`,
+    /// uniform over the axes for the suited gains), a diagonal one gets the robust gain added
+    /// per axis.
+    pub fn whole_k(&self) -> FeedbackGain {
+        let r = self.robust_gain();
+        match &self.robust.k {
+            FeedbackGain::InertiaShaped { omega } => {
+                let rate: f64 = (0..6).map(|k| r[k] / self.lambda_diag[k]).sum::<f64>() / 6.0;
+                FeedbackGain::InertiaShaped {
+                    omega: omega + rate,
+                }
+            }
+            FeedbackGain::Diagonal(d) => FeedbackGain::Diagonal(d + r),
+        }
+    }
+
+    /// The budget's loop number per axis, `ρ_k = (K_kk + β(Δ_k+η)/Φ_k)·T/Λ̂_kk`.
+    pub fn rho(&self) -> Vector6<f64> {
+        loop_numbers(
+            &Law::RobustAdaptive(self.robust.clone()),
+            &self.lambda_diag,
+            self.period,
+        )
+    }
+
+    /// The law of `controller` under this budget.
+    pub fn law(&self, controller: Controller) -> Law {
+        let mut whole = self.robust.clone();
+        whole.k = self.whole_k();
+        match controller {
+            Controller::RaNominal | Controller::RaPaper | Controller::RaPhysical => {
+                Law::RobustAdaptive(self.robust.clone())
+            }
+            Controller::AdaptiveOnly => Law::Adaptive(whole),
+            Controller::PdGravity => Law::TaskPd {
+                gains: whole,
+                gravity_compensation: true,
+            },
+            Controller::ComputedTorque => {
+                let kv = self.rho() / self.period;
+                Law::ComputedTorque {
+                    kp: kv.component_mul(&self.robust.lambda_g),
+                    kv,
+                }
+            }
+        }
+    }
+}
+
+fn k_diag(k: &FeedbackGain, lambda_diag: &Vector6<f64>) -> Vector6<f64> {
+    match k {
+        FeedbackGain::Diagonal(d) => *d,
+        FeedbackGain::InertiaShaped { omega } => lambda_diag * *omega,
+    }
+}
+
+/// The sampled-loop number per task axis of `law` at the task inertia diagonal
+/// `lambda_diag`, control period `period`: `(total linear feedback on s inside the boundary
+/// layer)_kk · T / Λ̂_kk`. For computed torque the feedback is `Λ̂ k_v`, so `ρ_k = k_v,k T`.
+pub fn loop_numbers(law: &Law, lambda_diag: &Vector6<f64>, period: f64) -> Vector6<f64> {
+    match law {
+        Law::RobustAdaptive(g) => {
+            let k = k_diag(&g.k, lambda_diag);
+            Vector6::from_fn(|a, _| {
+                (k[a] + g.beta * (g.delta[a] + g.eta) / g.phi[a]) * period / lambda_diag[a]
+            })
+        }
+        Law::Adaptive(g) | Law::TaskPd { gains: g, .. } => {
+            let k = k_diag(&g.k, lambda_diag);
+            Vector6::from_fn(|a, _| k[a] * period / lambda_diag[a])
+        }
+        Law::ComputedTorque { kv, .. } => kv * period,
+    }
+}
+
+/// The error-convergence rate `Λ_g` of `law` (for computed torque `k_p / k_v`).
+pub fn convergence_rate(law: &Law) -> Vector6<f64> {
+    match law {
+        Law::RobustAdaptive(g) | Law::Adaptive(g) | Law::TaskPd { gains: g, .. } => g.lambda_g,
+        Law::ComputedTorque { kp, kv } => kp.component_div(kv),
+    }
+}

@@ -1,0 +1,96 @@
+//! Estimator settings with documented defaults, one constructor per use, so that benches,
+//! tests, xtask and users build the same estimator the same way.
+
+use rac_dynamics::{Data, TaskSpaceConfig, task_space};
+use rac_estimation::{PaperEstimatorConfig, PhysicalEstimatorConfig, PhysicalMode};
+use rac_kinematics::{FrameId, Model};
+
+use crate::Error;
+
+/// Table 1's pre-filter cut-off (Hz): Eq. 20's `ω_f = 20 Hz` read as the cut-off.
+pub const CUTOFF_HZ: f64 = 20.0;
+/// Table 1's normalisation α (Eq. 23).
+pub const ALPHA: f64 = 0.4;
+/// The sensors' velocity filter (Hz) the estimators align their other signals with
+/// (`rac_sim::SensorConfig::default().velocity_cutoff_hz`).
+pub const VELOCITY_FILTER_HZ: f64 = 100.0;
+/// Largest payload mass the payload estimator admits (kg).
+pub const PAYLOAD_MASS_MAX: f64 = 4.0;
+
+/// The paper's per-axis estimator for the controller's model `model` (frame `tip`) around
+/// the design pose `q_ref`, at sample period `period`: Table 1's cut-off (20 Hz) and α = 0.4,
+/// forgetting 0.2 /s, Γ₀ = 10, ρ_m = 1e3; `M_k` starts at the nominal `Λ_kk` (bounds ×0.2…×5),
+/// `C_k` in ±20, `G_k` at the nominal `p_k` ± 60 (see `PaperEstimatorConfig::around`).
+pub fn paper(
+    model: &Model,
+    tip: FrameId,
+    q_ref: &[f64],
+    period: f64,
+) -> Result<PaperEstimatorConfig, Error> {
+    let mut d = Data::new(model);
+    let t = task_space(
+        model,
+        &mut d,
+        tip,
+        q_ref,
+        &vec![0.0; model.nv()],
+        &TaskSpaceConfig::default(),
+    )?;
+    let mut cfg = PaperEstimatorConfig::around(&t.model(), period, 20.0, 60.0);
+    cfg.cutoff_hz = CUTOFF_HZ;
+    cfg.alpha = ALPHA;
+    Ok(cfg)
+}
+
+/// The physical estimator of an unknown payload at frame `tip`, for control at `period`:
+/// Table 1's cut-off and α, no forgetting, Γ₀ = 100, ρ_m = 1e4, mass in
+/// [0, [`PAYLOAD_MASS_MAX`]] kg, COM within 15 cm of the tool, joint friction estimated,
+/// signals aligned with the sensors' 100 Hz velocity filter. The one the controller uses.
+pub fn payload(tip: FrameId, period: f64) -> PhysicalEstimatorConfig {
+    PhysicalEstimatorConfig {
+        dt: period,
+        cutoff_hz: CUTOFF_HZ,
+        alpha: ALPHA,
+        forgetting: 0.0,
+        gamma0: 100.0,
+        rho_max: 1e4,
+        excitation_window: 1.0,
+        mode: PhysicalMode::Payload {
+            frame: tip,
+            mass_max: PAYLOAD_MASS_MAX,
+            com_max: 0.15,
+        },
+        friction: true,
+        velocity_filter_hz: Some(VELOCITY_FILTER_HZ),
+    }
+}
+
+/// The payload estimator of an identification run (exciting trajectory, no controller
+/// feeding on it): a lower α = 0.05 (faster convergence, the excitation is persistent),
+/// Γ₀ = 1e3, ρ_m = 1e6, a 2 s excitation window, COM within 20 cm.
+pub fn payload_identification(tip: FrameId, period: f64) -> PhysicalEstimatorConfig {
+    PhysicalEstimatorConfig {
+        alpha: 0.05,
+        gamma0: 1e3,
+        rho_max: 1e6,
+        excitation_window: 2.0,
+        mode: PhysicalMode::Payload {
+            frame: tip,
+            mass_max: PAYLOAD_MASS_MAX,
+            com_max: 0.2,
+        },
+        ..payload(tip, period)
+    }
+}
+
+/// The full estimator (every body's 10 parameters, spread ±100 % around the nominal) of an
+/// identification run: α = 0 (plain least squares), Γ₀ = 100, otherwise as
+/// [`payload_identification`].
+pub fn full_identification(tip: FrameId, period: f64) -> PhysicalEstimatorConfig {
+    PhysicalEstimatorConfig {
+        mode: PhysicalMode::Full { spread: 1.0 },
+        alpha: 0.0,
+        gamma0: 100.0,
+        ..payload_identification(tip, period)
+    }
+}

@@ -1,0 +1,138 @@
+//! From a [`RunSpec`] to a scenario, a simulated record and its typed, serialisable result.
+
+use rac_dynamics::TaskSpaceConfig;
+use rac_sim::{
+    EstimatorChoice, Intruder, PlantConfig, Record, Scenario, SensorConfig, Tracking,
+    paper_intruder, perturbed,
+};
+use serde::{Deserialize, Serialize};
+
+use crate::controllers::{Budget, Estimator, convergence_rate, loop_numbers};
+use crate::robot::{PaperSetup, TOOL};
+use crate::spec::{RunSpec, payload_inertia};
+use crate::summary::{Summary, summarise};
+use crate::{Error, estimators};
+
+/// The outcome of one run: its spec, the loop numbers its controller got, and the metrics.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunResult {
+    /// What was run.
+    pub spec: RunSpec,
+    /// The sampled-loop number ρ per task axis `[x, y, z, rx, ry, rz]` at the design pose.
+    pub rho: [f64; 6],
+    /// The error-convergence rate Λ_g per axis (1/s).
+    pub lambda_g: [f64; 6],
+    /// The metrics.
+    pub summary: Summary,
+}
+
+impl PaperSetup {
+    /// The comparison budget of `spec` (its controller model, period and preset).
+    pub fn budget(&self, spec: &RunSpec) -> Result<Budget, Error> {
+        let ctl_model = self.controller_model(spec)?;
+        let tcp = ctl_model.frame_id(TOOL)?;
+        Budget::new(&ctl_model, tcp, &self.cycle.q0, spec.period, spec.preset)
+    }
+
+    /// The controller's model of `spec`: the true robot perturbed with its seed.
+    pub fn controller_model(&self, spec: &RunSpec) -> Result<rac_kinematics::Model, Error> {
+        Ok(perturbed(
+            &self.truth,
+            &spec.uncertainty.into(),
+            spec.seed.wrapping_mul(7919),
+        )?)
+    }
+
+    /// The simulator scenario of `spec`.
+    pub fn scenario(&self, spec: &RunSpec) -> Result<Scenario, Error> {
+        spec.validate()?;
+        let ctl_model = self.controller_model(spec)?;
+        let tcp = ctl_model.frame_id(TOOL)?;
+        let budget = Budget::new(&ctl_model, tcp, &self.cycle.q0, spec.period, spec.preset)?;
+        let law = budget.law(spec.controller);
+        let estimator = match spec.controller.estimator() {
+            Estimator::None => EstimatorChoice::None,
+            Estimator::Paper => EstimatorChoice::Paper(Box::new(estimators::paper(
+                &ctl_model,
+                tcp,
+                &self.cycle.q0,
+                spec.period,
+            )?)),
+            Estimator::PhysicalPayload => {
+                EstimatorChoice::Physical(Box::new(estimators::payload(tcp, spec.period)))
+            }
+        };
+        let intruder: Option<Intruder> = match spec.collision {
+            Some(c) => {
+                let at = self.cycle.path.sample(c.t_hit).pose.translation;
+                Some(paper_intruder(&self.truth, TOOL, &at, c.t_hit, c.overlap)?)
+            }
+            None => None,
+        };
+        let base = SensorConfig::default();
+        let sensors = SensorConfig {
+            torque_noise: base.torque_noise * spec.noise,
+            force_noise: base.force_noise * spec.noise,
+            counts_per_rev: base.counts_per_rev / spec.noise.max(1e-3),
+            ..base
+        };
+        Ok(Scenario {
+            truth: self.truth.clone(),
+            tip: TOOL.into(),
+            controller_model: ctl_model,
+            tracking: Tracking::Tool {
+                path: self.cycle.path.clone(),
+                law,
+            },
+            task: TaskSpaceConfig::default(),
+            torque_limits: true,
+            estimator,
+            q0: self.cycle.q0.clone(),
+            payload: (spec.payload > 0.0).then(|| {
+                (
+                    payload_inertia(spec.payload),
+                    self.cycle.pick,
+                    self.cycle.release,
+                )
+            }),
+            intruder,
+            plant: PlantConfig::default(),
+            sensors,
+            control_period: spec.period,
+            duration: spec.duration,
+            seed: spec.seed,
+        })
+    }
+
+    /// Runs `spec` and keeps its record.
+    pub fn run_with_record(&self, spec: &RunSpec) -> Result<(RunResult, Record), Error> {
+        let sc = self.scenario(spec)?;
+        let rec = rac_sim::run(&sc)?;
+        let result = self.result(spec, &rec)?;
+        Ok((result, rec))
+    }
+
+    /// Runs `spec`.
+    pub fn run(&self, spec: &RunSpec) -> Result<RunResult, Error> {
+        Ok(self.run_with_record(spec)?.0)
+    }
+
+    /// The result of `spec` from its record.
+    pub fn result(&self, spec: &RunSpec, rec: &Record) -> Result<RunResult, Error> {
+        let budget = self.budget(spec)?;
+        let law = budget.law(spec.controller);
+        let rho = loop_numbers(&law, &budget.lambda_diag, spec.period);
+        let lambda_g = convergence_rate(&law);
+        Ok(RunResult {
+            spec: spec.clone(),
+            rho: rho.into(),
+            lambda_g: lambda_g.into(),
+            summary: summarise(rec, &self.efforts(), spec.collision.map(|c| c.t_hit)),
+        })
+    }
+}
+
+/// Runs `spec` on the bundled RV-4F ([`PaperSetup::rv4f`] then [`PaperSetup::run`]).
+pub fn run(spec: &RunSpec) -> Result<RunResult, Error> {
+    PaperSetup::rv4f()?.run(spec)
+}

@@ -1,5 +1,5 @@
-//! Fixtures shared by the benches: the models (rv4f always; ur5 and panda from
-//! `../shared/reference/urdf` when present) and seeded states within joint limits.
+//! Fixtures shared by the benches: the models (rv4f from `models/`, ur5 and panda from
+//! `tests/reference/urdf/`) and seeded states within joint limits.
 
 use std::path::{Path, PathBuf};
 
@@ -34,18 +34,17 @@ fn root() -> PathBuf {
 
 /// The subjects available on this machine.
 pub fn subjects() -> Vec<Subject> {
-    let mut list = vec![("rv4f", root().join("models/rv4f.urdf"), "tcp")];
-    let shared = root().join("../shared/reference/urdf");
-    if shared.is_dir() {
-        list.push(("ur5", shared.join("ur5_robot.urdf"), "tool0"));
-        list.push(("panda", shared.join("panda.urdf"), "panda_hand_tcp"));
-    } else {
-        eprintln!("note: ../shared/reference/urdf absent; benchmarking rv4f only");
-    }
+    let refs = root().join("tests/reference/urdf");
+    let list = vec![
+        ("rv4f", root().join("models/rv4f.urdf"), "tcp"),
+        ("ur5", refs.join("ur5_robot.urdf"), "tool0"),
+        ("panda", refs.join("panda.urdf"), "panda_hand_tcp"),
+    ];
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     list.into_iter()
-        .filter_map(|(name, urdf, tip)| {
-            let model = Model::from_urdf_path(&urdf).ok()?;
+        .map(|(name, urdf, tip)| {
+            let model = Model::from_urdf_path(&urdf)
+                .unwrap_or_else(|e| panic!("bench subject {}: {e}", urdf.display()));
             let q = model
                 .joints()
                 .iter()
@@ -58,7 +57,7 @@ pub fn subjects() -> Vec<Subject> {
             let n = model.nv();
             let v = (0..n).map(|_| rng.random_range(-2.0..=2.0)).collect();
             let a = (0..n).map(|_| rng.random_range(-2.0..=2.0)).collect();
-            Some(Subject {
+            Subject {
                 name,
                 urdf,
                 tip,
@@ -66,7 +65,7 @@ pub fn subjects() -> Vec<Subject> {
                 q,
                 v,
                 a,
-            })
+            }
         })
         .collect()
 }

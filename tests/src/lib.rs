@@ -1,5 +1,5 @@
-//! Helpers shared by the integration tests: where the repository and `../shared` are, and
-//! the Pinocchio reference files.
+//! Helpers shared by the integration tests: where the repository is, and the Pinocchio
+//! reference files it holds (`tests/reference/`).
 
 #![allow(clippy::print_stdout)]
 
@@ -23,20 +23,20 @@ pub fn model_path(file: &str) -> PathBuf {
     repo_root().join("models").join(file)
 }
 
-/// `../shared/reference` from the repository root, or `None` (with a printed notice) when
-/// it is absent, so that tests needing it skip on a fresh clone.
-pub fn reference_dir(test: &str) -> Option<PathBuf> {
-    let dir = repo_root().join("..").join("shared").join("reference");
-    if dir.is_dir() {
-        Some(dir)
-    } else {
-        println!(
-            "SKIP {test}: {} not found (Pinocchio references are not in the repository)",
-            dir.display()
-        );
-        None
-    }
+/// The Pinocchio references in the repository (`tests/reference/`, written by its
+/// `generate.py`). A missing folder fails the test that asked: references never skip.
+pub fn reference_dir() -> PathBuf {
+    let dir = repo_root().join("tests").join("reference");
+    assert!(
+        dir.join("urdf").is_dir(),
+        "{} is missing: the Pinocchio references belong to the repository (see its generate.py)",
+        dir.display()
+    );
+    dir
 }
+
+/// The robots of `tests/reference/`.
+pub const REFERENCE_ROBOTS: [&str; 5] = ["ur5_robot", "panda", "rv4f", "ur10_robot", "kinova"];
 
 /// One sample of a reference file (fields that may be null are options).
 #[derive(Debug, Deserialize)]

@@ -1,4 +1,4 @@
-//! Dynamics against Pinocchio 4.1.0 (`../shared/reference`): τ, M, C, g, Λ, ABA, the
+//! Dynamics against Pinocchio 4.1.0 (`tests/reference/`): τ, M, C, g, Λ, ABA, the
 //! regressor and π, task-space μ and p, to 1e-9 relative.
 
 use nalgebra::{DMatrix, Matrix6};
@@ -20,9 +20,7 @@ fn m6(m: &Matrix6<f64>) -> DMatrix<f64> {
 }
 
 fn check_robot(robot: &str) {
-    let Some(dir) = reference_dir("reference_dynamics") else {
-        return;
-    };
+    let dir = reference_dir();
     let r = Reference::load(&dir, robot);
     let model = Model::from_urdf_path(dir.join("urdf").join(&r.urdf_file)).expect("load");
     let names = model.joint_names();
@@ -113,4 +111,19 @@ fn ur5_dynamics_match_pinocchio() {
 #[test]
 fn panda_dynamics_match_pinocchio() {
     check_robot("panda");
+}
+
+#[test]
+fn rv4f_dynamics_match_pinocchio() {
+    check_robot("rv4f");
+}
+
+#[test]
+fn ur10_dynamics_match_pinocchio() {
+    check_robot("ur10_robot");
+}
+
+#[test]
+fn kinova_dynamics_match_pinocchio() {
+    check_robot("kinova");
 }

@@ -1,4 +1,5 @@
-//! Forward kinematics, frame Jacobians and J̇ against Pinocchio 4.1.0 (`../shared/reference`).
+//! Forward kinematics, frame Jacobians and J̇ against Pinocchio 4.1.0 (`tests/reference/`, written by its
+//! `generate.py`).
 
 use nalgebra::{DMatrix, Matrix6xX};
 use rac_kinematics::{
@@ -12,9 +13,7 @@ use rac_tests::{
 const TOL: f64 = 1e-9;
 
 fn check_robot(robot: &str) {
-    let Some(dir) = reference_dir("reference_kinematics") else {
-        return;
-    };
+    let dir = reference_dir();
     let r = Reference::load(&dir, robot);
     let model = Model::from_urdf_path(dir.join("urdf").join(&r.urdf_file)).expect("load");
     let names = model.joint_names();
@@ -86,4 +85,46 @@ fn ur5_matches_pinocchio() {
 #[test]
 fn panda_matches_pinocchio() {
     check_robot("panda");
+}
+
+#[test]
+fn rv4f_matches_pinocchio() {
+    check_robot("rv4f");
+}
+
+#[test]
+fn ur10_matches_pinocchio() {
+    check_robot("ur10_robot");
+}
+
+#[test]
+fn kinova_with_continuous_joints_matches_pinocchio() {
+    check_robot("kinova");
+}
+
+#[test]
+fn every_reference_file_is_checked_and_the_rv4f_copy_is_the_bundled_model() {
+    let dir = reference_dir();
+    let mut files: Vec<String> = std::fs::read_dir(&dir)
+        .expect("read tests/reference")
+        .filter_map(Result::ok)
+        .filter_map(|e| e.file_name().into_string().ok())
+        .filter_map(|n| n.strip_suffix(".json").map(str::to_owned))
+        .collect();
+    files.sort();
+    let mut listed: Vec<String> = rac_tests::REFERENCE_ROBOTS
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    listed.sort();
+    assert_eq!(
+        files, listed,
+        "a reference file no test reads, or a listed one missing"
+    );
+    let copy = std::fs::read(dir.join("urdf/rv4f.urdf")).expect("copy");
+    let bundled = std::fs::read(rac_tests::model_path("rv4f.urdf")).expect("bundled");
+    assert!(
+        copy == bundled,
+        "tests/reference/urdf/rv4f.urdf is stale: rerun generate.py"
+    );
 }

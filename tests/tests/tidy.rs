@@ -3,9 +3,16 @@
 
 use rac_tests::repo_root;
 
+fn manifest(krate: &str) -> std::path::PathBuf {
+    if krate == "xtask" {
+        repo_root().join("xtask").join("Cargo.toml")
+    } else {
+        repo_root().join("crates").join(krate).join("Cargo.toml")
+    }
+}
+
 fn deps(krate: &str) -> Vec<String> {
-    let text = std::fs::read_to_string(repo_root().join("crates").join(krate).join("Cargo.toml"))
-        .expect("Cargo.toml");
+    let text = std::fs::read_to_string(manifest(krate)).expect("Cargo.toml");
     let mut out = Vec::new();
     let mut in_deps = false;
     for line in text.lines() {
@@ -26,7 +33,7 @@ fn deps(krate: &str) -> Vec<String> {
 
 #[test]
 fn dependencies_point_one_way() {
-    let allowed: [(&str, &[&str]); 5] = [
+    let allowed: [(&str, &[&str]); 7] = [
         ("kinematics", &[]),
         ("dynamics", &["rac-kinematics"]),
         ("estimation", &["rac-kinematics", "rac-dynamics"]),
@@ -38,6 +45,27 @@ fn dependencies_point_one_way() {
                 "rac-dynamics",
                 "rac-estimation",
                 "rac-control",
+            ],
+        ),
+        (
+            "experiment",
+            &[
+                "rac-kinematics",
+                "rac-dynamics",
+                "rac-estimation",
+                "rac-control",
+                "rac-sim",
+            ],
+        ),
+        (
+            "xtask",
+            &[
+                "rac-kinematics",
+                "rac-dynamics",
+                "rac-estimation",
+                "rac-control",
+                "rac-sim",
+                "rac-experiment",
             ],
         ),
     ];
@@ -57,16 +85,42 @@ fn dependencies_point_one_way() {
         }
     }
     // Only kinematics knows urdf-rs; only sim knows parry.
-    for krate in ["dynamics", "estimation", "control", "sim"] {
-        let text =
-            std::fs::read_to_string(repo_root().join("crates").join(krate).join("Cargo.toml"))
-                .expect("Cargo.toml");
+    assert!(
+        deps("xtask").contains(&"rac-experiment".to_string()),
+        "xtask runs the experiments through rac-experiment"
+    );
+    for krate in [
+        "dynamics",
+        "estimation",
+        "control",
+        "sim",
+        "experiment",
+        "xtask",
+    ] {
+        let text = std::fs::read_to_string(manifest(krate)).expect("Cargo.toml");
         assert!(
             !text.contains("urdf-rs"),
             "rac-{krate} must not use urdf-rs"
         );
         if krate != "sim" {
             assert!(!text.contains("parry"), "rac-{krate} must not use parry");
+        }
+    }
+    // Nothing below xtask prints, plots or schedules: those crates are xtask's alone.
+    for krate in [
+        "kinematics",
+        "dynamics",
+        "estimation",
+        "control",
+        "sim",
+        "experiment",
+    ] {
+        let text = std::fs::read_to_string(manifest(krate)).expect("Cargo.toml");
+        for lib in ["plotters", "indicatif", "rayon", "clap", "anyhow"] {
+            assert!(
+                !text.contains(lib),
+                "rac-{krate} must not use {lib} (xtask's job)"
+            );
         }
     }
 }

@@ -116,3 +116,59 @@ fn verify_rejects_an_unknown_scenario() {
     let (ok, _) = xtask(&["verify", "--seed", "not-a-number"]);
     assert!(!ok);
 }
+
+#[test]
+fn a_row_of_the_paper_report_is_the_library_call_of_the_crate_example() {
+    let out = std::env::temp_dir().join(format!("rac_xtask_{}_verify", std::process::id()));
+    let (ok, text) = xtask(&[
+        "verify",
+        "--scenario",
+        "paper",
+        "--quick",
+        "--seed",
+        "1",
+        "--jobs",
+        "2",
+        "--out",
+        out.to_str().expect("utf8"),
+    ]);
+    assert!(ok, "{text}");
+    assert!(
+        text.contains("on 2 worker thread(s)"),
+        "--jobs sets the pool: {text}"
+    );
+    assert!(
+        !text.contains("not implemented"),
+        "no stale notices: {text}"
+    );
+    let json = std::fs::read_to_string(out.join("paper/results.json")).expect("results.json");
+    let rows: Vec<rac_experiment::RunResult> = serde_json::from_str(&json).expect("typed rows");
+    // rac-experiment's crate example: this exact call.
+    let spec =
+        rac_experiment::RunSpec::paper_cycle(rac_experiment::Controller::RaPhysical, 1e-3, 1);
+    let row = rows
+        .iter()
+        .find(|r| r.spec == spec)
+        .expect("the row is in the report");
+    let mine = rac_experiment::run(&spec).expect("library run");
+    assert_eq!(
+        *row, mine,
+        "bit-identical numbers (serde_json float_roundtrip)"
+    );
+    assert_eq!(row.summary.rms_mm.to_bits(), mine.summary.rms_mm.to_bits());
+    // The top-level report opens with the claims and their verdicts.
+    let top = std::fs::read_to_string(out.join("report.md")).expect("report.md");
+    let claims = top.find("## The paper's claims").expect("claims section");
+    let ablation = top
+        .find("## Ablations at equal feedback")
+        .expect("ablation table");
+    assert!(claims < ablation && top.contains("holds"), "{top}");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn verify_refuses_zero_jobs() {
+    let (ok, text) = xtask(&["verify", "--jobs", "0", "--scenario", "models"]);
+    assert!(!ok);
+    assert!(text.contains("jobs"), "{text}");
+}

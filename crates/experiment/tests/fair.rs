@@ -1,0 +1,192 @@
+//! The fair comparison on a short cycle: equal feedback asserted, the orderings the physics
+//! demands asserted, results reproducible and serialisable, bad specs refused.
+
+use rac_experiment::{
+    Controller, Error, MonteCarlo, PaperSetup, Preset, RunResult, RunSpec, loop_numbers,
+};
+
+/// The first 6 s of the cycle: the pick at 2.25 s, the lift, and the collision at 4.2 s.
+fn short(ctl: Controller) -> RunSpec {
+    RunSpec {
+        duration: 6.0,
+        ..RunSpec::paper_cycle(ctl, 1e-3, 2)
+    }
+}
+
+fn run_all(setup: &PaperSetup, ctls: &[Controller]) -> Vec<RunResult> {
+    ctls.iter()
+        .map(|c| setup.run(&short(*c)).expect("run"))
+        .collect()
+}
+
+#[test]
+fn every_controller_gets_the_same_loop_number_and_convergence_rate() {
+    let setup = PaperSetup::rv4f().expect("setup");
+    for preset in [Preset::Suited, Preset::Table1] {
+        for period in [1e-3, 7.1e-3] {
+            let spec = RunSpec {
+                preset,
+                ..RunSpec::paper_cycle(Controller::RaPhysical, period, 3)
+            };
+            let budget = setup.budget(&spec).expect("budget");
+            let rho = budget.rho();
+            for ctl in Controller::ALL {
+                let law = budget.law(ctl);
+                let r = loop_numbers(&law, &budget.lambda_diag, period);
+                let lg = rac_experiment::convergence_rate(&law);
+                for k in 0..6 {
+                    assert!(
+                        (r[k] - rho[k]).abs() <= 0.01 * rho[k],
+                        "{preset:?} {period} {ctl:?} axis {k}: ρ {} vs {}",
+                        r[k],
+                        rho[k]
+                    );
+                    assert!((lg[k] - budget.robust.lambda_g[k]).abs() <= 1e-12 * lg[k]);
+                }
+            }
+            if preset == Preset::Suited {
+                // The suited derivation's margin: ρ = 0.25 on every axis.
+                assert!(rho.iter().all(|r| (r - 0.25).abs() < 1e-9), "{rho:?}");
+            }
+        }
+    }
+}
+
+#[test]
+fn with_an_unknown_payload_the_orderings_the_physics_demands_hold() {
+    let setup = PaperSetup::rv4f().expect("setup");
+    let ctls = [
+        Controller::PdGravity,
+        Controller::RaNominal,
+        Controller::RaPhysical,
+        Controller::AdaptiveOnly,
+    ];
+    let r = run_all(&setup, &ctls);
+    let rms: Vec<f64> = r.iter().map(|x| x.summary.rms_mm).collect();
+    for x in &r {
+        assert!(
+            x.summary.diverged_s.is_none(),
+            "{:?} diverged",
+            x.spec.controller
+        );
+        assert_eq!(x.summary.ticks, 6000);
+        assert_eq!(x.rho, r[0].rho, "equal feedback in the results too");
+    }
+    // Estimating the payload the controller is not told about beats ignoring it.
+    assert!(
+        rms[2] < rms[1],
+        "RA physical {} vs RA nominal {} mm",
+        rms[2],
+        rms[1]
+    );
+    // The robust term adds to adaptation at the same linear budget.
+    assert!(
+        rms[2] < rms[3],
+        "RA physical {} vs adaptation only {} mm",
+        rms[2],
+        rms[3]
+    );
+    // And the paper's law beats PD at equal feedback.
+    assert!(
+        rms[2] < rms[0],
+        "RA physical {} vs PD {} mm",
+        rms[2],
+        rms[0]
+    );
+    // The collision is in the window and every run saw it.
+    assert!(r.iter().all(|x| x.summary.contact_n > 1.0));
+}
+
+#[test]
+fn a_result_is_reproducible_bit_for_bit_and_round_trips_through_json() {
+    let setup = PaperSetup::rv4f().expect("setup");
+    let spec = RunSpec {
+        duration: 1.0,
+        ..short(Controller::RaPaper)
+    };
+    let a = setup.run(&spec).expect("a");
+    let b = rac_experiment::run(&spec).expect("b (fresh set-up)");
+    assert_eq!(a, b);
+    // serde_json's `float_roundtrip` (workspace feature): every f64 comes back bit for bit.
+    let json = serde_json::to_string(&a).expect("to json");
+    let back: RunResult = serde_json::from_str(&json).expect("from json");
+    assert_eq!(back, a);
+    assert_eq!(back.summary.rms_mm.to_bits(), a.summary.rms_mm.to_bits());
+}
+
+#[test]
+fn bad_specs_are_refused_with_the_field_named() {
+    let setup = PaperSetup::rv4f().expect("setup");
+    for (spec, field) in [
+        (
+            RunSpec {
+                period: 0.0,
+                ..short(Controller::PdGravity)
+            },
+            "period",
+        ),
+        (
+            RunSpec {
+                period: f64::NAN,
+                ..short(Controller::PdGravity)
+            },
+            "period",
+        ),
+        (
+            RunSpec {
+                duration: -1.0,
+                ..short(Controller::PdGravity)
+            },
+            "duration",
+        ),
+        (
+            RunSpec {
+                payload: 9.0,
+                ..short(Controller::PdGravity)
+            },
+            "payload",
+        ),
+        (
+            RunSpec {
+                noise: f64::INFINITY,
+                ..short(Controller::PdGravity)
+            },
+            "noise",
+        ),
+    ] {
+        match setup.run(&spec) {
+            Err(Error::Spec(msg)) => assert!(msg.contains(field), "{msg}"),
+            other => panic!("{field}: expected a spec error, got {other:?}"),
+        }
+    }
+}
+
+#[test]
+fn the_monte_carlo_sampler_is_seeded_and_pairs_controllers_on_each_draw() {
+    let mc = MonteCarlo::default();
+    let ctls = [Controller::RaPhysical, Controller::PdGravity];
+    let a = mc.sample(10, 4, &ctls);
+    assert_eq!(a, mc.sample(10, 4, &ctls));
+    assert_ne!(a, mc.sample(10, 5, &ctls));
+    assert_eq!(a.len(), 20);
+    for pair in a.chunks(2) {
+        assert_eq!(pair[0], pair[1].with_controller(Controller::RaPhysical));
+        assert!((0.0..=4.0).contains(&pair[0].payload));
+        pair[0].validate().expect("every draw is a valid spec");
+    }
+}
+
+#[test]
+fn the_embedded_rv4f_is_the_bundled_file() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/rv4f.urdf");
+    let from_file = rac_experiment::Model::from_urdf_path(path).expect("file");
+    let embedded = rac_experiment::rv4f().expect("embedded");
+    assert_eq!(from_file.joint_names(), embedded.joint_names());
+    for (a, b) in from_file.joints().iter().zip(embedded.joints()) {
+        assert_eq!(
+            a.armature, b.armature,
+            "the sidecar is applied to the embedded model"
+        );
+        assert!(a.armature > 0.0);
+    }
+}

@@ -1,4 +1,4 @@
-//! Tidy checks run inside `cargo test`: the crate layering of DESIGN.md §2 and a `//!` header
+//! Tidy checks run inside `cargo test`: the crate layering of `docs/ARCHITECTURE.md` and a `//!` header
 //! on every Rust file.
 
 use rac_tests::repo_root;
@@ -80,7 +80,7 @@ fn dependencies_point_one_way() {
         for d in deps(krate) {
             assert!(
                 ok.contains(&d.as_str()),
-                "rac-{krate} must not depend on {d} (DESIGN.md §2)"
+                "rac-{krate} must not depend on {d} (docs/ARCHITECTURE.md)"
             );
         }
     }

@@ -1,5 +1,5 @@
 //! Gains of the robust adaptive law: Table 1 exactly (`paper`), and gains derived for a model
-//! by a documented method (`suited`, DESIGN.md §4).
+//! by a documented method (`suited`, `docs/paper.md`).
 
 use nalgebra::Vector6;
 use rac_dynamics::{Data, TaskSpaceConfig, task_space};

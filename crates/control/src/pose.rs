@@ -1,5 +1,5 @@
 //! Task-space references and errors: `e = x_d ⊖ x` with the position difference and the SO(3)
-//! log of `R_d Rᵀ` (world axes, DESIGN.md §3), so that `ė = ẋ_d − ẋ` to first order.
+//! log of `R_d Rᵀ` (world axes, `docs/conventions.md`), so that `ė = ẋ_d − ẋ` to first order.
 
 use nalgebra::{Matrix3, Vector3, Vector6};
 use rac_kinematics::Se3;

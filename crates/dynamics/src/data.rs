@@ -4,7 +4,7 @@ use nalgebra::{DMatrix, DVector, Matrix6, SMatrix, Vector6};
 use rac_kinematics::{Force, Model, Motion};
 
 use crate::inertia::OriginInertia;
-use crate::task::TaskSpace;
+use crate::task_types::TaskSpace;
 
 /// Everything the dynamics algorithms compute, preallocated by [`Data::new`].
 ///

@@ -32,7 +32,7 @@
 //!
 //! ## Conventions
 //! Spatial vectors `[linear; angular]`; task space is world-aligned at the frame origin
-//! (DESIGN.md §3–4). Armature (reflected rotor inertia) enters `M`, RNEA and ABA, not the
+//! (`docs/conventions.md`, `docs/paper.md`). Armature (reflected rotor inertia) enters `M`, RNEA and ABA, not the
 //! regressor. External forces are per body, in joint frames.
 //!
 //! ## Limitations
@@ -48,6 +48,7 @@ mod inertia;
 mod regressor;
 mod rnea;
 mod task;
+mod task_types;
 
 pub use aba::{aba, aba_with_external_forces};
 pub use coriolis::coriolis_matrix;
@@ -60,4 +61,5 @@ pub use regressor::{
 pub use rnea::{
     energy, gravity, nonlinear_effects, rnea, rnea_with_external_forces, world_force_in_joint_frame,
 };
-pub use task::{TaskSpace, TaskSpaceConfig, TaskSpaceModel, task_space, task_space_with_inertias};
+pub use task::{TaskSpaceConfig, task_space, task_space_with_inertias};
+pub use task_types::{TaskSpace, TaskSpaceModel};

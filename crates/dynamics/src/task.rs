@@ -1,17 +1,17 @@
 //! Task-space (operational-space) dynamics of a frame: `Λ ẍ + μ ẋ + p = F`, `τ = Jᵀ F`,
-//! with a damped inverse near singularities (DESIGN.md §4).
+//! with a damped inverse near singularities (`docs/paper.md`).
 
-use nalgebra::{Matrix6, Matrix6xX, Vector6};
+use nalgebra::{Matrix6, Vector6};
 use rac_kinematics::{
-    FrameId, Model, Se3, check_vector, forward_kinematics_unchecked,
-    frame_acceleration_bias_unchecked, frame_jacobian_time_variation_unchecked,
-    frame_jacobian_unchecked, velocities_unchecked,
+    FrameId, Model, check_vector, forward_kinematics_unchecked, frame_acceleration_bias_unchecked,
+    frame_jacobian_time_variation_unchecked, frame_jacobian_unchecked, velocities_unchecked,
 };
 
 use crate::coriolis::mass_coriolis_gravity_passes;
 use crate::crba::{factorize_mass_matrix, solve_column};
 use crate::data::Data;
 use crate::error::Error;
+use crate::task_types::TaskSpace;
 
 /// How the task-space transformation treats (near-)singular Jacobians.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -34,93 +34,6 @@ impl Default for TaskSpaceConfig {
             singular_threshold: 0.02,
             max_damping: 0.05,
             exact_singular_values: false,
-        }
-    }
-}
-
-/// Task-space model terms `(Λ, μ, p)`: what a controller needs of a model, whatever it came
-/// from (the exact model through [`task_space`], an estimated one through
-/// [`task_space_with_inertias`], or the paper's per-axis estimates).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct TaskSpaceModel {
-    /// Task inertia `M̂` (the paper's `M(x)`).
-    pub lambda: Matrix6<f64>,
-    /// Task Coriolis matrix `Ĉ`.
-    pub mu: Matrix6<f64>,
-    /// Task gravity force `Ĝ`.
-    pub p: Vector6<f64>,
-}
-
-impl TaskSpaceModel {
-    /// All zeros (no model compensation).
-    pub fn zero() -> Self {
-        Self {
-            lambda: Matrix6::zeros(),
-            mu: Matrix6::zeros(),
-            p: Vector6::zeros(),
-        }
-    }
-}
-
-/// The task-space bundle of one frame at one state (all world-aligned, `[linear; angular]`).
-#[derive(Clone, Debug)]
-pub struct TaskSpace {
-    /// World placement of the frame.
-    pub placement: Se3,
-    /// Frame velocity `ẋ = J q̇`.
-    pub velocity: Vector6<f64>,
-    /// Frame Jacobian (6 × nv).
-    pub jacobian: Matrix6xX<f64>,
-    /// Its time derivative `J̇` (6 × nv).
-    pub jacobian_dot: Matrix6xX<f64>,
-    /// Classical acceleration bias `J̇ q̇`.
-    pub bias_acceleration: Vector6<f64>,
-    /// Task inertia `Λ` (`J⁻ᵀ M J⁻¹`, or `(J M⁻¹ Jᵀ)⁻¹` when nv ≠ 6; damped near singularities).
-    pub lambda: Matrix6<f64>,
-    /// Task Coriolis matrix `μ = J⁻ᵀ (C − M J⁻¹ J̇) J⁻¹` (nv = 6 only, else zero).
-    pub mu: Matrix6<f64>,
-    /// Task gravity force `p = J⁻ᵀ g` (nv = 6 only, else zero).
-    pub p: Vector6<f64>,
-    /// `J⁻¹` (nv = 6 only; the damped inverse when [`TaskSpace::damped`]).
-    pub j_inv: Matrix6<f64>,
-    /// Smallest singular value of `J` (exact or lower bound, see [`TaskSpaceConfig`]).
-    pub sigma_min: f64,
-    /// Whether `sigma_min` is exact.
-    pub sigma_min_exact: bool,
-    /// Whether the damped inverse was used.
-    pub damped: bool,
-    /// The damping `λ` used (0 when not damped).
-    pub damping: f64,
-    /// Whether nv = 6 (then `μ`, `p`, `J⁻¹` are meaningful).
-    pub square: bool,
-}
-
-impl TaskSpace {
-    /// The model terms `(Λ, μ, p)`.
-    pub fn model(&self) -> TaskSpaceModel {
-        TaskSpaceModel {
-            lambda: self.lambda,
-            mu: self.mu,
-            p: self.p,
-        }
-    }
-
-    pub(crate) fn new(n: usize) -> Self {
-        Self {
-            placement: Se3::identity(),
-            velocity: Vector6::zeros(),
-            jacobian: Matrix6xX::zeros(n),
-            jacobian_dot: Matrix6xX::zeros(n),
-            bias_acceleration: Vector6::zeros(),
-            lambda: Matrix6::zeros(),
-            mu: Matrix6::zeros(),
-            p: Vector6::zeros(),
-            j_inv: Matrix6::zeros(),
-            sigma_min: 0.0,
-            sigma_min_exact: false,
-            damped: false,
-            damping: 0.0,
-            square: n == 6,
         }
     }
 }

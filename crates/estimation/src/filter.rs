@@ -2,7 +2,7 @@
 //! exactly for a zero-order-held input, and its filtered-derivative companion
 //! `s H_f(s) = (1 − H_f(s)) / τ`.
 //!
-//! Table 1 gives "ω_f = 20 Hz": we read it as the cut-off frequency f_c (DESIGN.md §4), so
+//! Table 1 gives "ω_f = 20 Hz": we read it as the cut-off frequency f_c (`docs/paper.md`), so
 //! `τ = 1/(2π·20) ≈ 7.96 ms`.
 
 use crate::error::{Error, positive};

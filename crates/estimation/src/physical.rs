@@ -406,7 +406,7 @@ impl PhysicalEstimator {
     }
 }
 
-/// Eq. 33 as DESIGN.md corrects it: `RAE = Σ|τ_est − τ*| / Σ|τ* − mean(τ*)|`, `None` when
+/// Eq. 33 as `docs/paper.md` reads it: `RAE = Σ|τ_est − τ*| / Σ|τ* − mean(τ*)|`, `None` when
 /// the measured signal is constant (or the lengths differ or are zero).
 pub fn relative_absolute_error(estimated: &[f64], measured: &[f64]) -> Option<f64> {
     if estimated.len() != measured.len() || measured.is_empty() {

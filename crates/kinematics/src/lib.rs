@@ -58,5 +58,5 @@ pub use kinematics::{
 pub use model::{
     Axis, Collision, Frame, FrameId, Joint, JointId, JointLimits, JointType, Mimic, Model, Shape,
 };
-pub use spatial::{Force, Inertia, Motion, Se3};
-pub use urdf::{LoadOptions, MeshResolver, MimicPolicy, check_inertia};
+pub use spatial::{Force, Inertia, Motion, Se3, check_inertia};
+pub use urdf::{LoadOptions, MeshResolver, MimicPolicy};

@@ -372,7 +372,7 @@ impl Model {
             });
         }
         for (j, b) in self.joints.iter().zip(bodies) {
-            crate::urdf::check_inertia(&format!("body of joint `{}`", j.name), b)?;
+            b.check(&format!("body of joint `{}`", j.name))?;
         }
         self.bodies.copy_from_slice(bodies);
         Ok(self)
@@ -385,7 +385,7 @@ impl Model {
             .frames
             .get(frame.0)
             .ok_or_else(|| Error::UnknownFrame(format!("#{}", frame.0)))?;
-        crate::urdf::check_inertia(&format!("payload on `{}`", f.name), inertia)?;
+        inertia.check(&format!("payload on `{}`", f.name))?;
         let in_joint = inertia.transformed(&f.joint_from_frame);
         match f.parent {
             Some(j) => self.bodies[j.0] = self.bodies[j.0].add(&in_joint),

@@ -4,7 +4,9 @@
 //! `a_from_b: Se3` maps coordinates of a point in frame `b` to frame `a`:
 //! `p_a = rotation * p_b + translation`.
 
-use nalgebra::{Matrix3, Matrix6, Rotation3, Vector3, Vector6};
+use nalgebra::{Matrix3, Matrix6, Rotation3, SymmetricEigen, Vector3, Vector6};
+
+use crate::Error;
 
 /// Skew-symmetric cross-product matrix: `skew(a) * b == a.cross(&b)`.
 #[inline]
@@ -381,6 +383,49 @@ impl Default for Inertia {
 }
 
 impl Inertia {
+    /// Checks that the inertia is physical: finite, mass ≥ 0 (and > 0 when the rotational
+    /// inertia is non-zero), rotational inertia symmetric positive semi-definite and
+    /// satisfying the triangle inequality. `element` names it in the error.
+    pub fn check(&self, element: &str) -> Result<(), Error> {
+        let finite =
+            |field: &'static str, values: &[f64]| match values.iter().find(|v| !v.is_finite()) {
+                Some(&value) => Err(Error::NonFiniteValue {
+                    element: element.to_owned(),
+                    field,
+                    value,
+                }),
+                None => Ok(()),
+            };
+        finite("mass", &[self.mass])?;
+        finite("com", self.com.as_slice())?;
+        finite("inertia", self.rot_inertia.as_slice())?;
+        let scale = self.rot_inertia.abs().max().max(f64::MIN_POSITIVE);
+        if self.mass < 0.0 || (self.mass == 0.0 && self.rot_inertia.abs().max() > 0.0) {
+            return Err(Error::InvalidMass {
+                link: element.to_owned(),
+                mass: self.mass,
+            });
+        }
+        let sym = (self.rot_inertia + self.rot_inertia.transpose()) * 0.5;
+        let eig = SymmetricEigen::new(sym).eigenvalues;
+        let mut m = [eig[0], eig[1], eig[2]];
+        m.sort_by(|a, b| a.total_cmp(b));
+        let tol = 1e-10 * scale;
+        if m[0] < -tol {
+            return Err(Error::InertiaNotPositive {
+                link: element.to_owned(),
+                eigenvalue: m[0],
+            });
+        }
+        if m[0] + m[1] < m[2] - tol {
+            return Err(Error::TriangleInequality {
+                link: element.to_owned(),
+                moments: m,
+            });
+        }
+        Ok(())
+    }
+
     /// The inertia of nothing.
     #[inline]
     pub fn zero() -> Self {
@@ -516,6 +561,11 @@ impl Inertia {
     pub fn kinetic_energy(&self, v: &Motion) -> f64 {
         0.5 * v.dot(&self.mul_motion(v))
     }
+}
+
+/// [`Inertia::check`] as a free function (`element` names the inertia in the error).
+pub fn check_inertia(element: &str, i: &Inertia) -> Result<(), Error> {
+    i.check(element)
 }
 
 #[cfg(test)]

@@ -6,7 +6,7 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+use nalgebra::{Matrix3, Vector3};
 
 use crate::error::Error;
 use crate::model::{
@@ -135,41 +135,6 @@ fn check_finite_field(
     }
 }
 
-/// Checks that an inertia is physical: finite, mass ≥ 0 (and > 0 when the rotational
-/// inertia is non-zero), rotational inertia symmetric positive semi-definite and satisfying
-/// the triangle inequality. `element` names it in the error.
-pub fn check_inertia(element: &str, i: &Inertia) -> Result<(), Error> {
-    let name = || element.to_owned();
-    check_finite_field(&name, "mass", &[i.mass])?;
-    check_finite_field(&name, "com", i.com.as_slice())?;
-    check_finite_field(&name, "inertia", i.rot_inertia.as_slice())?;
-    let scale = i.rot_inertia.abs().max().max(f64::MIN_POSITIVE);
-    if i.mass < 0.0 || (i.mass == 0.0 && i.rot_inertia.abs().max() > 0.0) {
-        return Err(Error::InvalidMass {
-            link: element.to_owned(),
-            mass: i.mass,
-        });
-    }
-    let sym = (i.rot_inertia + i.rot_inertia.transpose()) * 0.5;
-    let eig = SymmetricEigen::new(sym).eigenvalues;
-    let mut m = [eig[0], eig[1], eig[2]];
-    m.sort_by(|a, b| a.total_cmp(b));
-    let tol = 1e-10 * scale;
-    if m[0] < -tol {
-        return Err(Error::InertiaNotPositive {
-            link: element.to_owned(),
-            eigenvalue: m[0],
-        });
-    }
-    if m[0] + m[1] < m[2] - tol {
-        return Err(Error::TriangleInequality {
-            link: element.to_owned(),
-            moments: m,
-        });
-    }
-    Ok(())
-}
-
 fn pose(p: &urdf_rs::Pose) -> Se3 {
     Se3::from_xyz_rpy(p.xyz.0, p.rpy.0)
 }
@@ -192,10 +157,7 @@ fn link_inertia(link: &urdf_rs::Link) -> Result<Inertia, Error> {
         frame.translation,
         frame.rotation * i * frame.rotation.transpose(),
     );
-    check_inertia(
-        &format!("link `{}`", link.name),
-        &Inertia::new(inl.mass.value, Vector3::zeros(), i),
-    )?;
+    Inertia::new(inl.mass.value, Vector3::zeros(), i).check(&format!("link `{}`", link.name))?;
     Ok(inertia)
 }
 

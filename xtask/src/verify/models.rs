@@ -1,5 +1,5 @@
 //! Scenario `models`: the dynamics identities on every model in `models/`, and agreement with
-//! the Pinocchio references when `../shared/reference` is present.
+//! the Pinocchio references of `tests/reference/` (ur5, panda, the RV-4F, ur10, kinova).
 
 use nalgebra::{DMatrix, DVector};
 use rac_dynamics::{
@@ -196,13 +196,10 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         ));
         checks.push(Check::below(format!("{name} Y pi = tau"), w[4], 1e-10));
     }
-    let refdir = crate::project_root()
-        .join("..")
-        .join("shared")
-        .join("reference");
-    if refdir.is_dir() {
-        report += "## Agreement with Pinocchio 4.1.0\n\nReference values from `../shared/reference` (25 states per robot).\n\n";
-        for robot in ["ur5_robot", "panda"] {
+    let refdir = crate::project_root().join("tests").join("reference");
+    {
+        report += "## Agreement with Pinocchio 4.1.0\n\nReference values from `tests/reference/` (written by its `generate.py`, 25 states per robot).\n\n";
+        for robot in ["ur5_robot", "panda", "rv4f", "ur10_robot", "kinova"] {
             let w = against_pinocchio(
                 &refdir.join(format!("{robot}.json")),
                 &refdir.join("urdf").join(format!("{robot}.urdf")),
@@ -215,8 +212,6 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
                 ));
             }
         }
-    } else {
-        report += "Pinocchio references absent (`../shared/reference`): agreement not checked.\n";
     }
     Ok(Outcome {
         name: "models",

@@ -55,22 +55,8 @@ fn control(c: &mut Criterion) {
             black_box(paper.update(&d.e_dot, &d.force));
         })
     });
-    let pcfg = PhysicalEstimatorConfig {
-        dt: 1e-3,
-        cutoff_hz: 20.0,
-        alpha: 0.4,
-        forgetting: 0.1,
-        gamma0: 10.0,
-        rho_max: 1e3,
-        excitation_window: 1.0,
-        mode: PhysicalMode::Payload {
-            frame: tcp,
-            mass_max: 4.0,
-            com_max: 0.2,
-        },
-        friction: true,
-        velocity_filter_hz: Some(100.0),
-    };
+    // The settings the controller's estimator runs with (rac-experiment's documented ones).
+    let pcfg = rac_experiment::estimators::payload(tcp, 1e-3);
     let mut payload = PhysicalEstimator::new(model, &pcfg).expect("payload");
     let tau = [1.0, 20.0, 5.0, 0.1, 0.5, 0.01];
     g.bench_function("law_plus_payload_estimator", |b| {

@@ -97,28 +97,14 @@ fn estimator_updates_do_not_allocate() {
     };
     let mut paper = PaperEstimator::new(&PaperEstimatorConfig::around(&nominal, 1e-3, 10.0, 50.0))
         .expect("paper");
-    let base = PhysicalEstimatorConfig {
-        dt: 1e-3,
-        cutoff_hz: 20.0,
-        alpha: 0.4,
-        forgetting: 0.1,
-        gamma0: 10.0,
-        rho_max: 1e3,
-        excitation_window: 1.0,
-        mode: PhysicalMode::Payload {
-            frame: tcp,
-            mass_max: 4.0,
-            com_max: 0.2,
-        },
-        friction: true,
-        velocity_filter_hz: Some(100.0),
-    };
+    // The settings the controller's estimator runs with (rac-experiment's documented ones).
+    let base = rac_experiment::estimators::payload(tcp, 1e-3);
     let mut payload = PhysicalEstimator::new(&model, &base).expect("payload");
     let mut full = PhysicalEstimator::new(
         &model,
         &PhysicalEstimatorConfig {
             mode: PhysicalMode::Full { spread: 0.5 },
-            ..base
+            ..base.clone()
         },
     )
     .expect("full");
@@ -178,4 +164,33 @@ fn a_control_tick_with_estimation_does_not_allocate() {
         }
     });
     assert_eq!(n, 0, "a control tick allocated {n} times");
+}
+
+#[test]
+fn a_simulation_step_does_not_allocate() {
+    // The paper cycle with the physical estimator and the payload: warm up past the pick,
+    // then count. The second robot is left out: while two shapes touch, parry's contact query
+    // (GJK/EPA) allocates its own buffers (~120 allocations per tick, measured); everything of
+    // ours — plant, sensors, controller, estimator, record — does not.
+    use rac_experiment::{Controller, PaperSetup, RunSpec, Simulation};
+    let setup = PaperSetup::rv4f().expect("setup");
+    let spec = RunSpec {
+        duration: 5.0,
+        collision: None,
+        ..RunSpec::paper_cycle(Controller::RaPhysical, 1e-3, 1)
+    };
+    let mut sim = Simulation::new(&setup.scenario(&spec).expect("scenario")).expect("sim");
+    while sim.time() < 3.5 {
+        sim.step().expect("warm-up");
+    }
+    let n = allocations_in(|| {
+        while !sim.is_done() {
+            sim.step().expect("step");
+        }
+    });
+    assert!(
+        sim.record().carrying.iter().any(|c| *c),
+        "the payload phase is counted"
+    );
+    assert_eq!(n, 0, "1500 simulation ticks allocated {n} times");
 }

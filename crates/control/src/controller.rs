@@ -372,20 +372,13 @@ impl JointPd {
             .chain(v_d)
             .all(|x| x.is_finite())
         {
-            self.tau.fill(0.0);
-            if q.iter().all(|x| x.is_finite())
-                && let Ok(g) = gravity(&self.model, &mut self.data, q)
-            {
-                self.tau.copy_from(g);
-                return Err(Error::NonFinite {
-                    what: "joint PD input",
-                    fallback: "gravity hold",
-                });
-            }
-            return Err(Error::NonFinite {
-                what: "joint PD input",
-                fallback: "zero",
-            });
+            return Err(joint_safe_output(
+                &self.model,
+                &mut self.data,
+                q,
+                &mut self.tau,
+                "joint PD input",
+            ));
         }
         if self.gravity_compensation {
             let g = gravity(&self.model, &mut self.data, q)?;
@@ -460,18 +453,13 @@ impl JointComputedTorque {
             .chain(a_d)
             .all(|x| x.is_finite())
         {
-            self.tau.fill(0.0);
-            let mut fallback = "zero";
-            if q.iter().all(|x| x.is_finite())
-                && let Ok(g) = gravity(&self.model, &mut self.data, q)
-            {
-                self.tau.copy_from(g);
-                fallback = "gravity hold";
-            }
-            return Err(Error::NonFinite {
-                what: "joint computed-torque input",
-                fallback,
-            });
+            return Err(joint_safe_output(
+                &self.model,
+                &mut self.data,
+                q,
+                &mut self.tau,
+                "joint computed-torque input",
+            ));
         }
         for i in 0..n {
             self.acc[i] = a_d[i] + self.kd * (v_d[i] - v[i]) + self.kp * (q_d[i] - q[i]);
@@ -491,4 +479,24 @@ impl JointComputedTorque {
         }
         Ok(&self.tau)
     }
+}
+
+/// The joint controllers' safe output on a non-finite input: the gravity hold when `q` is
+/// finite, else zero; the error says which.
+fn joint_safe_output(
+    model: &Model,
+    data: &mut Data,
+    q: &[f64],
+    tau: &mut DVector<f64>,
+    what: &'static str,
+) -> Error {
+    tau.fill(0.0);
+    let mut fallback = "zero";
+    if q.iter().all(|x| x.is_finite())
+        && let Ok(g) = gravity(model, data, q)
+    {
+        tau.copy_from(g);
+        fallback = "gravity hold";
+    }
+    Error::NonFinite { what, fallback }
 }

@@ -17,7 +17,7 @@
 
 use nalgebra::Vector6;
 use rac_control::{FeedbackGain, Law, RobustGains, SuitedReport, SuitedSpec};
-use rac_dynamics::{Data, TaskSpaceConfig, task_space};
+use rac_dynamics::{Data, TaskSpaceConfig, TaskSpaceModel, task_space};
 use rac_kinematics::{FrameId, Model};
 use serde::{Deserialize, Serialize};
 
@@ -148,15 +148,7 @@ impl Budget {
                 "control period {period} s must be positive"
             )));
         }
-        let mut data = Data::new(model);
-        let t = task_space(
-            model,
-            &mut data,
-            tip,
-            q_ref,
-            &vec![0.0; model.nv()],
-            &TaskSpaceConfig::default(),
-        )?;
+        let t = at_rest(model, tip, q_ref)?;
         let lambda_diag = Vector6::from_fn(|k, _| t.lambda[(k, k)]);
         let (robust, suited) = match preset {
             Preset::Suited => {
@@ -269,4 +261,19 @@ pub fn convergence_rate(law: &Law) -> Vector6<f64> {
         Law::RobustAdaptive(g) | Law::Adaptive(g) | Law::TaskPd { gains: g, .. } => g.lambda_g,
         Law::ComputedTorque { kp, kv } => kp.component_div(kv),
     }
+}
+
+/// The nominal task-space model of `model`'s frame `tip` at rest at `q` (set-up code: it
+/// allocates its own workspace).
+pub(crate) fn at_rest(model: &Model, tip: FrameId, q: &[f64]) -> Result<TaskSpaceModel, Error> {
+    let mut data = Data::new(model);
+    let t = task_space(
+        model,
+        &mut data,
+        tip,
+        q,
+        &vec![0.0; model.nv()],
+        &TaskSpaceConfig::default(),
+    )?;
+    Ok(t.model())
 }

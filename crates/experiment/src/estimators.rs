@@ -1,7 +1,6 @@
 //! Estimator settings with documented defaults, one constructor per use, so that benches,
 //! tests, xtask and users build the same estimator the same way.
 
-use rac_dynamics::{Data, TaskSpaceConfig, task_space};
 use rac_estimation::{PaperEstimatorConfig, PhysicalEstimatorConfig, PhysicalMode};
 use rac_kinematics::{FrameId, Model};
 
@@ -27,16 +26,8 @@ pub fn paper(
     q_ref: &[f64],
     period: f64,
 ) -> Result<PaperEstimatorConfig, Error> {
-    let mut d = Data::new(model);
-    let t = task_space(
-        model,
-        &mut d,
-        tip,
-        q_ref,
-        &vec![0.0; model.nv()],
-        &TaskSpaceConfig::default(),
-    )?;
-    let mut cfg = PaperEstimatorConfig::around(&t.model(), period, 20.0, 60.0);
+    let nominal = crate::controllers::at_rest(model, tip, q_ref)?;
+    let mut cfg = PaperEstimatorConfig::around(&nominal, period, 20.0, 60.0);
     cfg.cutoff_hz = CUTOFF_HZ;
     cfg.alpha = ALPHA;
     Ok(cfg)

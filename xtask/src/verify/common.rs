@@ -5,12 +5,12 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rac_experiment::{PaperSetup, Record, RunResult, RunSpec};
 use rayon::prelude::*;
 
-/// Runs every spec on the worker pool with a progress bar; keeps the order.
-pub fn run_all(
-    setup: &PaperSetup,
+/// Maps `f` over `specs` on the worker pool with a progress bar; keeps the order.
+fn par_with_bar<T: Send>(
     specs: &[RunSpec],
     label: &str,
-) -> anyhow::Result<Vec<(RunResult, Record)>> {
+    f: impl Fn(&RunSpec) -> Result<T, rac_experiment::Error> + Sync,
+) -> anyhow::Result<Vec<T>> {
     let bar = ProgressBar::new(specs.len() as u64);
     bar.set_style(
         ProgressStyle::with_template("{msg:>12} [{bar:40}] {pos}/{len} runs ({elapsed})")
@@ -18,10 +18,10 @@ pub fn run_all(
             .progress_chars("=> "),
     );
     bar.set_message(label.to_string());
-    let out: Vec<anyhow::Result<(RunResult, Record)>> = specs
+    let out: Vec<anyhow::Result<T>> = specs
         .par_iter()
         .map(|spec| {
-            let r = setup.run_with_record(spec).map_err(anyhow::Error::from);
+            let r = f(spec).map_err(anyhow::Error::from);
             bar.inc(1);
             r
         })
@@ -30,29 +30,22 @@ pub fn run_all(
     out.into_iter().collect()
 }
 
-/// Like [`run_all`], keeping only the results (records dropped as soon as summarised).
+/// Runs every spec with its record.
+pub fn run_all(
+    setup: &PaperSetup,
+    specs: &[RunSpec],
+    label: &str,
+) -> anyhow::Result<Vec<(RunResult, Record)>> {
+    par_with_bar(specs, label, |s| setup.run_with_record(s))
+}
+
+/// Runs every spec, keeping only the results (records dropped as soon as summarised).
 pub fn results_of(
     setup: &PaperSetup,
     specs: &[RunSpec],
     label: &str,
 ) -> anyhow::Result<Vec<RunResult>> {
-    let bar = ProgressBar::new(specs.len() as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{msg:>12} [{bar:40}] {pos}/{len} runs ({elapsed})")
-            .unwrap_or_else(|_| ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
-    bar.set_message(label.to_string());
-    let out: Vec<anyhow::Result<RunResult>> = specs
-        .par_iter()
-        .map(|spec| {
-            let r = setup.run(spec).map_err(anyhow::Error::from);
-            bar.inc(1);
-            r
-        })
-        .collect();
-    bar.finish_and_clear();
-    out.into_iter().collect()
+    par_with_bar(specs, label, |s| setup.run(s))
 }
 
 /// `x` with `digits` significant digits, plain notation where it reads well (`0.2635`,

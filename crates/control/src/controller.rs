@@ -313,6 +313,9 @@ fn feedback(k: &FeedbackGain, lambda: &Matrix6<f64>) -> Matrix6<f64> {
     match k {
         FeedbackGain::Diagonal(d) => Matrix6::from_diagonal(d),
         FeedbackGain::InertiaShaped { omega } => lambda * *omega,
+        FeedbackGain::InertiaShapedPlusDiagonal { omega, diagonal } => {
+            lambda * *omega + Matrix6::from_diagonal(diagonal)
+        }
     }
 }
 

@@ -1,7 +1,7 @@
 //! Gains of the robust adaptive law: Table 1 exactly (`paper`), and gains derived for a model
 //! by a documented method (`suited`, `docs/paper.md`).
 
-use nalgebra::Vector6;
+use nalgebra::{Matrix6, Vector6};
 use rac_dynamics::{Data, TaskSpaceConfig, task_space};
 use rac_kinematics::{FrameId, Model};
 
@@ -16,6 +16,15 @@ pub enum FeedbackGain {
     InertiaShaped {
         /// The bandwidth (1/s).
         omega: f64,
+    },
+    /// `K = ω·Λ̂(q) + diag(d)`: an inertia-shaped part plus a constant diagonal — the whole
+    /// linear feedback of the robust adaptive law inside its boundary layer, given to a
+    /// baseline at equal feedback.
+    InertiaShapedPlusDiagonal {
+        /// The bandwidth of the inertia-shaped part (1/s).
+        omega: f64,
+        /// The diagonal part (N/(m/s) or N·m/(rad/s)).
+        diagonal: Vector6<f64>,
     },
 }
 
@@ -64,6 +73,13 @@ impl RobustGains {
             FeedbackGain::InertiaShaped { omega } if !pos(*omega) => {
                 return Err(Error::Config("ω of K = ωΛ must be positive".into()));
             }
+            FeedbackGain::InertiaShapedPlusDiagonal { omega, diagonal }
+                if !(pos(*omega) && diagonal.iter().all(|x| x.is_finite() && *x >= 0.0)) =>
+            {
+                return Err(Error::Config(
+                    "K = ωΛ + diag(d) needs ω > 0 and d ≥ 0".into(),
+                ));
+            }
             _ => {}
         }
         if !(self.beta.is_finite() && self.beta >= 1.0) {
@@ -80,6 +96,22 @@ impl RobustGains {
         }
         Ok(())
     }
+}
+
+/// How the `suited` derivation sizes the robust term's boundary layer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum BoundaryLayer {
+    /// Per axis from the diagonal task inertia: `β(Δ_k+η)/Φ_k = ω_r Λ̂_kk`. Ignores the
+    /// coupling of the task inertia: on the RV-4F one mode of the in-layer robust loop runs
+    /// at 25 ω_r, beyond the sampled loop's limit, and the robust term chatters as a relay
+    /// (a 167 Hz limit cycle at 1 ms). Kept as the default because it is what the
+    /// comparison was first made with; see `docs/paper.md`.
+    #[default]
+    PerAxis,
+    /// From the coupled in-layer loop: `D = diag(β(Δ_k+η)/Φ_k)` shaped by the effective
+    /// inertias `1/(Λ̂⁻¹)_kk` and scaled so that `λ_max(Λ̂⁻¹ D) = ω_r`. No mode is faster than
+    /// ω_r, so the linear loop inside the layer is stable and the term does not chatter.
+    Coupled,
 }
 
 /// What the `suited` derivation assumes about the task.
@@ -99,6 +131,8 @@ pub struct SuitedSpec {
     pub accel: [f64; 2],
     /// Largest disturbance force/moment to reject `[N, N·m]` (e.g. a collision).
     pub disturbance: [f64; 2],
+    /// How the boundary layer is sized.
+    pub layer: BoundaryLayer,
 }
 
 impl Default for SuitedSpec {
@@ -111,6 +145,7 @@ impl Default for SuitedSpec {
             spread: 0.2,
             accel: [2.0, 4.0],
             disturbance: [40.0, 4.0],
+            layer: BoundaryLayer::PerAxis,
         }
     }
 }
@@ -120,6 +155,15 @@ impl Default for SuitedSpec {
 pub struct SuitedReport {
     /// Total loop rate ω_K + ω_r (1/s).
     pub loop_rate: f64,
+    /// The robust term's in-layer gain per axis `β(Δ_k+η)/Φ_k`.
+    pub robust_gain: Vector6<f64>,
+    /// Per axis, `Λ̂_kk (Λ̂⁻¹)_kk ≥ 1`: how much stiffer a force on axis k alone makes that
+    /// axis than its diagonal inertia suggests (the coupling of the task inertia).
+    pub coupling: Vector6<f64>,
+    /// The largest rate of the coupled in-layer robust loop, `λ_max(Λ̂⁻¹ diag(robust_gain))`
+    /// (1/s): ω_r by construction with [`BoundaryLayer::Coupled`], up to 25 ω_r on the RV-4F
+    /// with [`BoundaryLayer::PerAxis`].
+    pub robust_rate: f64,
     /// Diagonal of the nominal task inertia at the reference pose.
     pub lambda_diag: Vector6<f64>,
     /// The largest robust torque per joint `|Jᵀ| β(Δ+η)` over the effort limit.
@@ -130,13 +174,20 @@ impl RobustGains {
     /// Gains derived for `model`'s frame `tip` around configuration `q_ref`:
     ///
     /// 1. the loop rate `ω = ρ/T` is split evenly between `K = ω_K Λ̂(q)` and the robust
-    ///    term's linear gain inside the boundary layer, `β(Δ+η)/(Φ_k Λ_kk) = ω_r`, so the
-    ///    sampled loop's `(K_k + β(Δ+η)/Φ_k)·T/Λ_kk = ρ` on every axis;
+    ///    term's linear gain inside the boundary layer, `D = diag(β(Δ_k+η)/Φ_k)`. With
+    ///    [`BoundaryLayer::PerAxis`], `D_k = ω_r Λ̂_kk`. With [`BoundaryLayer::Coupled`]: the
+    ///    robust term is diagonal but the task inertia is not: an axis pushed alone accelerates with
+    ///    `(Λ̂⁻¹)_kk`, up to 13× more than `1/Λ̂_kk` at the RV-4F's flange (x against ry), and
+    ///    the in-layer robust loop's rates are the eigenvalues of `Λ̂⁻¹ D`. So `D` is shaped
+    ///    by the effective inertias `1/(Λ̂⁻¹)_kk` and scaled so that `λ_max(Λ̂⁻¹ D) = ω_r`:
+    ///    every mode of the coupled sampled loop then has `ω_r T ≤ ρ/2` (a `D` of
+    ///    `ω_r Λ̂_kk` would put one mode at 25 ω_r there, past the sampled loop's limit, and
+    ///    the robust term would chatter as a relay);
     /// 2. `Λ_g = ω/5` on every axis (the error converges well inside the loop bandwidth);
     /// 3. `Δ_k` bounds Eq. 15 per axis for the spec: `σ(Λ_kk a_k + |p_k|)` for the model
     ///    error, `m_p (a + g)` (linear) or `m_p g r_p` (angular) for the unknown payload, plus
     ///    the disturbance; `η = 0.05·min Δ_k`; β = 1.2 as in Table 1;
-    /// 4. `Φ_k = β(Δ_k + η)/(ω_r Λ_kk)`.
+    /// 4. `Φ_k = β(Δ_k + η)/D_k`.
     ///
     /// Nothing here looks at a tracking metric. The report gives how the saturated robust
     /// torque compares with the effort limits.
@@ -183,7 +234,32 @@ impl RobustGains {
         }
         let eta = 0.05 * delta.min();
         let beta = 1.2;
-        let phi = Vector6::from_fn(|k, _| beta * (delta[k] + eta) / (omega_r * lam[k]));
+        let lam_inv = t.lambda.try_inverse().ok_or_else(|| {
+            Error::Config("the task inertia at the reference configuration is singular".into())
+        })?;
+        let coupling = Vector6::from_fn(|k, _| lam[k] * lam_inv[(k, k)]);
+        // D₀ = diag(1/(Λ̂⁻¹)_kk); the rates of Λ̂⁻¹ D₀ are those of the symmetric
+        // D₀^{1/2} Λ̂⁻¹ D₀^{1/2} (unit diagonal).
+        let d0 = Vector6::from_fn(|k, _| 1.0 / lam_inv[(k, k)]);
+        let sq = d0.map(f64::sqrt);
+        let sym = Matrix6::from_fn(|r, c| sq[r] * lam_inv[(r, c)] * sq[c]);
+        let top = sym.symmetric_eigenvalues().max();
+        if !(top.is_finite() && top > 0.0) {
+            return Err(Error::Config(
+                "the task inertia at the reference configuration is not positive definite".into(),
+            ));
+        }
+        let robust_gain = match spec.layer {
+            BoundaryLayer::PerAxis => lam * omega_r,
+            BoundaryLayer::Coupled => d0 * (omega_r / top),
+        };
+        let robust_rate = {
+            let sqd = robust_gain.map(f64::sqrt);
+            Matrix6::from_fn(|r, c| sqd[r] * lam_inv[(r, c)] * sqd[c])
+                .symmetric_eigenvalues()
+                .max()
+        };
+        let phi = Vector6::from_fn(|k, _| beta * (delta[k] + eta) / robust_gain[k]);
         let gains = Self {
             lambda_g: Vector6::from_element(omega / 5.0),
             k: FeedbackGain::InertiaShaped { omega: omega_k },
@@ -202,6 +278,9 @@ impl RobustGains {
             gains,
             SuitedReport {
                 loop_rate: omega,
+                robust_gain,
+                coupling,
+                robust_rate,
                 lambda_diag: lam,
                 actuator_ratio,
             },

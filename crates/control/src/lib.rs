@@ -34,8 +34,8 @@ pub use controller::{
     ControllerConfig, Diagnostics, JointComputedTorque, JointPd, Law, ModelSource, TaskController,
 };
 pub use error::Error;
-pub use gains::{FeedbackGain, RobustGains, SuitedReport, SuitedSpec};
-pub use pose::{TaskReference, pose_error, so3_log};
+pub use gains::{BoundaryLayer, FeedbackGain, RobustGains, SuitedReport, SuitedSpec};
+pub use pose::{TaskReference, pose_error, rotation_vector_near, so3_log};
 
 /// `sgn(x)`: −1, 0 or 1.
 #[inline]

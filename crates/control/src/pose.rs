@@ -68,6 +68,24 @@ pub fn so3_log(r: &Matrix3<f64>) -> Vector3<f64> {
     a * theta
 }
 
+/// The rotation vector of `r` nearest `near` among its equivalent representations
+/// `(θ + 2πk)·a` (k ∈ {−1, 0, 1}, `θa = log(R)`): a chart of SO(3) that is continuous along a
+/// path when `near` is the previous sample, unlike the principal log whose axis flips where
+/// the angle crosses π. Used for reporting (Eq. 30, Fig. 3), never for control.
+pub fn rotation_vector_near(r: &Matrix3<f64>, near: &Vector3<f64>) -> Vector3<f64> {
+    let principal = so3_log(r);
+    let theta = principal.norm();
+    if theta < 1e-12 {
+        return principal;
+    }
+    let axis = principal / theta;
+    let tau = 2.0 * std::f64::consts::PI;
+    [principal, axis * (theta - tau), axis * (theta + tau)]
+        .into_iter()
+        .min_by(|a, b| (a - near).norm().total_cmp(&(b - near).norm()))
+        .unwrap_or(principal)
+}
+
 /// Pose error `[p_d − p; log(R_d Rᵀ)]` in world axes.
 pub fn pose_error(desired: &Se3, actual: &Se3) -> Vector6<f64> {
     let dp = desired.translation - actual.translation;
@@ -77,6 +95,31 @@ pub fn pose_error(desired: &Se3, actual: &Se3) -> Vector6<f64> {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn the_rotation_vector_stays_continuous_through_pi() {
+        use nalgebra::Rotation3;
+        let axis = nalgebra::Vector3::new(0.3, -0.5, 0.8).normalize();
+        let mut near = super::so3_log(
+            Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(axis), 3.0).matrix(),
+        );
+        for k in 0..200 {
+            let angle = 3.0 + 0.002 * k as f64; // through π at k ≈ 71
+            let r = Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(axis), angle);
+            let v = super::rotation_vector_near(r.matrix(), &near);
+            assert!((v - axis * angle).norm() < 1e-9, "angle {angle}: {v:?}");
+            // The same rotation, whichever representative.
+            let back = Rotation3::new(v);
+            assert!((back.matrix() - r.matrix()).norm() < 1e-9);
+            near = v;
+        }
+        // The principal log flips there.
+        let past = Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(axis), 3.2);
+        assert!(
+            (super::so3_log(past.matrix()) + axis * (2.0 * std::f64::consts::PI - 3.2)).norm()
+                < 1e-9
+        );
+    }
     use super::*;
     use nalgebra::Rotation3;
 

@@ -16,7 +16,7 @@
 //! report can print it and a gate can compare.
 
 use nalgebra::Vector6;
-use rac_control::{FeedbackGain, Law, RobustGains, SuitedReport, SuitedSpec};
+use rac_control::{BoundaryLayer, FeedbackGain, Law, RobustGains, SuitedReport, SuitedSpec};
 use rac_dynamics::{Data, TaskSpaceConfig, TaskSpaceModel, task_space};
 use rac_kinematics::{FrameId, Model};
 use serde::{Deserialize, Serialize};
@@ -104,8 +104,11 @@ pub enum Estimator {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Preset {
-    /// Derived for the model and period ([`RobustGains::suited`]).
+    /// Derived for the model and period ([`RobustGains::suited`], per-axis boundary layer).
     Suited,
+    /// As `Suited`, with the boundary layer sized for the coupled in-layer loop
+    /// ([`BoundaryLayer::Coupled`]): no chatter.
+    SuitedCoupled,
     /// Table 1 exactly.
     Table1,
 }
@@ -115,6 +118,7 @@ impl Preset {
     pub fn name(self) -> &'static str {
         match self {
             Preset::Suited => "suited",
+            Preset::SuitedCoupled => "suited, coupled layer",
             Preset::Table1 => "Table 1",
         }
     }
@@ -151,13 +155,18 @@ impl Budget {
         let t = at_rest(model, tip, q_ref)?;
         let lambda_diag = Vector6::from_fn(|k, _| t.lambda[(k, k)]);
         let (robust, suited) = match preset {
-            Preset::Suited => {
+            Preset::Suited | Preset::SuitedCoupled => {
                 let (g, r) = RobustGains::suited(
                     model,
                     tip,
                     q_ref,
                     &SuitedSpec {
                         period,
+                        layer: if preset == Preset::Suited {
+                            BoundaryLayer::PerAxis
+                        } else {
+                            BoundaryLayer::Coupled
+                        },
                         ..Default::default()
                     },
                 )?;
@@ -179,17 +188,36 @@ impl Budget {
         Vector6::from_fn(|k, _| g.beta * (g.delta[k] + g.eta) / g.phi[k])
     }
 
-    /// The whole linear budget as a feedback gain `K`: an inertia-shaped `K` stays
-    /// inertia-shaped (its rate plus the robust term's mean rate `β(Δ_k+η)/(Φ_k Λ̂_kk)`,
-    /// uniform over the axes for the suited gains), a diagonal one gets the robust gain added
-    /// per axis.
+    /// The whole linear budget as a feedback gain `K`, the robust adaptive law's linear
+    /// feedback inside its boundary layer `K + D`, `D = diag(β(Δ_k+η)/Φ_k)`:
+    ///
+    /// - inertia-shaped `K = ω_K Λ̂` with a robust gain that is inertia-like (`D_k/Λ̂_kk` the
+    ///   same rate ω_r on every axis, the per-axis layer): `K = (ω_K + ω_r) Λ̂`, the same loop
+    ///   number on every axis in its best-conditioned form (no coupled mode faster than the
+    ///   others);
+    /// - inertia-shaped `K` with any other `D` (the coupled layer): `K = ω_K Λ̂ + D` exactly;
+    /// - diagonal `K`: `K + D`.
     pub fn whole_k(&self) -> FeedbackGain {
         let r = self.robust_gain();
         match &self.robust.k {
             FeedbackGain::InertiaShaped { omega } => {
-                let rate: f64 = (0..6).map(|k| r[k] / self.lambda_diag[k]).sum::<f64>() / 6.0;
-                FeedbackGain::InertiaShaped {
-                    omega: omega + rate,
+                let rates = r.component_div(&self.lambda_diag);
+                let mean = rates.sum() / 6.0;
+                if rates.iter().all(|x| (x - mean).abs() <= 1e-9 * mean) {
+                    FeedbackGain::InertiaShaped {
+                        omega: omega + mean,
+                    }
+                } else {
+                    FeedbackGain::InertiaShapedPlusDiagonal {
+                        omega: *omega,
+                        diagonal: r,
+                    }
+                }
+            }
+            FeedbackGain::InertiaShapedPlusDiagonal { omega, diagonal } => {
+                FeedbackGain::InertiaShapedPlusDiagonal {
+                    omega: *omega,
+                    diagonal: diagonal + r,
                 }
             }
             FeedbackGain::Diagonal(d) => FeedbackGain::Diagonal(d + r),
@@ -233,6 +261,9 @@ fn k_diag(k: &FeedbackGain, lambda_diag: &Vector6<f64>) -> Vector6<f64> {
     match k {
         FeedbackGain::Diagonal(d) => *d,
         FeedbackGain::InertiaShaped { omega } => lambda_diag * *omega,
+        FeedbackGain::InertiaShapedPlusDiagonal { omega, diagonal } => {
+            lambda_diag * *omega + diagonal
+        }
     }
 }
 

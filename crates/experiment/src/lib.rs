@@ -51,10 +51,10 @@ pub use run::{RunResult, run};
 pub use spec::{
     CYCLE_S, Collision, MonteCarlo, PAYLOAD_KG, RunSpec, T_HIT, Uncertainty, payload_inertia,
 };
-pub use summary::{FLOOR, RECOVERY_BAND_MM, Summary, WINDOW_BEFORE, summarise};
+pub use summary::{FLOOR, HF_CUTOFF_HZ, RECOVERY_BAND_MM, Summary, WINDOW_BEFORE, summarise};
 
 // The types this crate's API mentions, so that a user needs no other rac crate.
-pub use rac_control::{FeedbackGain, Law, RobustGains, SuitedReport};
+pub use rac_control::{BoundaryLayer, FeedbackGain, Law, RobustGains, SuitedReport};
 pub use rac_estimation::{PaperEstimatorConfig, PhysicalEstimatorConfig};
 pub use rac_kinematics::{FrameId, Inertia, Model};
 pub use rac_sim::{FourierTrajectory, PaperCycle, Record, Scenario, Simulation, StepStatus};

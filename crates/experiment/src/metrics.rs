@@ -163,6 +163,74 @@ pub fn sign_changes_per_second(x: &[f64], stride: usize, duration: f64) -> f64 {
     changes as f64 / (stride as f64 * duration.max(1e-12))
 }
 
+/// Sign changes per second of each of the `stride` components (chatter per axis). Exact
+/// zeros (a term switched off) neither start nor end a sign.
+pub fn sign_changes_per_axis(x: &[f64], stride: usize, duration: f64) -> Vec<f64> {
+    let rows = x.len() / stride.max(1);
+    (0..stride)
+        .map(|i| {
+            let mut last = 0.0f64;
+            let mut changes = 0usize;
+            for j in 0..rows {
+                let v = x[j * stride + i];
+                if v != 0.0 {
+                    if last != 0.0 && v.signum() != last.signum() {
+                        changes += 1;
+                    }
+                    last = v;
+                }
+            }
+            changes as f64 / duration.max(1e-12)
+        })
+        .collect()
+}
+
+/// Total variation per second, summed over the `stride` components:
+/// `Σ_i Σ_j |x_ij − x_i(j−1)| / duration` (for torques, N·m/s).
+pub fn total_variation_per_second(x: &[f64], stride: usize, duration: f64) -> f64 {
+    let rows = x.len() / stride.max(1);
+    let mut tv = 0.0;
+    for i in 0..stride {
+        for j in 1..rows {
+            tv += (x[j * stride + i] - x[(j - 1) * stride + i]).abs();
+        }
+    }
+    tv / duration.max(1e-12)
+}
+
+/// Share of the signals' variance at frequencies above `f_cut` (Hz), `x` sampled every `dt`
+/// seconds, `stride` components per row: each component's mean is removed, its power
+/// spectrum taken with a real FFT, and the power above `f_cut` summed over the components
+/// divided by the total power (DC excluded). 0 for constant signals.
+pub fn high_frequency_ratio(x: &[f64], stride: usize, dt: f64, f_cut: f64) -> f64 {
+    let rows = x.len() / stride.max(1);
+    if rows < 4 || dt.is_nan() || dt <= 0.0 {
+        return 0.0;
+    }
+    let mut planner = realfft::RealFftPlanner::<f64>::new();
+    let fft = planner.plan_fft_forward(rows);
+    let mut input = fft.make_input_vec();
+    let mut spectrum = fft.make_output_vec();
+    let (mut high, mut total) = (0.0, 0.0);
+    for i in 0..stride {
+        let mean = (0..rows).map(|j| x[j * stride + i]).sum::<f64>() / rows as f64;
+        for (j, v) in input.iter_mut().enumerate() {
+            *v = x[j * stride + i] - mean;
+        }
+        if fft.process(&mut input, &mut spectrum).is_err() {
+            return f64::NAN;
+        }
+        for (k, c) in spectrum.iter().enumerate().skip(1) {
+            let p = c.norm_sqr();
+            total += p;
+            if k as f64 / (rows as f64 * dt) > f_cut {
+                high += p;
+            }
+        }
+    }
+    if total > 0.0 { high / total } else { 0.0 }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -218,5 +286,58 @@ mod tests {
         );
         // + - + - over 4 rows in 2 s: 3 changes / 2 s.
         assert!((sign_changes_per_second(&[1.0, -1.0, 1.0, -1.0], 1, 2.0) - 1.5).abs() < 1e-12);
+    }
+
+    fn sines(freqs: &[(f64, f64)], dt: f64, n: usize) -> Vec<f64> {
+        (0..n)
+            .map(|k| {
+                let t = k as f64 * dt;
+                freqs
+                    .iter()
+                    .map(|(f, a)| a * (2.0 * std::f64::consts::PI * f * t).sin())
+                    .sum()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_high_frequency_ratio_of_known_sines() {
+        let dt = 1e-3;
+        // 10 Hz alone: nothing above 50 Hz.
+        let low = sines(&[(10.0, 1.0)], dt, 1000);
+        assert!(high_frequency_ratio(&low, 1, dt, 50.0) < 1e-20);
+        // Equal amplitudes at 10 and 100 Hz: half the power above 50 Hz.
+        let both = sines(&[(10.0, 1.0), (100.0, 1.0)], dt, 1000);
+        assert!((high_frequency_ratio(&both, 1, dt, 50.0) - 0.5).abs() < 1e-12);
+        // Amplitude 2 at 167 Hz against 1 at 5 Hz: 4/5, with an offset that must not count.
+        let mut chatter = sines(&[(5.0, 1.0), (167.0, 2.0)], dt, 1000);
+        chatter.iter_mut().for_each(|x| *x += 7.0);
+        assert!((high_frequency_ratio(&chatter, 1, dt, 50.0) - 0.8).abs() < 1e-9);
+        // Two interleaved components: the ratio pools their power.
+        let mut two = Vec::new();
+        for (a, b) in low.iter().zip(&sines(&[(100.0, 1.0)], dt, 1000)) {
+            two.push(*a);
+            two.push(*b);
+        }
+        assert!((high_frequency_ratio(&two, 2, dt, 50.0) - 0.5).abs() < 1e-12);
+        assert_eq!(high_frequency_ratio(&[3.0; 100], 1, dt, 50.0), 0.0);
+    }
+
+    #[test]
+    fn sign_changes_and_total_variation_of_a_sine() {
+        // A 7 Hz sine over 1 s changes sign 14 times; its total variation is 4·A·f = 28 per
+        // second for A = 1 (sampled finely).
+        let dt = 1e-4;
+        let x: Vec<f64> = (0..10_000)
+            .map(|k| (2.0 * std::f64::consts::PI * 7.0 * (k as f64 + 0.5) * dt).sin())
+            .collect();
+        let s = sign_changes_per_axis(&x, 1, 1.0);
+        assert!((s[0] - 13.0).abs() < 1.5, "{s:?}");
+        assert!((total_variation_per_second(&x, 1, 1.0) - 28.0).abs() < 0.01);
+        // Zeros (the robust term off) do not count as signs.
+        assert_eq!(
+            sign_changes_per_axis(&[1.0, 0.0, 1.0, 0.0, -1.0], 1, 1.0),
+            vec![1.0]
+        );
     }
 }

@@ -15,6 +15,11 @@ pub const RECOVERY_BAND_MM: f64 = 1.0;
 /// tool pose components.
 pub const FLOOR: f64 = 0.05;
 
+/// The frequency above which torque power counts as high-frequency (Hz): well above the
+/// cycle's content (< 5 Hz) and the loop bandwidth at 1 ms (≈ 40 Hz), below the 167 Hz
+/// limit cycle of a chattering robust term.
+pub const HF_CUTOFF_HZ: f64 = 50.0;
+
 /// The collision window starts this long before the hit (s): the other robot's approach.
 pub const WINDOW_BEFORE: f64 = 0.6;
 
@@ -50,6 +55,14 @@ pub struct Summary {
     pub saturated_pct: f64,
     /// Sign changes of s per second, averaged over the axes (chatter indicator).
     pub chatter: f64,
+    /// Sign changes of s per second per axis `[x, y, z, rx, ry, rz]`.
+    pub chatter_axes: [f64; 6],
+    /// Sign changes of the robust term per second, averaged over the axes.
+    pub robust_chatter: f64,
+    /// Share of the joint torques' variance above [`HF_CUTOFF_HZ`] (real FFT), in [0, 1].
+    pub hf_torque_ratio: f64,
+    /// Total variation of the joint torques per second, summed over the joints (N·m/s).
+    pub torque_tv: f64,
     /// Peak contact force (N).
     pub contact_n: f64,
     /// Ticks recorded.
@@ -68,7 +81,19 @@ pub fn summarise(rec: &Record, efforts: &[f64], t_hit: Option<f64>) -> Summary {
     let x_ref = &rec.x_ref[..rec.x.len().min(rec.x_ref.len())];
     let (eq29, eq29_left_out) = metrics::relative_error(q_ref, &rec.q, n, FLOOR);
     let (eq30, eq30_left_out) = metrics::relative_error(x_ref, &rec.x, 6, FLOOR);
+    let duration = rec.t.last().copied().unwrap_or(1.0);
+    let dt = if rec.t.len() >= 2 {
+        rec.t[1] - rec.t[0]
+    } else {
+        duration
+    };
+    let axes = metrics::sign_changes_per_axis(&rec.s, 6, duration);
+    let robust = metrics::sign_changes_per_axis(&rec.robust_force, 6, duration);
     let mut s = Summary {
+        chatter_axes: std::array::from_fn(|k| axes.get(k).copied().unwrap_or(0.0)),
+        robust_chatter: robust.iter().sum::<f64>() / 6.0,
+        hf_torque_ratio: metrics::high_frequency_ratio(&rec.tau, n, dt, HF_CUTOFF_HZ),
+        torque_tv: metrics::total_variation_per_second(&rec.tau, n, duration),
         rms_mm: metrics::rms(&rec.pos_err_mm),
         max_mm: metrics::max(&rec.pos_err_mm),
         rms_deg: metrics::rms(&rec.rot_err_deg),

@@ -22,7 +22,7 @@ fn run_all(setup: &PaperSetup, ctls: &[Controller]) -> Vec<RunResult> {
 #[test]
 fn every_controller_gets_the_same_loop_number_and_convergence_rate() {
     let setup = PaperSetup::rv4f().expect("setup");
-    for preset in [Preset::Suited, Preset::Table1] {
+    for preset in [Preset::Suited, Preset::SuitedCoupled, Preset::Table1] {
         for period in [1e-3, 7.1e-3] {
             let spec = RunSpec {
                 preset,
@@ -189,4 +189,73 @@ fn the_embedded_rv4f_is_the_bundled_file() {
         );
         assert!(a.armature > 0.0);
     }
+}
+
+#[test]
+fn the_coupled_boundary_layer_keeps_every_in_layer_mode_at_the_robust_rate() {
+    let setup = PaperSetup::rv4f().expect("setup");
+    let spec = RunSpec::paper_cycle(Controller::RaPhysical, 1e-3, 1);
+    let per_axis = setup.budget(&spec).expect("per axis");
+    let coupled = setup
+        .budget(&RunSpec {
+            preset: Preset::SuitedCoupled,
+            ..spec
+        })
+        .expect("coupled");
+    let (p, c) = (per_axis.suited.expect("p"), coupled.suited.expect("c"));
+    let omega_r = p.loop_rate / 2.0;
+    // The RV-4F flange couples x with ry: the per-axis layer puts a mode far past ω_r ...
+    assert!(p.robust_rate > 10.0 * omega_r, "{}", p.robust_rate);
+    assert!(
+        p.coupling[0] > 5.0 && p.coupling[4] > 5.0,
+        "{:?}",
+        p.coupling
+    );
+    // ... the coupled one exactly at it.
+    assert!(
+        (c.robust_rate - omega_r).abs() < 1e-9 * omega_r,
+        "{}",
+        c.robust_rate
+    );
+}
+
+#[test]
+fn the_recorded_orientation_does_not_flip_where_the_tool_pitch_crosses_pi() {
+    // The cycle's start pose puts the tool pitch 0.5° past π, so the principal log's axis
+    // flips as soon as the tool's orientation error crosses it — at 7.1 ms PD's reaches
+    // 19°. The record's rotation vectors are continuous along the reference, so they stay
+    // as close as the orientation error says and Eq. 30's series has no jump.
+    let setup = PaperSetup::rv4f().expect("setup");
+    let spec = RunSpec::paper_cycle(Controller::PdGravity, 7.1e-3, 1);
+    let (result, rec) = setup.run_with_record(&spec).expect("run");
+    assert!(
+        result.summary.max_deg > 5.0,
+        "the test needs large orientation errors"
+    );
+    let angle = |r: &[f64]| (r[3] * r[3] + r[4] * r[4] + r[5] * r[5]).sqrt();
+    let first = angle(&rec.x_ref[0..6]);
+    assert!(
+        (first - std::f64::consts::PI).abs() < 0.05,
+        "near π: {first}"
+    );
+    for k in 0..rec.len() {
+        let (r, x) = (&rec.x_ref[6 * k..6 * k + 6], &rec.x[6 * k..6 * k + 6]);
+        let d = ((r[3] - x[3]).powi(2) + (r[4] - x[4]).powi(2) + (r[5] - x[5]).powi(2)).sqrt();
+        let err = rec.rot_err_deg[k].to_radians();
+        assert!(
+            d <= 2.0 * err + 1e-3,
+            "row {k}: rotation vectors {d} rad apart for a {err} rad error"
+        );
+    }
+    let series = rac_experiment::metrics::relative_error_series(
+        &rec.x_ref,
+        &rec.x,
+        6,
+        rac_experiment::FLOOR,
+    );
+    let jump = series
+        .windows(2)
+        .map(|w| (w[1] - w[0]).abs())
+        .fold(0.0, f64::max);
+    assert!(jump < 20.0, "Eq. 30 series jumps by {jump} % between ticks");
 }

@@ -7,7 +7,7 @@
 use nalgebra::{DVector, Vector3, Vector6};
 use rac_control::{
     ControllerConfig, JointComputedTorque, Law, ModelSource, TaskController, TaskReference,
-    pose_error, so3_log,
+    pose_error, rotation_vector_near, so3_log,
 };
 use rac_dynamics::{TaskSpaceConfig, TaskSpaceModel, task_space};
 use rac_estimation::{
@@ -147,6 +147,8 @@ pub struct Record {
     pub force: Vec<f64>,
     /// Sliding variable `s` (6 per row).
     pub s: Vec<f64>,
+    /// The robust term `F_s2 = β(Δ+η) sat(s/Φ)` (6 per row; zeros for laws without it).
+    pub robust_force: Vec<f64>,
     /// Lyapunov function `V`.
     pub lyapunov: Vec<f64>,
     /// Torque-saturated joints (bit mask).
@@ -268,8 +270,10 @@ impl Record {
     }
 }
 
-fn pose6(x: &Se3) -> [f64; 6] {
-    let r = so3_log(&x.rotation);
+/// `[p; r]` with `r` the rotation vector of `x` nearest `near` among its equivalent
+/// representations (see `rac_control::rotation_vector_near`).
+fn pose6(x: &Se3, near: &Vector3<f64>) -> [f64; 6] {
+    let r = rotation_vector_near(&x.rotation, near);
     [
         x.translation.x,
         x.translation.y,
@@ -356,6 +360,8 @@ pub struct Simulation {
     ad: Vec<f64>,
     tau_pred: DVector<f64>,
     tau: DVector<f64>,
+    /// The last recorded reference rotation vector (continuity of the record's orientation).
+    rv_ref: Vector3<f64>,
     rec: Record,
 }
 
@@ -450,6 +456,7 @@ impl Simulation {
         (rec.t, rec.q, rec.q_meas, rec.x_ref, rec.x) = (cap(1), cap(n), cap(n), cap(6), cap(6));
         (rec.pos_err_mm, rec.rot_err_deg, rec.tau, rec.force, rec.s) =
             (cap(1), cap(1), cap(n), cap(6), cap(6));
+        rec.robust_force = cap(6);
         (
             rec.lyapunov,
             rec.tau_meas,
@@ -512,6 +519,7 @@ impl Simulation {
             ad: vec![0.0; n],
             tau_pred: DVector::zeros(n),
             tau: DVector::zeros(n),
+            rv_ref: Vector3::zeros(),
             rec,
             sc: sc.clone(),
         })
@@ -761,33 +769,51 @@ impl Simulation {
             }
         };
         let e = pose_error(&next_ref, &x);
-        let (force, s, lyapunov, torque_saturated, robust_saturated, sigma_min) = match &self.ctl {
-            Ctl::Task(c) => {
-                let d = c.diagnostics();
-                (
-                    d.force,
-                    d.s,
-                    d.lyapunov,
-                    d.torque_saturated,
-                    d.robust_saturated,
-                    d.sigma_min,
-                )
-            }
-            Ctl::Joint(c) => {
-                let mut mask = 0u32;
-                for (i, j) in sc.controller_model.joints().iter().enumerate().take(32) {
-                    if c.torque()[i].abs() >= j.limits.effort {
-                        mask |= 1 << i;
-                    }
+        let (force, s, robust, lyapunov, torque_saturated, robust_saturated, sigma_min) =
+            match &self.ctl {
+                Ctl::Task(c) => {
+                    let d = c.diagnostics();
+                    (
+                        d.force,
+                        d.s,
+                        d.robust_force,
+                        d.lyapunov,
+                        d.torque_saturated,
+                        d.robust_saturated,
+                        d.sigma_min,
+                    )
                 }
-                (Vector6::zeros(), Vector6::zeros(), 0.0, mask, 0, f64::NAN)
-            }
-        };
+                Ctl::Joint(c) => {
+                    let mut mask = 0u32;
+                    for (i, j) in sc.controller_model.joints().iter().enumerate().take(32) {
+                        if c.torque()[i].abs() >= j.limits.effort {
+                            mask |= 1 << i;
+                        }
+                    }
+                    (
+                        Vector6::zeros(),
+                        Vector6::zeros(),
+                        Vector6::zeros(),
+                        0.0,
+                        mask,
+                        0,
+                        f64::NAN,
+                    )
+                }
+            };
         rec.t.push(t + period);
         rec.q.extend_from_slice(self.plant.q.as_slice());
         rec.q_meas.extend_from_slice(&self.sensors.q);
-        rec.x_ref.extend_from_slice(&pose6(&next_ref));
-        rec.x.extend_from_slice(&pose6(&x));
+        // Orientations as rotation vectors continuous along the reference: the reference's
+        // nearest its previous sample (the principal log at the first), the tool's nearest
+        // the reference's, so a tool pitch that crosses π does not flip the record.
+        if self.k == 0 {
+            self.rv_ref = so3_log(&next_ref.rotation);
+        }
+        let xr = pose6(&next_ref, &self.rv_ref);
+        self.rv_ref = Vector3::new(xr[3], xr[4], xr[5]);
+        rec.x_ref.extend_from_slice(&xr);
+        rec.x.extend_from_slice(&pose6(&x, &self.rv_ref));
         rec.pos_err_mm
             .push(Vector3::new(e[0], e[1], e[2]).norm() * 1e3);
         rec.rot_err_deg
@@ -795,6 +821,7 @@ impl Simulation {
         rec.tau.extend_from_slice(self.tau.as_slice());
         rec.force.extend_from_slice(force.as_slice());
         rec.s.extend_from_slice(s.as_slice());
+        rec.robust_force.extend_from_slice(robust.as_slice());
         rec.lyapunov.push(lyapunov);
         rec.torque_saturated.push(torque_saturated);
         rec.robust_saturated.push(robust_saturated);

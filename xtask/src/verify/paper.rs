@@ -123,7 +123,7 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
             )?;
             writeln!(
                 report,
-                "| controller | RMS mm | max mm | max deg | Eq. 30 % | peak at collision mm | recovery s | saturated % | s sign changes/s | diverged |\n|---|---|---|---|---|---|---|---|---|---|"
+                "| controller | RMS mm | max mm | max deg | Eq. 30 % | peak at collision mm | recovery s | saturated % | s sign changes/s | torque power > 50 Hz % | torque TV N·m/s | diverged |\n|---|---|---|---|---|---|---|---|---|---|---|---|"
             )?;
             for ctl in Controller::ALL {
                 let v = |f: &dyn Fn(&RunResult) -> f64| {
@@ -348,6 +348,7 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
         holds: ra_rms < ad,
     });
 
+    chatter(&setup, &seeds, &rows, &mut report, &mut verdicts)?;
     table1(&setup, &seeds, &mut report)?;
     figures(
         out,
@@ -373,6 +374,112 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
         verdicts,
         headline,
     })
+}
+
+/// The robust term's chatter: the per-axis boundary layer against one sized for the coupled
+/// in-layer loop (`BoundaryLayer::Coupled`), every controller at its equal-feedback budget,
+/// 1 ms with the payload. A finding and a verdict, not a gate.
+fn chatter(
+    setup: &PaperSetup,
+    seeds: &[u64],
+    rows: &Rows<'_>,
+    report: &mut String,
+    verdicts: &mut Vec<Verdict>,
+) -> anyhow::Result<()> {
+    let (p1, pl) = (1e-3, PAYLOADS[0]);
+    let mut specs = Vec::new();
+    for ctl in Controller::ALL {
+        for &seed in seeds {
+            specs.push(RunSpec {
+                preset: Preset::SuitedCoupled,
+                ..RunSpec::paper_cycle(ctl, p1, seed)
+            });
+        }
+    }
+    let res = results_of(setup, &specs, "chatter")?;
+    let budget = setup.budget(&RunSpec {
+        preset: Preset::Suited,
+        ..specs[0].clone()
+    })?;
+    let coupled = setup.budget(&specs[0])?;
+    let (Some(per_axis), Some(cpl)) = (budget.suited.as_ref(), coupled.suited.as_ref()) else {
+        anyhow::bail!("suited budgets carry their derivation")
+    };
+    writeln!(
+        report,
+        "\n## The robust term's chatter (1 ms, 2 kg payload)\n\nThe robust term is diagonal but the RV-4F's task inertia is strongly coupled at the flange: a force on one axis alone accelerates it by (Λ̂⁻¹)_kk, {} times 1/Λ̂_kk on [x, y, z, rx, ry, rz]. With the per-axis boundary layer (β(Δ_k+η)/Φ_k = ω_r Λ̂_kk) the fastest mode of the in-layer robust loop runs at {} 1/s = {}·ω_r, a sampled-loop number of {} — past the limit of 2 — so the term acts as a relay: the limit cycle the sign changes and the torque power above 50 Hz show in the table above. Sizing the layer for the coupled loop (`BoundaryLayer::Coupled`: D shaped by 1/(Λ̂⁻¹)_kk and scaled to λ_max(Λ̂⁻¹D) = ω_r) removes it. Every controller again at its equal-feedback budget (PD: K = ω_K Λ̂ + D):\n",
+        per_axis
+            .coupling
+            .iter()
+            .map(|x| sig(*x, 3))
+            .collect::<Vec<_>>()
+            .join(", "),
+        sig(per_axis.robust_rate, 4),
+        sig(per_axis.robust_rate / (per_axis.loop_rate / 2.0), 3),
+        sig(per_axis.robust_rate * p1, 3),
+    )?;
+    writeln!(
+        report,
+        "| controller | RMS mm | max deg | saturated % | s sign changes/s | robust-term sign changes/s | torque power > 50 Hz % | torque TV N·m/s |\n|---|---|---|---|---|---|---|---|"
+    )?;
+    let vals = |ctl: Controller, f: &dyn Fn(&RunResult) -> f64| -> Vec<f64> {
+        res.iter()
+            .filter(|r| r.spec.controller == ctl)
+            .map(f)
+            .collect()
+    };
+    for ctl in Controller::ALL {
+        let v = |f: &dyn Fn(&RunResult) -> f64| mean_spread(&vals(ctl, f));
+        writeln!(
+            report,
+            "| {} | {} | {} | {} | {} | {} | {} | {} |",
+            ctl.name(),
+            v(&|r| r.summary.rms_mm),
+            v(&|r| r.summary.max_deg),
+            v(&|r| r.summary.saturated_pct),
+            v(&|r| r.summary.chatter),
+            v(&|r| r.summary.robust_chatter),
+            v(&|r| 100.0 * r.summary.hf_torque_ratio),
+            v(&|r| r.summary.torque_tv),
+        )?;
+    }
+    let ra = mean(&vals(Controller::RaPhysical, &|r| r.summary.rms_mm));
+    let pd = mean(&vals(Controller::PdGravity, &|r| r.summary.rms_mm));
+    let hf_chatter = rows.mean(Controller::RaPhysical, p1, pl, &|r| {
+        r.summary.hf_torque_ratio
+    });
+    let hf_pd = rows.mean(Controller::PdGravity, p1, pl, &|r| {
+        r.summary.hf_torque_ratio
+    });
+    let hf_smooth = mean(&vals(Controller::RaPhysical, &|r| {
+        r.summary.hf_torque_ratio
+    }));
+    writeln!(
+        report,
+        "\nWith the coupled layer the fastest in-layer mode is {} 1/s (ω_r). RA (physical est.) then has {} % of its torque power above 50 Hz (per-axis layer: {} %, PD: {} %) and {} mm RMS against PD's {} mm at the same budget: ratio {}.",
+        sig(cpl.robust_rate, 4),
+        sig(100.0 * hf_smooth, 3),
+        sig(100.0 * hf_chatter, 3),
+        sig(100.0 * hf_pd, 3),
+        sig(ra, 4),
+        sig(pd, 4),
+        sig(ra / pd, 3)
+    )?;
+    verdicts.push(Verdict {
+        claim: "… and it keeps that advantage with a robust term that does not chatter".into(),
+        paper: "sat(s/Φ) is there to prevent chattering (Eq. 28)".into(),
+        measured: format!(
+            "with the per-axis layer {} % of RA's torque power lies above 50 Hz (PD {} %); sized for the coupled loop, {} %, and RA's RMS is {} mm against PD's {} mm (ratio {}, 1 ms, payload, equal feedback)",
+            sig(100.0 * hf_chatter, 3),
+            sig(100.0 * hf_pd, 3),
+            sig(100.0 * hf_smooth, 3),
+            sig(ra, 4),
+            sig(pd, 4),
+            sig(ra / pd, 3)
+        ),
+        holds: ra / pd <= 0.5,
+    });
+    Ok(())
 }
 
 /// Table 1's gains on this model, and PD at the same (equal-feedback) budget: a finding.

@@ -83,6 +83,8 @@ pub struct PaperEstimator {
     monitor: ExcitationMonitor,
     gamma_t: DMatrix<f64>,
     force_f: [f64; 6],
+    prior: Vector6<f64>,
+    adapting: bool,
 }
 
 impl PaperEstimator {
@@ -111,6 +113,8 @@ impl PaperEstimator {
             monitor: ExcitationMonitor::new(18, cfg.excitation_window, cfg.dt)?,
             gamma_t: DMatrix::zeros(18, 6),
             force_f: [0.0; 6],
+            prior: Vector6::zeros(),
+            adapting: true,
         })
     }
 
@@ -139,6 +143,17 @@ impl PaperEstimator {
             self.gamma_t[(12 + k, k)] = 1.0;
         }
         self.monitor.update(&self.gamma_t);
+        // A-priori: the parameters up to the previous sample predict this one.
+        let th = self.ls.estimate();
+        for k in 0..6 {
+            self.prior[k] = th[k] * a[k] + th[6 + k] * v[k] + th[12 + k];
+        }
+        if !self.adapting {
+            return EstimatorStatus {
+                update: UpdateStatus::default(),
+                excitation: self.monitor.level(),
+            };
+        }
         // Dimensions are fixed at construction, so the update cannot fail on sizes.
         let update = self
             .ls
@@ -161,6 +176,22 @@ impl PaperEstimator {
             mu: Matrix6::from_diagonal(&Vector6::from_fn(|k, _| th[6 + k])),
             p: Vector6::from_fn(|k, _| th[12 + k]),
         }
+    }
+
+    /// The **a-priori** task-force prediction of the last sample, `M_k ẍ_k + C_k ẋ_k + G_k`
+    /// per axis with the parameters estimated up to the sample before (pre-filtered signals).
+    pub fn a_priori_force(&self) -> &Vector6<f64> {
+        &self.prior
+    }
+
+    /// The pre-filtered task force the last update regressed on.
+    pub fn filtered_force(&self) -> &[f64; 6] {
+        &self.force_f
+    }
+
+    /// Turns adaptation on or off (off: filter and predict only, parameters frozen).
+    pub fn set_adapting(&mut self, on: bool) {
+        self.adapting = on;
     }
 
     /// The 18 estimates.

@@ -97,6 +97,10 @@ pub struct PhysicalEstimator {
     com_limit: f64,
     /// Delay-matching filters for q and τ (see `velocity_filter_hz`).
     lag: Option<(PreFilter, PreFilter)>,
+    /// The a-priori prediction of the last sample (parameters before its update).
+    prior: DVector<f64>,
+    /// Whether updates change the parameters (`false`: prediction only).
+    adapting: bool,
 }
 
 /// Projects ten parameters onto a physical rigid body whose COM lies within `com_limit` of
@@ -232,6 +236,8 @@ impl PhysicalEstimator {
             q_f: vec![0.0; n],
             v_f: vec![0.0; n],
             a_f: vec![0.0; n],
+            prior: DVector::zeros(n),
+            adapting: true,
             bodies: nominal.body_inertias().to_vec(),
             payload_joint,
             frame_placement,
@@ -319,12 +325,47 @@ impl PhysicalEstimator {
             }
         }
         self.monitor.update(&self.gamma_t);
+        // A-priori: the parameters estimated up to the previous sample predict this one.
+        self.predict_into_prior();
+        if !self.adapting {
+            return Ok(EstimatorStatus {
+                update: UpdateStatus::default(),
+                excitation: self.monitor.level(),
+            });
+        }
         let update = self.ls.update(&self.gamma_t, &self.target)?;
         self.refresh_bodies();
         Ok(EstimatorStatus {
             update,
             excitation: self.monitor.level(),
         })
+    }
+
+    fn predict_into_prior(&mut self) {
+        let n = self.nominal.nv();
+        let th = self.ls.estimate();
+        for r in 0..n {
+            let mut s = 0.0;
+            for c in 0..self.gamma_t.nrows() {
+                s += self.gamma_t[(c, r)] * th[c];
+            }
+            self.prior[r] = s + self.target_offset(r);
+        }
+    }
+
+    /// The **a-priori** torque prediction of the last sample (length nv): the parameters
+    /// estimated up to the sample before predict it (Eq. 33's `τ_est`, Table 2), on the
+    /// pre-filtered regression — so it predicts the pre-filtered torque; see
+    /// [`PhysicalEstimator::filtered_torque`].
+    pub fn a_priori_torque(&self) -> &DVector<f64> {
+        &self.prior
+    }
+
+    /// Turns adaptation on or off. Off, [`PhysicalEstimator::update`] still filters, regresses
+    /// and predicts ([`PhysicalEstimator::a_priori_torque`]) but leaves the parameters as they
+    /// are — parameters frozen at the end of one test predict another (cross-validation).
+    pub fn set_adapting(&mut self, on: bool) {
+        self.adapting = on;
     }
 
     fn refresh_bodies(&mut self) {

@@ -213,6 +213,7 @@ fn paper_estimator_identifies_a_per_axis_model() {
     cfg.rho_max = 1e6;
     let mut est = PaperEstimator::new(&cfg).expect("estimator");
     let mut last = Default::default();
+    let (mut prior, mut target) = (Vec::new(), Vec::new());
     for k in 0..20000 {
         let t = k as f64 * dt;
         let xd = Vector6::from_fn(|i, _| {
@@ -224,7 +225,22 @@ fn paper_estimator_identifies_a_per_axis_model() {
         });
         let f = m.component_mul(&xdd) + c.component_mul(&xd) + g;
         last = est.update(&xd, &f);
+        if k >= 15000 {
+            prior.extend_from_slice(est.a_priori_force().as_slice());
+            target.extend_from_slice(est.filtered_force());
+        }
     }
+    // A constant-parameter plant without noise: the a-priori prediction (parameters up to
+    // the previous sample) reaches the filtered force.
+    let rae = rac_estimation::relative_absolute_error(&prior, &target).expect("rae");
+    assert!(rae < 2e-3, "a-priori RAE {rae}");
+    // Frozen: prediction goes on, parameters stay.
+    let before = est.parameters().clone();
+    est.set_adapting(false);
+    est.update(&Vector6::from_element(0.2), &Vector6::from_element(5.0));
+    assert_eq!(*est.parameters(), before);
+    assert!(est.a_priori_force().iter().all(|x| x.is_finite()));
+    est.set_adapting(true);
     let model = est.model();
     for k in 0..6 {
         // Sampled-signal filtering introduces O(T²) mismatch between filtered ẍ and ẋ.
@@ -283,6 +299,7 @@ fn physical_estimator_identifies_a_payload_on_the_rv4f() {
     };
     let mut est = PhysicalEstimator::new(&nominal, &cfg).expect("estimator");
     let mut d = Data::new(&truth);
+    let (mut prior, mut target) = (Vec::new(), Vec::new());
     // A finite Fourier series per joint, within the RV-4F's ranges.
     let centre = [0.0, 0.3, 1.4, 0.0, 0.8, 0.0];
     let w = [0.9, 1.3, 1.1, 1.7, 1.9, 2.3];
@@ -301,7 +318,15 @@ fn physical_estimator_identifies_a_payload_on_the_rv4f() {
             .collect();
         let tau = rnea(&truth, &mut d, &q, &v, &a).expect("rnea").clone();
         est.update(&q, &v, tau.as_slice()).expect("update");
+        if k >= 25000 {
+            prior.extend_from_slice(est.a_priori_torque().as_slice());
+            target.extend_from_slice(est.filtered_torque());
+        }
     }
+    // A constant-parameter plant without noise: the a-priori prediction reaches the
+    // filtered torque (what is left is the filter's O(T²) alignment).
+    let rae = rac_estimation::relative_absolute_error(&prior, &target).expect("rae");
+    assert!(rae < 5e-3, "a-priori RAE {rae}");
     let p = est.payload().expect("payload mode");
     // The filter's half-sample alignment leaves a small model error; 1 % in mass and 3 mm in
     // COM after 20 s are the asserted bounds.

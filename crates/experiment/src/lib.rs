@@ -45,7 +45,10 @@ mod summary;
 
 pub use controllers::{Budget, Controller, Estimator, Preset, convergence_rate, loop_numbers};
 pub use error::Error;
-pub use identification::{IdentificationResult, IdentificationSpec, identify};
+pub use identification::{
+    ESTIMATORS, EstimatorScore, Estimators, IdentificationResult, IdentificationSpec,
+    cross_validate, identify,
+};
 pub use robot::{PaperSetup, RV4F_SIDECAR, RV4F_URDF, TOOL, rv4f};
 pub use run::{RunResult, run};
 pub use spec::{

@@ -137,13 +137,27 @@ impl FourierTrajectory {
         period: f64,
         harmonics: usize,
     ) -> Self {
+        Self::exciting_variant(centre, range, speed, period, harmonics, 0)
+    }
+
+    /// As [`FourierTrajectory::exciting`], with the coefficient pattern shifted by `variant`:
+    /// another trajectory within the same bounds (variant 0 is `exciting`'s), for testing a
+    /// model identified on one trajectory on another.
+    pub fn exciting_variant(
+        centre: &[f64],
+        range: &[f64],
+        speed: &[f64],
+        period: f64,
+        harmonics: usize,
+        variant: u32,
+    ) -> Self {
         let n = centre.len();
         let omega = 2.0 * std::f64::consts::PI / period;
         let mut sin = vec![vec![0.0; harmonics]; n];
         let mut cos = vec![vec![0.0; harmonics]; n];
         for i in 0..n {
             for k in 0..harmonics {
-                let phase = (i * 7 + k * 3) as f64 * 0.7;
+                let phase = (i * 7 + k * 3 + variant as usize * 5) as f64 * 0.7;
                 sin[i][k] = phase.sin();
                 cos[i][k] = (1.3 * phase).cos();
             }

@@ -55,8 +55,11 @@ pub struct LeastSquaresConfig {
 /// What one update did.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct UpdateStatus {
-    /// The sample had NaN or infinite entries and was ignored (state unchanged).
+    /// The sample was ignored, state unchanged: NaN or infinite entries, a physically
+    /// implausible value (`implausible`), or an update that overflowed (`reset` too).
     pub rejected: bool,
+    /// The sample was rejected as physically implausible before it touched any state.
+    pub implausible: bool,
     /// The covariance growth (forgetting) was frozen by the ρ_m bound this step.
     pub frozen: bool,
     /// The covariance was reset to `Γ₀` this step.
@@ -75,6 +78,8 @@ pub struct UpdateStatus {
 pub struct LeastSquares {
     cfg: LeastSquaresConfig,
     theta: DVector<f64>,
+    /// ϑ before the current update (restored when the update overflows).
+    theta_prev: DVector<f64>,
     gamma: DMatrix<f64>,
     gg: DVector<f64>,
     nz: Vec<usize>,
@@ -165,6 +170,7 @@ impl LeastSquares {
         );
         let gamma = DMatrix::identity(p, p) * cfg.gamma0;
         Ok(Self {
+            theta_prev: theta.clone(),
             theta,
             gamma,
             gg: DVector::zeros(p),
@@ -233,6 +239,7 @@ impl LeastSquares {
             status.gamma_bound = gershgorin(&self.gamma);
             return Ok(status);
         }
+        self.theta_prev.copy_from(&self.theta);
         let cfg = &self.cfg;
         // Normalisation with the a-priori covariance.
         let mut tr = 0.0;
@@ -245,6 +252,13 @@ impl LeastSquares {
             err2 += e * e;
         }
         status.prediction_error = err2.sqrt();
+        if !(tr.is_finite() && err2.is_finite()) {
+            // The sample's numbers square past f64: nothing it says can be used.
+            status.rejected = true;
+            status.gamma_bound = gershgorin(&self.gamma);
+            tracing::warn!("least-squares sample overflows: rejected");
+            return Ok(status);
+        }
         let m2 = 1.0 + cfg.alpha * tr.max(0.0);
         let kt = cfg.forgetting * cfg.dt;
         let (grow, w) = if kt > 0.0 {
@@ -290,6 +304,18 @@ impl LeastSquares {
             }
         }
         let bound = gershgorin(&self.gamma);
+        // Overflow (a finite but huge sample, e.g. 1e155 squared): ϑ goes back to where it
+        // was, Γ to Γ₀, and the sample counts as rejected — never a NaN estimate.
+        if !bound.is_finite() || !self.theta.iter().all(|x| x.is_finite()) {
+            self.theta.copy_from(&self.theta_prev);
+            self.gamma.fill(0.0);
+            self.gamma.fill_diagonal(cfg.gamma0);
+            status.rejected = true;
+            status.reset = true;
+            status.gamma_bound = cfg.gamma0;
+            tracing::warn!("least-squares update overflowed: estimate kept, covariance reset");
+            return Ok(status);
+        }
         if cfg.reset_below.is_some_and(|r| bound < r) {
             self.gamma.fill(0.0);
             self.gamma.fill_diagonal(cfg.gamma0);
@@ -298,8 +324,13 @@ impl LeastSquares {
         for i in 0..p {
             let (lo, hi) = (cfg.lower[i], cfg.upper[i]);
             let x = self.theta[i];
-            if x < lo || x > hi {
-                self.theta[i] = x.clamp(lo, hi);
+            // `!(lo ≤ x ≤ hi)` also catches NaN, which `clamp` would keep.
+            if !(lo..=hi).contains(&x) {
+                self.theta[i] = if x.is_nan() {
+                    self.theta_prev[i].clamp(lo, hi)
+                } else {
+                    x.clamp(lo, hi)
+                };
                 status.projected += 1;
             }
         }

@@ -43,7 +43,9 @@ pub use error::Error;
 pub use excitation::ExcitationMonitor;
 pub use filter::PreFilter;
 pub use least_squares::{LeastSquares, LeastSquaresConfig, UpdateStatus};
-pub use paper::{EstimatorStatus, PaperEstimator, PaperEstimatorConfig};
+pub use paper::{
+    EstimatorStatus, MAX_TASK_FORCE, MAX_TASK_SPEED, PaperEstimator, PaperEstimatorConfig,
+};
 pub use physical::{
     PhysicalEstimator, PhysicalEstimatorConfig, PhysicalMode, physical_inertia,
     relative_absolute_error,

@@ -65,6 +65,11 @@ impl PaperEstimatorConfig {
     }
 }
 
+/// Task speeds (m/s or rad/s) above which a sample is not a measurement of an arm.
+pub const MAX_TASK_SPEED: f64 = 1e3;
+/// Task forces (N or N·m) above which a sample is not a measurement of an arm.
+pub const MAX_TASK_FORCE: f64 = 1e7;
+
 /// What one estimator update did.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct EstimatorStatus {
@@ -119,14 +124,21 @@ impl PaperEstimator {
     }
 
     /// One update from the measured task velocity `ẋ` and task force `F` (both world-aligned,
-    /// `[linear; angular]`). Non-finite samples are rejected in the status.
+    /// `[linear; angular]`). Non-finite samples, and speeds beyond [`MAX_TASK_SPEED`] or
+    /// forces beyond [`MAX_TASK_FORCE`], are rejected in the status before they touch any
+    /// state.
     pub fn update(&mut self, xdot: &Vector6<f64>, force: &Vector6<f64>) -> EstimatorStatus {
-        if !xdot.iter().chain(force.iter()).all(|x| x.is_finite()) {
+        let finite = xdot.iter().chain(force.iter()).all(|x| x.is_finite());
+        let plausible = xdot.iter().all(|x| x.abs() <= MAX_TASK_SPEED)
+            && force.iter().all(|x| x.abs() <= MAX_TASK_FORCE);
+        if !(finite && plausible) {
+            // Checked before any filter sees the sample: a rejected sample changes nothing.
             let mut s = EstimatorStatus {
                 excitation: self.monitor.level(),
                 ..Default::default()
             };
             s.update.rejected = true;
+            s.update.implausible = finite;
             return s;
         }
         self.velocity_filter.update(xdot.as_slice());

@@ -256,12 +256,18 @@ impl PhysicalEstimator {
                 });
             }
         }
-        if !q.iter().chain(v).chain(tau).all(|x| x.is_finite()) {
+        let finite = q.iter().chain(v).chain(tau).all(|x| x.is_finite());
+        if !finite || !self.plausible(q, v, tau) {
+            // Checked before any filter sees the sample: a rejected sample changes nothing.
             let mut s = EstimatorStatus {
                 excitation: self.monitor.level(),
                 ..Default::default()
             };
             s.update.rejected = true;
+            s.update.implausible = finite;
+            if finite {
+                tracing::warn!("physical estimator: implausible sample rejected");
+            }
             return Ok(s);
         }
         match &mut self.lag {
@@ -338,6 +344,28 @@ impl PhysicalEstimator {
         Ok(EstimatorStatus {
             update,
             excitation: self.monitor.level(),
+        })
+    }
+
+    /// Whether a finite sample can be a measurement of this robot: every joint within 1 rad
+    /// of its range, slower than 10× its velocity limit, with a torque below 10× its effort
+    /// limit (unlimited joints: 1e3 rad, 1e3 rad/s, 1e6 N·m). Far beyond, it is a fault
+    /// (a glitch, an overflow upstream) and would only poison the filters.
+    fn plausible(&self, q: &[f64], v: &[f64], tau: &[f64]) -> bool {
+        self.nominal.joints().iter().enumerate().all(|(i, j)| {
+            let l = &j.limits;
+            let (lo, hi) = if l.lower.is_finite() && l.upper.is_finite() && l.lower < l.upper {
+                (l.lower - 1.0, l.upper + 1.0)
+            } else {
+                (-1e3, 1e3)
+            };
+            let vmax = if l.velocity > 0.0 {
+                10.0 * l.velocity
+            } else {
+                1e3
+            };
+            let tmax = if l.effort > 0.0 { 10.0 * l.effort } else { 1e6 };
+            (lo..=hi).contains(&q[i]) && v[i].abs() <= vmax && tau[i].abs() <= tmax
         })
     }
 

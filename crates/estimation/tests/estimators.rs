@@ -378,3 +378,113 @@ fn a_tiny_mass_with_a_first_moment_does_not_become_a_huge_inertia() {
     );
     assert_eq!(zero.mass, 0.0);
 }
+
+/// The estimators of the RV-4F for the poisoning tests.
+fn rv4f_estimators() -> (Model, PhysicalEstimator, PaperEstimator) {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/rv4f.urdf");
+    let model = Model::from_urdf_path(root).expect("rv4f");
+    let tcp = model.frame_id("tcp").expect("tcp");
+    let cfg = PhysicalEstimatorConfig {
+        dt: 1e-3,
+        cutoff_hz: 20.0,
+        alpha: 0.0,
+        forgetting: 0.0,
+        gamma0: 100.0,
+        rho_max: 1e6,
+        excitation_window: 1.0,
+        mode: PhysicalMode::Full { spread: 1.0 },
+        friction: true,
+        velocity_filter_hz: Some(100.0),
+    };
+    let _ = tcp;
+    let full = PhysicalEstimator::new(&model, &cfg).expect("full");
+    let nominal = TaskSpaceModel {
+        lambda: nalgebra::Matrix6::identity() * 5.0,
+        mu: nalgebra::Matrix6::zeros(),
+        p: Vector6::zeros(),
+    };
+    let paper = PaperEstimator::new(&PaperEstimatorConfig::around(&nominal, 1e-3, 10.0, 50.0))
+        .expect("paper");
+    (model, full, paper)
+}
+
+#[test]
+fn one_huge_finite_sample_does_not_poison_the_physical_estimator() {
+    let (model, mut est, _) = rv4f_estimators();
+    let q = [0.1, 0.2, 1.3, -0.2, 0.7, 0.1];
+    let tau = [1.0, 20.0, 5.0, 0.1, 0.5, 0.01];
+    for k in 0..200 {
+        let v = [0.1 * (k as f64 * 0.01).sin(), 0.2, 0.1, 0.0, 0.3, -0.1];
+        est.update(&q, &v, &tau).expect("good sample");
+    }
+    let before = est.parameters().clone();
+    let mass: f64 = est.bodies().iter().map(|b| b.mass).sum();
+    for huge in [1e100, 1e155, 1e300] {
+        let s = est
+            .update(&q, &[huge, 0.0, 0.0, 0.0, 0.0, 0.0], &tau)
+            .expect("typed status, not an error");
+        assert!(s.update.rejected && s.update.implausible, "{huge}: {s:?}");
+        assert_eq!(
+            *est.parameters(),
+            before,
+            "{huge}: a rejected sample changes nothing"
+        );
+    }
+    // Good samples afterwards are taken again (the filters were not poisoned).
+    let s = est
+        .update(&q, &[0.1, 0.2, 0.1, 0.0, 0.3, -0.1], &tau)
+        .expect("good");
+    assert!(!s.update.rejected);
+    assert!(est.parameters().iter().all(|x| x.is_finite()));
+    let after: f64 = est.bodies().iter().map(|b| b.mass).sum();
+    assert!(
+        (after - mass).abs() < 0.5 * mass,
+        "total mass {after} vs {mass}"
+    );
+    let nominal: f64 = model.body_inertias().iter().map(|b| b.mass).sum();
+    assert!(
+        after > 0.5 * nominal,
+        "bodies keep their mass: {after} of {nominal}"
+    );
+}
+
+#[test]
+fn one_huge_finite_sample_does_not_poison_the_paper_estimator() {
+    let (_, _, mut est) = rv4f_estimators();
+    for k in 0..200 {
+        let x = Vector6::from_element((k as f64 * 0.01).sin());
+        est.update(&x, &(x * 3.0));
+    }
+    let before = est.parameters().clone();
+    for huge in [1e100, 1e155, 1e300] {
+        let s = est.update(&Vector6::from_element(huge), &Vector6::from_element(1.0));
+        assert!(s.update.rejected && s.update.implausible, "{huge}");
+        assert_eq!(*est.parameters(), before);
+    }
+    let s = est.update(&Vector6::from_element(0.1), &Vector6::from_element(0.3));
+    assert!(!s.update.rejected && est.parameters().iter().all(|x| x.is_finite()));
+}
+
+#[test]
+fn least_squares_overflow_rolls_back_instead_of_returning_nan() {
+    // Below the estimators' plausibility checks: a regression whose numbers square past
+    // f64 — the estimate stays, Γ resets, the status says so.
+    let mut ls = LeastSquares::new(config(3, 0.0)).expect("ls");
+    let mut g = DMatrix::zeros(3, 2);
+    for k in 0..100 {
+        regressor(k as f64 * 1e-3, &mut g);
+        ls.update(&g, &outputs(&g)).expect("good");
+    }
+    let before = ls.estimate().clone();
+    g.fill(1e160);
+    let gamma = ls.covariance().clone();
+    let s = ls.update(&g, &[1e160, 1e160]).expect("typed status");
+    assert!(s.rejected, "{s:?}");
+    assert_eq!(*ls.estimate(), before);
+    assert_eq!(*ls.covariance(), gamma, "state unchanged");
+    // Just below the squaring limit the update runs; whatever it makes is finite.
+    g.fill(1e150);
+    let s = ls.update(&g, &[1e150, 1e150]).expect("typed status");
+    assert!(ls.estimate().iter().all(|x| x.is_finite()), "{s:?}");
+    assert!(ls.covariance().iter().all(|x| x.is_finite()));
+}

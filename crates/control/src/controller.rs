@@ -82,6 +82,9 @@ pub struct Diagnostics {
     pub sigma_min: f64,
     /// Whether the damped inverse was used.
     pub damped: bool,
+    /// The tick was rejected and the torque is the safe output (gravity hold or zero), not
+    /// the law's.
+    pub safe_output: bool,
 }
 
 /// A task-space controller for one tip frame, with its workspace allocated once.
@@ -93,6 +96,9 @@ pub struct TaskController {
     cfg: ControllerConfig,
     tau: DVector<f64>,
     diag: Diagnostics,
+    /// The last configuration that passed the checks (for the gravity hold after a tick
+    /// whose `q` cannot be used).
+    last_q: Option<[f64; 6]>,
 }
 
 fn check_len(what: &'static str, x: &[f64], n: usize) -> Result<(), Error> {
@@ -126,6 +132,7 @@ impl TaskController {
         if let Law::RobustAdaptive(g) | Law::Adaptive(g) | Law::TaskPd { gains: g, .. } = &cfg.law {
             g.validate()?;
         }
+        cfg.task.validate()?;
         if let Law::ComputedTorque { kp, kv } = &cfg.law
             && !kp
                 .iter()
@@ -143,6 +150,7 @@ impl TaskController {
             cfg,
             tau: DVector::zeros(6),
             diag: Diagnostics::default(),
+            last_q: None,
         })
     }
 
@@ -151,7 +159,8 @@ impl TaskController {
         &self.cfg
     }
 
-    /// The last torque (the safe torque after an error).
+    /// The last torque: the law's after an `Ok` tick, the safe torque after a rejected one
+    /// ([`Diagnostics::safe_output`] says which).
     pub fn torque(&self) -> &DVector<f64> {
         &self.tau
     }
@@ -171,24 +180,71 @@ impl TaskController {
         self.data.task_space()
     }
 
-    fn safe_output(&mut self, q: &[f64], what: &'static str) -> Error {
-        let fallback = if q.iter().all(|x| x.is_finite()) {
-            match gravity(&self.model, &mut self.data, q) {
-                Ok(g) => {
+    /// The safe torque after a rejected tick: the gravity hold at `q` when it can be used,
+    /// else at the last configuration that could, else zero. Returns the fallback's name.
+    fn hold(&mut self, q: &[f64]) -> &'static str {
+        let usable = q.len() == 6 && q.iter().all(|x| x.is_finite()) && self.plausible_q(q);
+        let at: Option<[f64; 6]> = if usable {
+            let mut a = [0.0; 6];
+            a.copy_from_slice(q);
+            Some(a)
+        } else {
+            self.last_q
+        };
+        self.diag = Diagnostics {
+            safe_output: true,
+            ..Default::default()
+        };
+        let held = match at {
+            Some(a) => match gravity(&self.model, &mut self.data, &a) {
+                Ok(g) if g.iter().all(|x| x.is_finite()) => {
                     self.tau.copy_from(g);
-                    "gravity hold"
+                    true
                 }
-                Err(_) => {
-                    self.tau.fill(0.0);
-                    "zero"
-                }
+                _ => false,
+            },
+            None => false,
+        };
+        if held {
+            if usable {
+                "gravity hold"
+            } else {
+                "gravity hold at the last valid q"
             }
         } else {
             self.tau.fill(0.0);
             "zero"
-        };
-        tracing::warn!(what, fallback, "controller input not finite");
+        }
+    }
+
+    fn safe_output(&mut self, q: &[f64], what: &'static str) -> Error {
+        let fallback = self.hold(q);
+        tracing::warn!(what, fallback, "controller input rejected");
         Error::NonFinite { what, fallback }
+    }
+
+    /// `q` within 1 rad of every joint's range (unlimited joints: 1e3 rad).
+    fn plausible_q(&self, q: &[f64]) -> bool {
+        self.model.joints().iter().zip(q).all(|(j, x)| {
+            let l = &j.limits;
+            if l.lower.is_finite() && l.upper.is_finite() && l.lower < l.upper {
+                (l.lower - 1.0..=l.upper + 1.0).contains(x)
+            } else {
+                x.abs() <= 1e3
+            }
+        })
+    }
+
+    /// `q̇` below 10× every joint's velocity limit (unlimited: 1e3 rad/s).
+    fn plausible_v(&self, v: &[f64]) -> bool {
+        self.model.joints().iter().zip(v).all(|(j, x)| {
+            let vmax = if j.limits.velocity > 0.0 {
+                10.0 * j.limits.velocity
+            } else {
+                1e3
+            };
+            x.abs() <= vmax
+        })
     }
 
     /// One control tick from measured `q`, `q̇` (length 6) and the reference. Returns the
@@ -200,8 +256,13 @@ impl TaskController {
         reference: &TaskReference,
         source: ModelSource<'_>,
     ) -> Result<&DVector<f64>, Error> {
-        check_len("q", q, 6)?;
-        check_len("v", v, 6)?;
+        for (what, x) in [("q", q), ("v", v)] {
+            if let Err(e) = check_len(what, x, 6) {
+                let fallback = self.hold(q);
+                tracing::warn!(what, fallback, "controller input has the wrong length");
+                return Err(e);
+            }
+        }
         if !q.iter().all(|x| x.is_finite()) {
             return Err(self.safe_output(q, "q"));
         }
@@ -211,7 +272,31 @@ impl TaskController {
         if !reference.is_finite() {
             return Err(self.safe_output(q, "reference"));
         }
-        let t = match source {
+        if !self.plausible_q(q) {
+            let fallback = self.hold(q);
+            return Err(Error::Implausible {
+                what: "q (more than 1 rad outside a joint's range)",
+                fallback,
+            });
+        }
+        if !self.plausible_v(v) {
+            let fallback = self.hold(q);
+            return Err(Error::Implausible {
+                what: "v (faster than 10x a joint's velocity limit)",
+                fallback,
+            });
+        }
+        if let ModelSource::Inertias(b) = source
+            && !b.iter().all(|i| {
+                i.mass.is_finite()
+                    && i.mass >= 0.0
+                    && i.com.iter().all(|x| x.is_finite())
+                    && i.rot_inertia.iter().all(|x| x.is_finite())
+            })
+        {
+            return Err(self.safe_output(q, "model inertias"));
+        }
+        let computed = match source {
             ModelSource::Inertias(b) => task_space_with_inertias(
                 &self.model,
                 b,
@@ -220,9 +305,20 @@ impl TaskController {
                 q,
                 v,
                 &self.cfg.task,
-            )?,
-            _ => task_space(&self.model, &mut self.data, self.tip, q, v, &self.cfg.task)?,
+            )
+            .map(|_| ()),
+            _ => {
+                task_space(&self.model, &mut self.data, self.tip, q, v, &self.cfg.task).map(|_| ())
+            }
         };
+        if let Err(e) = computed {
+            self.hold(q);
+            return Err(e.into());
+        }
+        let mut last = [0.0; 6];
+        last.copy_from_slice(q);
+        self.last_q = Some(last);
+        let t = self.data.task_space();
         let m = match source {
             ModelSource::Task(tm) => *tm,
             _ => t.model(),
@@ -276,7 +372,25 @@ impl TaskController {
         };
         let (sigma, damped) = (t.sigma_min, t.damped);
         let lyapunov = 0.5 * s.dot(&(m.lambda * s));
-        t.jacobian.tr_mul_to(&force, &mut self.tau);
+        // Gravity in joint space: `τ = Jᵀ(F − p̂) + ĝ(q)`. Equal to `Jᵀ F` wherever `J` is
+        // invertible (`p̂ = J⁻ᵀ ĝ`); at and near singularities, where the damped inverse
+        // makes `Jᵀ p̂ ≠ ĝ`, it keeps a resting arm on pure gravity compensation. With the
+        // paper's task-space estimates (`ModelSource::Task`) there is no joint-space `ĝ`:
+        // `τ = Jᵀ F`.
+        let gravity_in_law = !matches!(
+            self.cfg.law,
+            Law::TaskPd {
+                gravity_compensation: false,
+                ..
+            }
+        );
+        if gravity_in_law && !matches!(source, ModelSource::Task(_)) {
+            let f_no_g = force - m.p;
+            t.jacobian.tr_mul_to(&f_no_g, &mut self.tau);
+            self.tau += self.data.gravity();
+        } else {
+            t.jacobian.tr_mul_to(&force, &mut self.tau);
+        }
         let mut torque_sat = 0u32;
         if self.cfg.torque_limits {
             for (i, j) in self.model.joints().iter().enumerate() {
@@ -300,6 +414,7 @@ impl TaskController {
             torque_saturated: torque_sat,
             sigma_min: sigma,
             damped,
+            safe_output: false,
         };
         if !self.tau.iter().all(|x| x.is_finite()) {
             return Err(self.safe_output(q, "computed torque"));

@@ -13,7 +13,17 @@ pub enum Error {
         /// `gravity hold` or `zero`.
         fallback: &'static str,
     },
-    /// A vector has the wrong length.
+    /// A measurement is finite but physically implausible (a joint far outside its range,
+    /// a speed far past its limit). The output holds the safe torque.
+    #[error("implausible {what}: the output is the safe torque ({fallback})")]
+    Implausible {
+        /// Which input, and why.
+        what: &'static str,
+        /// `gravity hold`, `gravity hold at the last valid q` or `zero`.
+        fallback: &'static str,
+    },
+    /// A vector has the wrong length. The output holds the safe torque (gravity hold at the
+    /// last valid configuration, or zero).
     #[error("`{what}` has length {got}, expected {expected}")]
     Dimension {
         /// The argument.

@@ -18,6 +18,23 @@ pub enum Error {
     /// The task frame is fixed to the base, so it has no task space.
     #[error("frame `{0}` is fixed to the base: it has no task-space dynamics")]
     FrameOnBase(String),
+    /// A configuration value is invalid (names the field).
+    #[error("configuration: `{field}` = {value} {reason}")]
+    Config {
+        /// The field.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+        /// What it must be.
+        reason: &'static str,
+    },
+    /// A result left the finite numbers although the inputs were finite (inputs far beyond
+    /// anything physical, e.g. a velocity of 1e160).
+    #[error("{what}: the result is not finite (inputs far beyond physical values?)")]
+    NonFiniteResult {
+        /// The algorithm.
+        what: &'static str,
+    },
     /// A parameter vector does not describe physical bodies.
     #[error("inertial parameters of body {body} (joint `{joint}`): {source}")]
     Parameters {

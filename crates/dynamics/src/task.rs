@@ -28,6 +28,31 @@ pub struct TaskSpaceConfig {
     pub exact_singular_values: bool,
 }
 
+impl TaskSpaceConfig {
+    /// Checks the fields: a finite threshold ≥ 0, and a finite damping > 0 whenever the
+    /// threshold is > 0 (a zero damping would make the damped inverse singular exactly
+    /// where it is needed).
+    pub fn validate(&self) -> Result<(), Error> {
+        if !(self.singular_threshold.is_finite() && self.singular_threshold >= 0.0) {
+            return Err(Error::Config {
+                field: "singular_threshold",
+                value: self.singular_threshold,
+                reason: "must be finite and >= 0",
+            });
+        }
+        if !(self.max_damping.is_finite()
+            && (self.max_damping > 0.0 || self.singular_threshold == 0.0))
+        {
+            return Err(Error::Config {
+                field: "max_damping",
+                value: self.max_damping,
+                reason: "must be finite and > 0 (or singular_threshold 0: no damping)",
+            });
+        }
+        Ok(())
+    }
+}
+
 impl Default for TaskSpaceConfig {
     fn default() -> Self {
         Self {
@@ -73,6 +98,7 @@ pub fn task_space_with_inertias<'d>(
     v: &[f64],
     cfg: &TaskSpaceConfig,
 ) -> Result<&'d TaskSpace, Error> {
+    cfg.validate()?;
     if bodies.len() != model.nv() {
         return Err(rac_kinematics::Error::DimensionMismatch {
             what: "bodies",

@@ -1,0 +1,185 @@
+//! Regression tests for the controller's reliability defects: no rejected tick returns `Ok`,
+//! every rejected tick leaves the safe torque in `torque()`, and a resting arm at a
+//! singularity gets pure gravity compensation.
+
+use rac_control::{
+    ControllerConfig, Error, Law, ModelSource, RobustGains, SuitedSpec, TaskController,
+    TaskReference,
+};
+use rac_dynamics::{Data, TaskSpaceConfig, gravity};
+use rac_kinematics::{Data as KinData, Inertia, Model, forward_kinematics};
+
+fn rv4f() -> Model {
+    Model::from_urdf_path(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../models/rv4f.urdf"
+    ))
+    .expect("rv4f")
+}
+
+const Q: [f64; 6] = [0.0, 0.3, 1.5, 0.0, 0.9, 0.0];
+
+fn controller(model: &Model, law: Law, task: TaskSpaceConfig) -> Result<TaskController, Error> {
+    let tcp = model.frame_id("tcp").expect("tcp");
+    TaskController::new(
+        model,
+        tcp,
+        ControllerConfig {
+            law,
+            task,
+            torque_limits: true,
+        },
+    )
+}
+
+fn suited(model: &Model) -> RobustGains {
+    let tcp = model.frame_id("tcp").expect("tcp");
+    RobustGains::suited(model, tcp, &Q, &SuitedSpec::default())
+        .expect("gains")
+        .0
+}
+
+fn hold_at(model: &Model, q: &[f64]) -> TaskReference {
+    let mut kin = KinData::new(model);
+    forward_kinematics(model, &mut kin, q).expect("fk");
+    TaskReference::hold(*kin.world_from_frame(model.frame_id("tcp").expect("tcp")))
+}
+
+fn g_of(model: &Model, q: &[f64]) -> nalgebra::DVector<f64> {
+    gravity(model, &mut Data::new(model), q).expect("g").clone()
+}
+
+#[test]
+fn a_task_space_config_with_nan_threshold_or_zero_damping_is_refused_at_construction() {
+    let m = rv4f();
+    for task in [
+        TaskSpaceConfig {
+            singular_threshold: f64::NAN,
+            ..Default::default()
+        },
+        TaskSpaceConfig {
+            max_damping: 0.0,
+            ..Default::default()
+        },
+        TaskSpaceConfig {
+            max_damping: f64::INFINITY,
+            ..Default::default()
+        },
+    ] {
+        let r = controller(&m, Law::RobustAdaptive(suited(&m)), task);
+        assert!(
+            matches!(r, Err(Error::Dynamics(rac_dynamics::Error::Config { .. }))),
+            "{task:?}: {r:?}"
+        );
+    }
+}
+
+#[test]
+fn at_an_exact_singularity_at_rest_the_law_is_pure_gravity_compensation() {
+    let m = rv4f();
+    // q5 = 0: the wrist is singular (J4 and J6 aligned); the inverse is damped there.
+    let q = [0.2, 0.3, 1.5, 0.4, 0.0, -0.3];
+    for law in [
+        Law::RobustAdaptive(suited(&m)),
+        Law::TaskPd {
+            gains: suited(&m),
+            gravity_compensation: true,
+        },
+    ] {
+        let mut c = controller(&m, law, TaskSpaceConfig::default()).expect("controller");
+        let tau = c
+            .step(&q, &[0.0; 6], &hold_at(&m, &q), ModelSource::Nominal)
+            .expect("step")
+            .clone();
+        assert!(c.diagnostics().damped, "the pose is singular");
+        let g = g_of(&m, &q);
+        assert!((&tau - &g).amax() < 1e-9, "τ − g = {}", (&tau - &g).amax());
+    }
+}
+
+#[test]
+fn after_a_wrong_length_input_torque_is_the_safe_torque_not_the_last_tick() {
+    let m = rv4f();
+    let mut c = controller(
+        &m,
+        Law::RobustAdaptive(suited(&m)),
+        TaskSpaceConfig::default(),
+    )
+    .expect("controller");
+    // A tick far from the reference: a large torque.
+    let far = hold_at(&m, &[0.5, 0.6, 1.2, 0.3, 0.5, 0.2]);
+    c.step(&Q, &[0.0; 6], &far, ModelSource::Nominal)
+        .expect("tick");
+    assert!(!c.diagnostics().safe_output);
+    let r = c.step(&Q[..5], &[0.0; 6], &far, ModelSource::Nominal);
+    assert!(matches!(r, Err(Error::Dimension { .. })), "{r:?}");
+    assert!(c.diagnostics().safe_output);
+    let g = g_of(&m, &Q);
+    assert!(
+        (c.torque() - &g).amax() < 1e-12,
+        "gravity hold at the last valid q"
+    );
+    // Before any valid tick there is no q to hold: zero.
+    let mut fresh = controller(
+        &m,
+        Law::RobustAdaptive(suited(&m)),
+        TaskSpaceConfig::default(),
+    )
+    .expect("controller");
+    assert!(
+        fresh
+            .step(&[0.0; 3], &[0.0; 6], &far, ModelSource::Nominal)
+            .is_err()
+    );
+    assert!(fresh.torque().iter().all(|x| *x == 0.0));
+}
+
+#[test]
+fn an_implausible_velocity_is_rejected_with_the_gravity_hold_not_every_joint_at_its_limit() {
+    let m = rv4f();
+    for law in [
+        Law::RobustAdaptive(suited(&m)),
+        Law::TaskPd {
+            gains: suited(&m),
+            gravity_compensation: true,
+        },
+    ] {
+        let mut c = controller(&m, law, TaskSpaceConfig::default()).expect("controller");
+        let r = c.step(
+            &Q,
+            &[1e300, 0.0, 0.0, 0.0, 0.0, 0.0],
+            &hold_at(&m, &Q),
+            ModelSource::Nominal,
+        );
+        assert!(matches!(r, Err(Error::Implausible { .. })), "{r:?}");
+        assert!((c.torque() - g_of(&m, &Q)).amax() < 1e-12);
+        let r = c.step(
+            &[9.0, 0.3, 1.5, 0.0, 0.9, 0.0],
+            &[0.0; 6],
+            &hold_at(&m, &Q),
+            ModelSource::Nominal,
+        );
+        assert!(matches!(r, Err(Error::Implausible { .. })), "{r:?}");
+    }
+}
+
+#[test]
+fn estimated_bodies_that_are_not_finite_give_an_error_and_the_nominal_gravity_hold() {
+    let m = rv4f();
+    let mut c = controller(
+        &m,
+        Law::RobustAdaptive(suited(&m)),
+        TaskSpaceConfig::default(),
+    )
+    .expect("controller");
+    let mut bodies: Vec<Inertia> = m.body_inertias().to_vec();
+    bodies[2].mass = f64::NAN;
+    let r = c.step(
+        &Q,
+        &[0.0; 6],
+        &hold_at(&m, &Q),
+        ModelSource::Inertias(&bodies),
+    );
+    assert!(matches!(r, Err(Error::NonFinite { .. })), "{r:?}");
+    assert!((c.torque() - g_of(&m, &Q)).amax() < 1e-12);
+}

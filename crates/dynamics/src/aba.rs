@@ -80,10 +80,12 @@ pub fn aba<'d>(
     tau: &[f64],
 ) -> Result<&'d DVector<f64>, Error> {
     check_vector("q", q, model.nq())?;
+    data.check(model)?;
     check_vector("v", v, model.nv())?;
     check_vector("tau", tau, model.nv())?;
     forward_kinematics_unchecked(model, &mut data.kin, q);
     aba_impl(model, data, v, tau, None)?;
+    crate::error::finite_result("aba", data.ddq.as_slice())?;
     Ok(&data.ddq)
 }
 
@@ -98,10 +100,12 @@ pub fn aba_with_external_forces<'d>(
     fext: &[Force],
 ) -> Result<&'d DVector<f64>, Error> {
     check_vector("q", q, model.nq())?;
+    data.check(model)?;
     check_vector("v", v, model.nv())?;
     check_vector("tau", tau, model.nv())?;
     crate::rnea::check_fext(model, fext)?;
     forward_kinematics_unchecked(model, &mut data.kin, q);
     aba_impl(model, data, v, tau, Some(fext))?;
+    crate::error::finite_result("aba", data.ddq.as_slice())?;
     Ok(&data.ddq)
 }

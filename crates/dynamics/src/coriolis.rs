@@ -69,10 +69,12 @@ pub fn coriolis_matrix<'d>(
     v: &[f64],
 ) -> Result<&'d DMatrix<f64>, Error> {
     check_vector("q", q, model.nq())?;
+    data.check(model)?;
     check_vector("v", v, model.nv())?;
     forward_kinematics_unchecked(model, &mut data.kin, q);
     data.c.fill(0.0);
     data.m.fill(0.0);
     mass_coriolis_gravity_passes(model, model.body_inertias(), data, v);
+    crate::error::finite_result("coriolis matrix", data.c.as_slice())?;
     Ok(&data.c)
 }

@@ -60,6 +60,7 @@ pub(crate) fn crba_passes(model: &Model, data: &mut Data) {
 /// [`Data::gravity`] (it falls out of the same composite inertias).
 pub fn crba<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> Result<&'d DMatrix<f64>, Error> {
     check_vector("q", q, model.nq())?;
+    data.check(model)?;
     forward_kinematics_unchecked(model, &mut data.kin, q);
     crba_passes(model, data);
     Ok(&data.m)
@@ -100,6 +101,7 @@ pub fn factorize_mass_matrix(model: &Model, data: &mut Data) -> Result<(), Error
 /// (`b` has length nv).
 pub fn solve_mass_matrix(model: &Model, data: &Data, b: &mut DVector<f64>) -> Result<(), Error> {
     check_vector("b", b.as_slice(), model.nv())?;
+    data.check(model)?;
     if !data.factorized {
         return Err(Error::MassMatrixNotPositive {
             joint: String::from("(not factorised)"),

@@ -48,6 +48,22 @@ pub struct Data {
 }
 
 impl Data {
+    /// Checks that this workspace was built for `model`: the checked entry points call it,
+    /// so a `Data` of another model is an error, not a panic.
+    pub fn check(&self, model: &Model) -> Result<(), crate::Error> {
+        self.kin.check(model)?;
+        if self.v.len() != model.nv() {
+            return Err(rac_kinematics::Error::DataMismatch {
+                data_joints: self.v.len(),
+                data_frames: 0,
+                model_joints: model.nv(),
+                model_frames: model.frames().len(),
+            }
+            .into());
+        }
+        Ok(())
+    }
+
     /// Allocates every buffer for `model`.
     pub fn new(model: &Model) -> Self {
         let n = model.nv();

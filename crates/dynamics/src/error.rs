@@ -47,3 +47,12 @@ pub enum Error {
         source: rac_kinematics::Error,
     },
 }
+
+/// `Err(NonFiniteResult)` when an output is not finite (finite inputs far beyond physics).
+pub(crate) fn finite_result(what: &'static str, x: &[f64]) -> Result<(), Error> {
+    if x.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(Error::NonFiniteResult { what })
+    }
+}

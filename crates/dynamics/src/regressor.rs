@@ -86,6 +86,7 @@ pub fn joint_torque_regressor<'d>(
     a: &[f64],
 ) -> Result<&'d DMatrix<f64>, Error> {
     check_vector("q", q, model.nq())?;
+    data.check(model)?;
     check_vector("v", v, model.nv())?;
     check_vector("a", a, model.nv())?;
     forward_kinematics_unchecked(model, &mut data.kin, q);
@@ -103,5 +104,6 @@ pub fn joint_torque_regressor<'d>(
             }
         }
     }
+    crate::error::finite_result("joint torque regressor", data.regressor.as_slice())?;
     Ok(&data.regressor)
 }

@@ -75,8 +75,9 @@ enum Out {
     Nle,
 }
 
-fn check3(model: &Model, q: &[f64], v: &[f64], a: &[f64]) -> Result<(), Error> {
+fn check3(model: &Model, data: &Data, q: &[f64], v: &[f64], a: &[f64]) -> Result<(), Error> {
     check_vector("q", q, model.nq())?;
+    data.check(model)?;
     check_vector("v", v, model.nv())?;
     check_vector("a", a, model.nv())?;
     Ok(())
@@ -119,10 +120,11 @@ pub fn rnea<'d>(
     v: &[f64],
     a: &[f64],
 ) -> Result<&'d DVector<f64>, Error> {
-    check3(model, q, v, a)?;
+    check3(model, data, q, v, a)?;
     forward_kinematics_unchecked(model, &mut data.kin, q);
     rnea_passes(model, data, v, a, None);
     rnea_backward(model, data, a, Out::Tau);
+    crate::error::finite_result("rnea", data.tau.as_slice())?;
     Ok(&data.tau)
 }
 
@@ -137,11 +139,12 @@ pub fn rnea_with_external_forces<'d>(
     a: &[f64],
     fext: &[Force],
 ) -> Result<&'d DVector<f64>, Error> {
-    check3(model, q, v, a)?;
+    check3(model, data, q, v, a)?;
     check_fext(model, fext)?;
     forward_kinematics_unchecked(model, &mut data.kin, q);
     rnea_passes(model, data, v, a, Some(fext));
     rnea_backward(model, data, a, Out::Tau);
+    crate::error::finite_result("rnea", data.tau.as_slice())?;
     Ok(&data.tau)
 }
 
@@ -154,6 +157,7 @@ pub fn gravity<'d>(
     q: &[f64],
 ) -> Result<&'d DVector<f64>, Error> {
     check_vector("q", q, model.nq())?;
+    data.check(model)?;
     forward_kinematics_unchecked(model, &mut data.kin, q);
     let minus_g = -model.gravity();
     for (i, b) in model.body_inertias().iter().enumerate() {
@@ -187,12 +191,14 @@ pub fn nonlinear_effects<'d>(
     v: &[f64],
 ) -> Result<&'d DVector<f64>, Error> {
     check_vector("q", q, model.nq())?;
+    data.check(model)?;
     check_vector("v", v, model.nv())?;
     forward_kinematics_unchecked(model, &mut data.kin, q);
     let zeros = std::mem::take(&mut data.zeros);
     rnea_passes(model, data, v, zeros.as_slice(), None);
     rnea_backward(model, data, zeros.as_slice(), Out::Nle);
     data.zeros = zeros;
+    crate::error::finite_result("nonlinear effects", data.nle.as_slice())?;
     Ok(&data.nle)
 }
 
@@ -213,6 +219,7 @@ pub fn world_force_in_joint_frame(
 /// `V = −Σ mᵢ gᵀ cᵢ` (zero at the world origin).
 pub fn energy(model: &Model, data: &mut Data, q: &[f64], v: &[f64]) -> Result<(f64, f64), Error> {
     check_vector("q", q, model.nq())?;
+    data.check(model)?;
     check_vector("v", v, model.nv())?;
     forward_kinematics_unchecked(model, &mut data.kin, q);
     let mut t = 0.0;

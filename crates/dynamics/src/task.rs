@@ -108,6 +108,8 @@ pub fn task_space_with_inertias<'d>(
         .into());
     }
     check_vector("q", q, model.nq())?;
+    data.check(model)?;
+    rac_kinematics::check_frame(model, frame)?;
     check_vector("v", v, model.nv())?;
     let f = model
         .frames()
@@ -133,6 +135,10 @@ pub fn task_space_with_inertias<'d>(
     } else {
         redundant_task_space(model, data, cfg)?;
     }
+    let t = &data.task;
+    crate::error::finite_result("task space (Λ)", t.lambda.as_slice())?;
+    crate::error::finite_result("task space (μ)", t.mu.as_slice())?;
+    crate::error::finite_result("task space (p)", t.p.as_slice())?;
     Ok(&data.task)
 }
 

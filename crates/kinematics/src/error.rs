@@ -15,6 +15,20 @@ pub enum Error {
         #[source]
         source: std::io::Error,
     },
+    /// The URDF text is larger than any robot description ([`crate::MAX_URDF_BYTES`]).
+    #[error("the URDF is {bytes} bytes, more than the {limit} accepted")]
+    TooLarge {
+        /// Its size.
+        bytes: usize,
+        /// The limit.
+        limit: usize,
+    },
+    /// The URDF nests elements deeper than any robot description does.
+    #[error("the URDF nests elements more than {limit} deep")]
+    TooDeep {
+        /// The limit.
+        limit: usize,
+    },
     /// The text is not a URDF document urdf-rs can parse (malformed XML, missing attribute…).
     #[error("malformed URDF: {0}")]
     Parse(String),
@@ -120,6 +134,28 @@ pub enum Error {
     /// No frame of that name.
     #[error("no frame named `{0}`")]
     UnknownFrame(String),
+    /// A frame id is out of range for the model.
+    #[error("frame #{id} does not exist (the model has {frames} frames)")]
+    FrameOutOfRange {
+        /// The id.
+        id: usize,
+        /// Frames of the model.
+        frames: usize,
+    },
+    /// A workspace (`Data`) was built for another model.
+    #[error(
+        "the workspace was built for a model with {data_joints} joints and {data_frames} frames, this one has {model_joints} and {model_frames}"
+    )]
+    DataMismatch {
+        /// Joints of the workspace's model.
+        data_joints: usize,
+        /// Frames of the workspace's model.
+        data_frames: usize,
+        /// Joints of this model.
+        model_joints: usize,
+        /// Frames of this model.
+        model_frames: usize,
+    },
     /// No moving joint of that name.
     #[error("no moving joint named `{0}`")]
     UnknownJoint(String),

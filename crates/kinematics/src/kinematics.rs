@@ -74,6 +74,21 @@ impl Data {
         &self.origin_velocity[j]
     }
 
+    /// Checks that this workspace was built for `model` (as many joints and frames): the
+    /// checked entry points call it, so a `Data` of another model is an error, not a panic.
+    pub fn check(&self, model: &Model) -> Result<(), Error> {
+        if self.world.len() == model.nv() && self.frames.len() == model.frames().len() {
+            Ok(())
+        } else {
+            Err(Error::DataMismatch {
+                data_joints: self.world.len(),
+                data_frames: self.frames.len(),
+                model_joints: model.nv(),
+                model_frames: model.frames().len(),
+            })
+        }
+    }
+
     /// Whether the last update computed velocities.
     #[inline]
     pub fn has_velocity(&self) -> bool {
@@ -139,6 +154,7 @@ pub fn forward_kinematics_unchecked(model: &Model, data: &mut Data, q: &[f64]) {
 /// Computes every joint and frame placement for configuration `q` (length `model.nq()`).
 pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) -> Result<(), Error> {
     check_vector("q", q, model.nq())?;
+    data.check(model)?;
     forward_kinematics_unchecked(model, data, q);
     Ok(())
 }
@@ -184,6 +200,7 @@ pub fn forward_kinematics_with_velocity(
 ) -> Result<(), Error> {
     check_vector("q", q, model.nq())?;
     check_vector("v", v, model.nv())?;
+    data.check(model)?;
     forward_kinematics_unchecked(model, data, q);
     velocities_unchecked(model, data, v);
     Ok(())
@@ -193,6 +210,18 @@ pub fn forward_kinematics_with_velocity(
 #[inline]
 pub fn frame_placement(data: &Data, f: FrameId) -> &Se3 {
     data.world_from_frame(f)
+}
+
+/// Checks a frame id against the model.
+pub fn check_frame(model: &Model, f: FrameId) -> Result<(), Error> {
+    if f.0 < model.frames().len() {
+        Ok(())
+    } else {
+        Err(Error::FrameOutOfRange {
+            id: f.0,
+            frames: model.frames().len(),
+        })
+    }
 }
 
 fn check_jacobian_shape(model: &Model, out: &Matrix6xX<f64>) -> Result<(), Error> {
@@ -215,6 +244,8 @@ pub fn frame_jacobian(
     out: &mut Matrix6xX<f64>,
 ) -> Result<(), Error> {
     check_jacobian_shape(model, out)?;
+    check_frame(model, f)?;
+    data.check(model)?;
     frame_jacobian_unchecked(model, data, f, out);
     Ok(())
 }
@@ -243,6 +274,8 @@ pub fn frame_jacobian_unchecked(model: &Model, data: &Data, f: FrameId, out: &mu
 /// Linear and angular velocity `[ṗ; ω]` of frame `f` in world axes (= `J v`), after
 /// [`forward_kinematics_with_velocity`].
 pub fn frame_velocity(model: &Model, data: &Data, f: FrameId) -> Result<Vector6<f64>, Error> {
+    check_frame(model, f)?;
+    data.check(model)?;
     if !data.has_velocity {
         return Err(Error::MissingVelocity);
     }
@@ -274,6 +307,8 @@ pub fn frame_jacobian_time_variation(
     out: &mut Matrix6xX<f64>,
 ) -> Result<(), Error> {
     check_jacobian_shape(model, out)?;
+    check_frame(model, f)?;
+    data.check(model)?;
     if !data.has_velocity {
         return Err(Error::MissingVelocity);
     }
@@ -322,6 +357,8 @@ pub fn frame_acceleration_bias(
         return Err(Error::MissingVelocity);
     }
     check_vector("v", v, model.nv())?;
+    check_frame(model, f)?;
+    data.check(model)?;
     Ok(frame_acceleration_bias_unchecked(model, data, f, v))
 }
 

@@ -50,13 +50,13 @@ mod urdf;
 
 pub use error::{Error, check_finite, check_vector};
 pub use kinematics::{
-    Data, forward_kinematics, forward_kinematics_unchecked, forward_kinematics_with_velocity,
-    frame_acceleration_bias, frame_acceleration_bias_unchecked, frame_jacobian,
-    frame_jacobian_time_variation, frame_jacobian_time_variation_unchecked,
+    Data, check_frame, forward_kinematics, forward_kinematics_unchecked,
+    forward_kinematics_with_velocity, frame_acceleration_bias, frame_acceleration_bias_unchecked,
+    frame_jacobian, frame_jacobian_time_variation, frame_jacobian_time_variation_unchecked,
     frame_jacobian_unchecked, frame_placement, frame_velocity, velocities_unchecked,
 };
 pub use model::{
     Axis, Collision, Frame, FrameId, Joint, JointId, JointLimits, JointType, Mimic, Model, Shape,
 };
 pub use spatial::{Force, Inertia, Motion, Se3, check_inertia};
-pub use urdf::{LoadOptions, MeshResolver, MimicPolicy};
+pub use urdf::{LoadOptions, MAX_URDF_BYTES, MAX_URDF_DEPTH, MeshResolver, MimicPolicy};

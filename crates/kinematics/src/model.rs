@@ -293,10 +293,16 @@ impl Model {
             .ok_or_else(|| Error::UnknownFrame(name.to_owned()))
     }
 
-    /// The frame with this id.
+    /// The frame with this id (panics when out of range: ids come from
+    /// [`Model::frame_id`]; see [`Model::get_frame`] for an unchecked id).
     #[inline]
     pub fn frame(&self, f: FrameId) -> &Frame {
         &self.frames[f.0]
+    }
+
+    /// Frame `f`, or `None` when the id is out of range.
+    pub fn get_frame(&self, f: FrameId) -> Option<&Frame> {
+        self.frames.get(f.0)
     }
 
     /// Collision elements of every link.

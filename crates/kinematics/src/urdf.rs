@@ -72,9 +72,68 @@ impl Model {
 
     /// Loads a URDF document.
     pub fn from_urdf_str_with(urdf: &str, options: &LoadOptions) -> Result<Model, Error> {
+        guard(urdf)?;
         let robot = urdf_rs::read_from_string(urdf).map_err(|e| Error::Parse(e.to_string()))?;
         build(&robot, options)
     }
+}
+
+/// The largest URDF text accepted (bytes): far above any real robot description (a
+/// humanoid's is a few hundred KB), far below what would exhaust memory.
+pub const MAX_URDF_BYTES: usize = 16 << 20;
+/// The deepest element nesting accepted: a URDF nests about five deep; the XML parser
+/// recurses per level and overflows the stack at some ten thousand.
+pub const MAX_URDF_DEPTH: usize = 64;
+
+/// Checks size and element depth before the parser sees the text (a linear scan of the
+/// tags; comments, processing instructions, declarations and CDATA are skipped).
+fn guard(text: &str) -> Result<(), Error> {
+    if text.len() > MAX_URDF_BYTES {
+        return Err(Error::TooLarge {
+            bytes: text.len(),
+            limit: MAX_URDF_BYTES,
+        });
+    }
+    let b = text.as_bytes();
+    let (mut i, mut depth, mut deepest) = (0usize, 0usize, 0usize);
+    let find = |from: usize, pat: &[u8]| {
+        b[from..]
+            .windows(pat.len())
+            .position(|w| w == pat)
+            .map(|p| from + p + pat.len())
+    };
+    while i < b.len() {
+        if b[i] != b'<' {
+            i += 1;
+            continue;
+        }
+        let rest = &b[i..];
+        let skip_to = if rest.starts_with(b"<!--") {
+            find(i, b"-->")
+        } else if rest.starts_with(b"<![CDATA[") {
+            find(i, b"]]>")
+        } else if rest.starts_with(b"<?") || rest.starts_with(b"<!") {
+            find(i, b">")
+        } else if rest.starts_with(b"</") {
+            depth = depth.saturating_sub(1);
+            find(i, b">")
+        } else {
+            let end = find(i, b">");
+            let self_closing = end.is_some_and(|e| e >= 2 && b[e - 2] == b'/');
+            if !self_closing {
+                depth += 1;
+                deepest = deepest.max(depth);
+                if deepest > MAX_URDF_DEPTH {
+                    return Err(Error::TooDeep {
+                        limit: MAX_URDF_DEPTH,
+                    });
+                }
+            }
+            end
+        };
+        i = skip_to.unwrap_or(b.len());
+    }
+    Ok(())
 }
 
 impl Model {

@@ -281,3 +281,60 @@ fn sidecar_lines_are_checked() {
         assert_names(&e, needle);
     }
 }
+
+#[test]
+fn a_deeply_nested_urdf_is_refused_before_the_parser_overflows_its_stack() {
+    // 20 000 nested unknown elements: urdf-rs recursed into them until SIGABRT.
+    let deep = format!(
+        "<robot name=\"r\"><link name=\"a\"/>{}{}</robot>",
+        "<x>".repeat(20_000),
+        "</x>".repeat(20_000)
+    );
+    let e = err(&deep);
+    assert!(matches!(e, Error::TooDeep { .. }), "{e}");
+    // Comments, declarations and self-closing tags do not count as depth.
+    let fine = format!(
+        "<?xml version=\"1.0\"?><!-- {} --><robot name=\"r\"><link name=\"a\"/>{}</robot>",
+        "<x>".repeat(100),
+        "<y/>".repeat(1000)
+    );
+    Model::from_urdf_str(&fine).expect("a flat file with many elements loads");
+}
+
+#[test]
+fn an_oversized_urdf_is_refused() {
+    let big = format!(
+        "<robot name=\"r\"><link name=\"a\"/><!--{}--></robot>",
+        " ".repeat(rac_kinematics::MAX_URDF_BYTES)
+    );
+    assert!(matches!(err(&big), Error::TooLarge { .. }));
+}
+
+#[test]
+fn a_data_of_another_model_and_an_unknown_frame_id_are_errors_not_panics() {
+    let model = Model::from_urdf_path(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../models/rv4f.urdf"
+    ))
+    .expect("rv4f");
+    let other = Model::from_urdf_path(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../models/planar2.urdf"
+    ))
+    .expect("planar2");
+    let mut wrong = Data::new(&other);
+    let q = [0.0; 6];
+    assert!(matches!(
+        forward_kinematics(&model, &mut wrong, &q),
+        Err(Error::DataMismatch { .. })
+    ));
+    let mut data = Data::new(&model);
+    forward_kinematics(&model, &mut data, &q).expect("fk");
+    let mut j = nalgebra::Matrix6xX::zeros(6);
+    let r = rac_kinematics::frame_jacobian(&model, &data, rac_kinematics::FrameId(999), &mut j);
+    assert!(
+        matches!(r, Err(Error::FrameOutOfRange { id: 999, .. })),
+        "{r:?}"
+    );
+    assert!(model.get_frame(rac_kinematics::FrameId(999)).is_none());
+}

@@ -172,3 +172,135 @@ fn verify_refuses_zero_jobs() {
     assert!(!ok);
     assert!(text.contains("jobs"), "{text}");
 }
+
+fn tree(dir: &std::path::Path) -> Vec<(String, Vec<u8>)> {
+    fn walk(base: &std::path::Path, d: &std::path::Path, out: &mut Vec<(String, Vec<u8>)>) {
+        for e in std::fs::read_dir(d).expect("read dir").flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                walk(base, &p, out);
+            } else {
+                let rel = p.strip_prefix(base).expect("prefix").display().to_string();
+                out.push((rel, std::fs::read(&p).expect("read")));
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk(dir, dir, &mut out);
+    out.sort();
+    out
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("rac_xtask_{}_{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+#[test]
+fn verify_refuses_a_foreign_output_folder_and_replaces_its_own_whole() {
+    let foreign = scratch("foreign");
+    std::fs::create_dir_all(&foreign).expect("mkdir");
+    std::fs::write(foreign.join("thesis.tex"), "precious").expect("write");
+    let (ok, text) = xtask(&[
+        "verify",
+        "--scenario",
+        "models",
+        "--out",
+        foreign.to_str().expect("utf8"),
+    ]);
+    assert!(!ok && text.contains("not written by"), "{text}");
+    assert_eq!(
+        std::fs::read_to_string(foreign.join("thesis.tex")).expect("kept"),
+        "precious"
+    );
+    let _ = std::fs::remove_dir_all(&foreign);
+
+    let own = scratch("own");
+    let o = own.to_str().expect("utf8");
+    let (ok, text) = xtask(&["verify", "--scenario", "models", "--out", o]);
+    assert!(ok, "{text}");
+    // A stale report from an older run must not survive the next one.
+    std::fs::create_dir_all(own.join("paper")).expect("mkdir");
+    std::fs::write(own.join("paper/report.md"), "0 failed (stale)").expect("write");
+    let (ok, text) = xtask(&["verify", "--scenario", "models", "--out", o]);
+    assert!(ok, "{text}");
+    assert!(!own.join("paper").exists(), "stale output removed");
+    assert!(own.join("models/report.md").exists() && own.join("report.md").exists());
+    assert!(!own.join("INCOMPLETE").exists());
+    let _ = std::fs::remove_dir_all(&own);
+}
+
+#[test]
+fn an_interrupted_verify_leaves_the_old_complete_reports_and_a_marked_partial_folder() {
+    let out = scratch("interrupted");
+    let o = out.to_str().expect("utf8").to_string();
+    let (ok, text) = xtask(&["verify", "--scenario", "models", "--out", &o]);
+    assert!(ok, "{text}");
+    let before = tree(&out);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args(["verify", "--scenario", "paper", "--quick", "--out", &o])
+        .current_dir(root())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("spawn");
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    child.kill().expect("kill");
+    let _ = child.wait();
+    assert_eq!(tree(&out), before, "the old reports are untouched");
+    let parent = out.parent().expect("parent");
+    let prefix = format!(
+        "{}.partial-",
+        out.file_name().expect("name").to_string_lossy()
+    );
+    let partial: Vec<PathBuf> = std::fs::read_dir(parent)
+        .expect("read")
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| {
+            p.file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with(&prefix))
+        })
+        .collect();
+    assert_eq!(partial.len(), 1, "{partial:?}");
+    assert!(
+        partial[0].join("INCOMPLETE").exists(),
+        "the partial run says so"
+    );
+    let _ = std::fs::remove_dir_all(&partial[0]);
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn one_and_two_workers_write_byte_identical_reports() {
+    let (a, b) = (scratch("jobs1"), scratch("jobs2"));
+    for (dir, jobs) in [(&a, "1"), (&b, "2")] {
+        let (ok, text) = xtask(&[
+            "verify",
+            "--scenario",
+            "robustness",
+            "--quick",
+            "--jobs",
+            jobs,
+            "--out",
+            dir.to_str().expect("utf8"),
+        ]);
+        assert!(ok, "{text}");
+    }
+    let (ta, tb) = (tree(&a), tree(&b));
+    assert!(
+        ta.len() >= 3,
+        "{:?}",
+        ta.iter().map(|x| &x.0).collect::<Vec<_>>()
+    );
+    assert_eq!(
+        ta.iter().map(|x| &x.0).collect::<Vec<_>>(),
+        tb.iter().map(|x| &x.0).collect::<Vec<_>>()
+    );
+    for ((name, x), (_, y)) in ta.iter().zip(&tb) {
+        assert!(x == y, "{name} differs between --jobs 1 and --jobs 2");
+    }
+    let _ = std::fs::remove_dir_all(&a);
+    let _ = std::fs::remove_dir_all(&b);
+}

@@ -100,11 +100,78 @@ pub fn run(args: &Args) -> anyhow::Result<bool> {
     pool.install(|| run_on_pool(args))
 }
 
+/// The file that marks a folder as written by `verify` (which may then replace it).
+const MARKER: &str = ".rac-verify";
+/// The file in a staging folder whose run has not finished.
+const INCOMPLETE: &str = "INCOMPLETE";
+
+/// Where the run writes while it runs: a sibling `<out>.partial-<pid>` that becomes `out`
+/// only when everything is written (see [`publish`]).
+fn staging(out: &std::path::Path) -> anyhow::Result<PathBuf> {
+    let name = out
+        .file_name()
+        .ok_or_else(|| anyhow::anyhow!("output folder {} has no name", out.display()))?
+        .to_string_lossy()
+        .into_owned();
+    let stage = out.with_file_name(format!("{name}.partial-{}", std::process::id()));
+    if stage.exists() {
+        std::fs::remove_dir_all(&stage)?;
+    }
+    std::fs::create_dir_all(&stage).with_context(|| format!("creating {}", stage.display()))?;
+    std::fs::write(stage.join(MARKER), "written by cargo xtask verify\n")?;
+    std::fs::write(
+        stage.join(INCOMPLETE),
+        "this verify run did not finish: its reports are partial\n",
+    )?;
+    Ok(stage)
+}
+
+/// Refuses an output folder that holds anything `verify` did not write there: it would be
+/// replaced whole.
+fn check_out(out: &std::path::Path, default: bool) -> anyhow::Result<()> {
+    let foreign = out.is_dir()
+        && std::fs::read_dir(out)?.next().is_some()
+        && !out.join(MARKER).exists()
+        && !default;
+    if foreign {
+        bail!(
+            "{} is not empty and was not written by `cargo xtask verify` (no {MARKER}): choose another --out or empty it",
+            out.display()
+        );
+    }
+    Ok(())
+}
+
+/// Moves the finished staging folder to `out`: the old reports stay complete until the
+/// moment the new ones replace them, so an interrupted run leaves either the old complete
+/// folder or a `*.partial-*` one marked `INCOMPLETE`, never a mix.
+fn publish(stage: &std::path::Path, out: &std::path::Path) -> anyhow::Result<()> {
+    std::fs::remove_file(stage.join(INCOMPLETE))?;
+    if out.exists() {
+        let old = stage.with_extension("old");
+        std::fs::rename(out, &old)
+            .with_context(|| format!("moving the previous {} aside", out.display()))?;
+        std::fs::rename(stage, out)?;
+        std::fs::remove_dir_all(&old)?;
+    } else {
+        if let Some(parent) = out.parent() {
+            std::fs::create_dir_all(parent)?;
+        }
+        std::fs::rename(stage, out)?;
+    }
+    Ok(())
+}
+
 fn run_on_pool(args: &Args) -> anyhow::Result<bool> {
-    let out = args
+    let default = args.out.is_none();
+    let final_out = args
         .out
         .clone()
         .unwrap_or_else(|| crate::project_root().join("target").join("verify"));
+    check_out(&final_out, default)?;
+    if let Some(parent) = final_out.parent() {
+        std::fs::create_dir_all(parent)?;
+    }
     let selected: Vec<&str> = match &args.scenario {
         Some(s) if SCENARIOS.contains(&s.as_str()) => {
             vec![SCENARIOS[SCENARIOS.iter().position(|x| x == s).unwrap_or(0)]]
@@ -120,6 +187,8 @@ fn run_on_pool(args: &Args) -> anyhow::Result<bool> {
         selected.join(", "),
         rayon::current_num_threads()
     );
+    let stage = staging(&final_out)?;
+    let out = stage.clone();
     let mut outcomes = Vec::new();
     for name in selected {
         let dir = out.join(name);
@@ -149,8 +218,10 @@ fn run_on_pool(args: &Args) -> anyhow::Result<bool> {
             .with_context(|| format!("writing report in {}", dir.display()))?;
         outcomes.push(outcome);
     }
-    std::fs::create_dir_all(&out)?;
+    // The top-level report last, then the whole folder at once.
     std::fs::write(out.join("report.md"), top_report(args, &outcomes))?;
+    publish(&stage, &final_out)?;
+    let out = final_out;
     println!(
         "\n{:<78} {:>12} {:>22} {:>6}",
         "check", "measured", "threshold", ""

@@ -79,6 +79,26 @@ fn dynamics_round_trips_and_rejects_bad_files() {
         ),
         (r#"{"rows": []}"#, "samples"),
         ("not json", "parsing"),
+        (
+            r#"{"joint_names": ["J1","J1","J3","J4","J5","J6"], "samples": []}"#,
+            "twice",
+        ),
+        (
+            r#"{"samples": [], "samples": [{"q": [0,0,0,0,0,0]}]}"#,
+            "duplicate key `samples`",
+        ),
+        (
+            r#"{"samples": [], "joint_names": ["J1","J2","J3","J4","J5","J6"]}"#,
+            "before `samples`",
+        ),
+        (
+            r#"{"samples": [{"q": [0,0,0,0,0,0]}, {"q": [0,0.1,1,0,0.5,0], "v": [1e160,0,0,0,0,0]}]}"#,
+            "sample 1",
+        ),
+        (
+            r#"{"samples": [{"q": [0,0,0,0,0,0], "q": [1,1,1,1,1,1]}]}"#,
+            "duplicate field",
+        ),
     ] {
         let f = temp("bad_states.json", states);
         let (ok, text) = xtask(&[
@@ -115,6 +135,12 @@ fn verify_rejects_an_unknown_scenario() {
     );
     let (ok, _) = xtask(&["verify", "--seed", "not-a-number"]);
     assert!(!ok);
+    // A negative seed is an invalid value of --seed, not an unexpected argument.
+    let (ok, text) = xtask(&["verify", "--seed", "-1", "--scenario", "models"]);
+    assert!(
+        !ok && text.contains("invalid value") && text.contains("--seed"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -303,4 +329,61 @@ fn one_and_two_workers_write_byte_identical_reports() {
     }
     let _ = std::fs::remove_dir_all(&a);
     let _ = std::fs::remove_dir_all(&b);
+}
+
+#[test]
+fn dynamics_streams_its_samples_in_constant_memory() {
+    // 1500 samples: holding every result as a JSON value took 97.6 MB peak resident memory
+    // (measured with /usr/bin/time); streamed, 5.3 MB. The limit sits between, so a
+    // version that buffers fails.
+    let mut states = String::from("{\"samples\": [");
+    for k in 0..1500 {
+        if k > 0 {
+            states.push(',');
+        }
+        let x = 0.001 * k as f64;
+        states += &format!("{{\"q\": [{x},0.2,1.4,0,0.8,0], \"v\": [0.1,0,0,0,0,{x}]}}");
+    }
+    states += "]}";
+    let f = temp("many_states.json", &states);
+    let out = std::env::temp_dir().join(format!("rac_xtask_{}_many_out.json", std::process::id()));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args([
+            "dynamics",
+            "--urdf",
+            "models/rv4f.urdf",
+            "--tip",
+            "tcp",
+            "--states",
+            f.to_str().expect("utf8"),
+            "--out",
+            out.to_str().expect("utf8"),
+        ])
+        .current_dir(root())
+        .spawn()
+        .expect("spawn");
+    let status_file = format!("/proc/{}/status", child.id());
+    let mut peak_kb = 0u64;
+    let status = loop {
+        if let Ok(text) = std::fs::read_to_string(&status_file) {
+            for line in text.lines() {
+                if let Some(v) = line.strip_prefix("VmHWM:") {
+                    let kb: u64 = v.trim().trim_end_matches("kB").trim().parse().unwrap_or(0);
+                    peak_kb = peak_kb.max(kb);
+                }
+            }
+        }
+        if let Some(s) = child.try_wait().expect("wait") {
+            break s;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    };
+    assert!(status.success());
+    assert!(peak_kb > 0, "peak memory was read");
+    assert!(peak_kb < 40 * 1024, "peak resident memory {peak_kb} kB");
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).expect("out")).expect("valid JSON");
+    assert_eq!(doc["samples"].as_array().expect("samples").len(), 1500);
+    let _ = std::fs::remove_file(&out);
+    let _ = std::fs::remove_file(&f);
 }

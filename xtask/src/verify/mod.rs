@@ -19,8 +19,8 @@ pub struct Args {
     /// Run only this scenario (`models`, …); default: all.
     #[arg(long)]
     pub scenario: Option<String>,
-    /// Base seed of every random draw.
-    #[arg(long, default_value_t = 1)]
+    /// Base seed of every random draw (a non-negative integer).
+    #[arg(long, default_value_t = 1, allow_hyphen_values = true)]
     pub seed: u64,
     /// Output folder (default `<repo>/target/verify`).
     #[arg(long)]

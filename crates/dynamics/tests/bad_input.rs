@@ -6,7 +6,9 @@ use rac_dynamics::{
     Data, Error, TaskSpaceConfig, aba, coriolis_matrix, joint_torque_regressor, rnea, task_space,
 };
 use rac_kinematics::{FrameId, Model};
-use rac_tests::model_path;
+fn model_path(file: &str) -> String {
+    format!("{}/../../models/{file}", env!("CARGO_MANIFEST_DIR"))
+}
 
 fn rv4f() -> Model {
     Model::from_urdf_path(model_path("rv4f.urdf")).expect("rv4f")

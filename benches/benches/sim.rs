@@ -42,6 +42,7 @@ fn sim(c: &mut Criterion) {
         control_period: 1e-3,
         duration: 1.0,
         seed: 1,
+        faults: Vec::new(),
     };
     let mut g = c.benchmark_group("rv4f/paper_scenario");
     g.throughput(Throughput::Elements(1));

@@ -195,6 +195,7 @@ fn scenario(setup: &PaperSetup, spec: &IdentificationSpec) -> Result<Scenario, E
         control_period: spec.period,
         duration: spec.duration,
         seed: spec.seed,
+        faults: Vec::new(),
     })
 }
 

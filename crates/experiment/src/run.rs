@@ -101,6 +101,7 @@ impl PaperSetup {
             control_period: spec.period,
             duration: spec.duration,
             seed: spec.seed,
+            faults: spec.faults.clone(),
         })
     }
 

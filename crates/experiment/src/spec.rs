@@ -80,6 +80,9 @@ pub struct RunSpec {
     pub collision: Option<Collision>,
     /// Duration (s), from the start of the cycle.
     pub duration: f64,
+    /// Faults injected into the run (none by default).
+    #[serde(default)]
+    pub faults: Vec<rac_sim::Fault>,
 }
 
 impl RunSpec {
@@ -99,6 +102,7 @@ impl RunSpec {
                 t_hit: T_HIT,
             }),
             duration: CYCLE_S,
+            faults: Vec::new(),
         }
     }
 
@@ -230,6 +234,7 @@ impl MonteCarlo {
                     noise,
                     collision: Some(Collision { overlap, t_hit }),
                     duration: self.duration,
+                    faults: Vec::new(),
                 });
             }
         }

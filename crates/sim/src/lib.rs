@@ -19,6 +19,7 @@
 //! Only this crate owns time; everything below it is algebra on states.
 
 mod contact;
+mod faults;
 mod paper;
 mod perturb;
 mod plant;
@@ -29,6 +30,7 @@ mod trajectory;
 pub use contact::{
     CollisionBody, ContactConfig, ContactReport, LinkShape, OtherRobot, contact_forces,
 };
+pub use faults::Fault;
 pub use paper::{PaperCycle, RV4F_START, paper_cycle, paper_intruder};
 pub use perturb::{Perturbation, perturbed};
 pub use plant::{ExternalForces, Integrator, Plant, PlantConfig};

@@ -17,6 +17,7 @@ use rac_kinematics::{Data, FrameId, Inertia, Model, Se3, forward_kinematics_with
 
 use crate::Error;
 use crate::contact::{CollisionBody, ContactConfig, OtherRobot, contact_forces};
+use crate::faults::Fault;
 use crate::plant::{Plant, PlantConfig};
 use crate::sensors::{SensorConfig, Sensors};
 use crate::trajectory::{CartesianPath, FourierTrajectory, JointQuintic, inverse_kinematics};
@@ -120,6 +121,8 @@ pub struct Scenario {
     pub duration: f64,
     /// Seed of every random draw of the run.
     pub seed: u64,
+    /// Faults to inject (none in a healthy run).
+    pub faults: Vec<Fault>,
 }
 
 /// The time series of a run, one row per control tick (columns preallocated).
@@ -362,6 +365,11 @@ pub struct Simulation {
     tau: DVector<f64>,
     /// The last recorded reference rotation vector (continuity of the record's orientation).
     rv_ref: Vector3<f64>,
+    /// Fault injection: the encoder reading with a glitch, the torque of the previous tick
+    /// (held under jitter), the jitter's draws.
+    q_glitch: Vec<f64>,
+    tau_prev: DVector<f64>,
+    fault_rng: rand_chacha::ChaCha8Rng,
     rec: Record,
 }
 
@@ -396,6 +404,9 @@ impl Simulation {
         }
         if !(sc.plant.dt > 0.0 && sc.plant.dt.is_finite()) {
             return Err(Error::Config("the plant step must be positive".into()));
+        }
+        for f in &sc.faults {
+            f.validate(n)?;
         }
         let tip = sc.truth.frame_id(&sc.tip)?;
         let ctl_tip = sc.controller_model.frame_id(&sc.tip)?;
@@ -520,6 +531,9 @@ impl Simulation {
             tau_pred: DVector::zeros(n),
             tau: DVector::zeros(n),
             rv_ref: Vector3::zeros(),
+            q_glitch: vec![0.0; n],
+            tau_prev: DVector::zeros(n),
+            fault_rng: rand::SeedableRng::seed_from_u64(sc.seed ^ 0xFA17),
             rec,
             sc: sc.clone(),
         })
@@ -620,12 +634,52 @@ impl Simulation {
         let period = sc.control_period;
         let t = self.k as f64 * period;
         let rec = &mut self.rec;
+        let k = self.k;
+        let at = |a: f64| k as f64 * period >= a - 0.5 * period;
+        let active =
+            |a: f64, ticks: usize| at(a) && (k as f64) < (a / period).round() + ticks as f64;
+        let once = |a: f64| active(a, 1);
+        let dropped = sc
+            .faults
+            .iter()
+            .any(|f| matches!(*f, Fault::PayloadDrop { at: a } if at(a)));
         if let Some((_, pick, release)) = sc.payload {
-            self.plant.set_carrying(t >= pick && t < release);
+            self.plant
+                .set_carrying(t >= pick && t < release && !dropped);
         }
-        self.sensors
-            .sample_motion(self.plant.q.as_slice(), self.plant.v.as_slice(), period);
+        let dropout = sc
+            .faults
+            .iter()
+            .any(|f| matches!(*f, Fault::Dropout { at: a, ticks } if active(a, ticks)));
+        let missed = sc
+            .faults
+            .iter()
+            .any(|f| matches!(*f, Fault::MissedTick { at: a } if once(a)));
+        if !dropout {
+            self.q_glitch.copy_from_slice(self.plant.q.as_slice());
+            for f in &sc.faults {
+                if let Fault::EncoderGlitch {
+                    at: a,
+                    ticks,
+                    joint,
+                    counts,
+                } = *f
+                    && active(a, ticks)
+                {
+                    let res = if sc.sensors.counts_per_rev > 0.0 {
+                        2.0 * std::f64::consts::PI / sc.sensors.counts_per_rev
+                    } else {
+                        1e-6
+                    };
+                    self.q_glitch[joint] += counts * res;
+                }
+            }
+            self.sensors
+                .sample_motion(&self.q_glitch, self.plant.v.as_slice(), period);
+        }
+        self.tau_prev.copy_from(&self.tau);
         match (&mut self.ctl, &sc.tracking) {
+            _ if missed => {}
             (Ctl::Task(ctl), Tracking::Tool { path, .. }) => {
                 let reference: TaskReference = path.sample(t);
                 let paper_model: TaskSpaceModel;
@@ -664,9 +718,21 @@ impl Simulation {
             _ => unreachable!("the controller is built from the tracking mode"),
         }
         self.sensors.sample_torque(self.tau.as_slice());
+        for f in &sc.faults {
+            match *f {
+                Fault::TorqueSpike {
+                    at: a,
+                    joint,
+                    value,
+                } if once(a) => self.sensors.tau[joint] = value,
+                Fault::TorqueNan { at: a, joint } if once(a) => self.sensors.tau[joint] = f64::NAN,
+                _ => {}
+            }
+        }
         let mut status_frozen = false;
         let mut excitation = 0.0;
         match &mut self.est {
+            _ if missed => {}
             Est::None => {}
             Est::Paper(p) => {
                 let ts = match &self.ctl {
@@ -700,7 +766,23 @@ impl Simulation {
         // Plant substeps with the torque held (zero-order hold).
         let mut report = crate::contact::ContactReport::default();
         let mut blew_up: Option<String> = None;
+        // Jitter: the new torque takes effect `late` substeps into the period.
+        let mut late = 0usize;
+        for f in &sc.faults {
+            if let Fault::Jitter { from, to, fraction } = *f
+                && t >= from
+                && t < to
+            {
+                let u: f64 = rand::Rng::random_range(&mut self.fault_rng, 0.0..=2.0 * fraction);
+                late = ((u * self.substeps as f64).floor() as usize).min(self.substeps - 1);
+            }
+        }
         for sub in 0..self.substeps {
+            let applied = if sub < late {
+                &self.tau_prev
+            } else {
+                &self.tau
+            };
             let ts = t + sub as f64 * self.plant.config().dt;
             match (&mut self.other, &sc.intruder) {
                 (Some((obody, okin)), Some(intr)) => {
@@ -723,7 +805,7 @@ impl Simulation {
                     let cfg = intr.contact;
                     let body = &self.body;
                     let mut last = crate::contact::ContactReport::default();
-                    let stepped = self.plant.step(&self.tau, &mut |model, kin, _q, _v, out| {
+                    let stepped = self.plant.step(applied, &mut |model, kin, _q, _v, out| {
                         last = contact_forces(model, kin, body, &o, &cfg, out);
                     });
                     if let Err(e) = stepped {
@@ -735,7 +817,7 @@ impl Simulation {
                     }
                 }
                 _ => {
-                    if let Err(e) = self.plant.step(&self.tau, &mut |_, _, _, _, _| {}) {
+                    if let Err(e) = self.plant.step(applied, &mut |_, _, _, _, _| {}) {
                         blew_up = Some(e.to_string());
                         break;
                     }

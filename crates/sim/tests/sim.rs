@@ -171,6 +171,7 @@ fn quick_scenario(law: Law, period: f64, duration: f64, seed: u64) -> Scenario {
         control_period: period,
         duration,
         seed,
+        faults: Vec::new(),
     }
 }
 
@@ -351,4 +352,90 @@ fn a_diverging_run_is_stopped_and_reported_not_crashed() {
         r.q.iter().all(|x| x.is_finite()),
         "no NaN reaches the record"
     );
+}
+
+#[test]
+fn injected_faults_do_what_they_say_and_no_nan_reaches_the_plant() {
+    let truth = model("rv4f.urdf");
+    let tcp = truth.frame_id("tcp").expect("tcp");
+    let mut sc = quick_scenario(Law::RobustAdaptive(suited(1e-3)), 1e-3, 3.0, 4);
+    sc.estimator = EstimatorChoice::Physical(Box::new(rac_estimation::PhysicalEstimatorConfig {
+        dt: 1e-3,
+        cutoff_hz: 20.0,
+        alpha: 0.4,
+        forgetting: 0.0,
+        gamma0: 100.0,
+        rho_max: 1e4,
+        excitation_window: 1.0,
+        mode: rac_estimation::PhysicalMode::Payload {
+            frame: tcp,
+            mass_max: 4.0,
+            com_max: 0.15,
+        },
+        friction: true,
+        velocity_filter_hz: Some(100.0),
+    }));
+    let healthy = run(&sc).expect("healthy");
+    sc.faults = vec![
+        Fault::EncoderGlitch {
+            at: 0.5,
+            ticks: 3,
+            joint: 1,
+            counts: 5000.0,
+        },
+        Fault::Dropout { at: 0.8, ticks: 10 },
+        Fault::TorqueNan { at: 1.0, joint: 2 },
+        Fault::TorqueSpike {
+            at: 1.1,
+            joint: 0,
+            value: 1e6,
+        },
+        Fault::MissedTick { at: 1.2 },
+        Fault::Jitter {
+            from: 1.5,
+            to: 2.0,
+            fraction: 0.2,
+        },
+        Fault::PayloadDrop { at: 2.5 },
+    ];
+    let r = run(&sc).expect("faulty");
+    assert!(r.diverged.is_none());
+    assert!(
+        r.tau.iter().all(|x| x.is_finite()),
+        "no NaN reaches the plant"
+    );
+    assert!(
+        r.estimates.iter().all(|x| x.is_finite()),
+        "estimates stay finite"
+    );
+    let n = 6;
+    let row = |v: &[f64], k: usize, j: usize| v[k * n + j];
+    // Ticks are recorded at the end of their period: tick k's sample is row k.
+    let res = 2.0 * std::f64::consts::PI / sc.sensors.counts_per_rev;
+    let d = row(&r.q_meas, 500, 1) - row(&r.q, 499, 1);
+    assert!((d - 5000.0 * res).abs() < 10.0 * res, "glitch {d}");
+    for k in 801..810 {
+        assert_eq!(
+            row(&r.q_meas, k, 0),
+            row(&r.q_meas, 800, 0),
+            "dropout holds the sample"
+        );
+    }
+    assert_eq!(row(&r.tau_meas, 1000, 2).is_nan(), true);
+    assert_eq!(row(&r.tau_meas, 1100, 0), 1e6);
+    for j in 0..n {
+        assert_eq!(
+            row(&r.tau, 1200, j),
+            row(&r.tau, 1199, j),
+            "missed tick holds τ"
+        );
+    }
+    assert!(r.carrying[2400] && !r.carrying[2600], "payload dropped");
+    // Before the first fault the runs are identical; the jitter is seeded.
+    assert_eq!(healthy.q[..6 * 499], r.q[..6 * 499]);
+    let again = run(&sc).expect("again");
+    assert_eq!(again.q, r.q, "faulty runs are deterministic too");
+    // A fault naming a joint the robot does not have is refused.
+    sc.faults = vec![Fault::TorqueNan { at: 1.0, joint: 9 }];
+    assert!(matches!(Simulation::new(&sc), Err(Error::Config(_))));
 }

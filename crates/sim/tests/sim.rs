@@ -421,7 +421,7 @@ fn injected_faults_do_what_they_say_and_no_nan_reaches_the_plant() {
             "dropout holds the sample"
         );
     }
-    assert_eq!(row(&r.tau_meas, 1000, 2).is_nan(), true);
+    assert!(row(&r.tau_meas, 1000, 2).is_nan());
     assert_eq!(row(&r.tau_meas, 1100, 0), 1e6);
     for j in 0..n {
         assert_eq!(

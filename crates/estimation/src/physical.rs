@@ -348,9 +348,10 @@ impl PhysicalEstimator {
     }
 
     /// Whether a finite sample can be a measurement of this robot: every joint within 1 rad
-    /// of its range, slower than 10× its velocity limit, with a torque below 10× its effort
-    /// limit (unlimited joints: 1e3 rad, 1e3 rad/s, 1e6 N·m). Far beyond, it is a fault
-    /// (a glitch, an overflow upstream) and would only poison the filters.
+    /// of its range, slower than 10× its velocity limit, with a torque below 1.5× its effort
+    /// limit (a drive cannot apply more than its limit; the margin covers sensor noise and
+    /// the limit stops; unlimited joints: 1e3 rad, 1e3 rad/s, 1e6 N·m). Beyond, it is a
+    /// fault (a glitch, a spike, an overflow upstream) and would only poison the filters.
     fn plausible(&self, q: &[f64], v: &[f64], tau: &[f64]) -> bool {
         self.nominal.joints().iter().enumerate().all(|(i, j)| {
             let l = &j.limits;
@@ -364,7 +365,7 @@ impl PhysicalEstimator {
             } else {
                 1e3
             };
-            let tmax = if l.effort > 0.0 { 10.0 * l.effort } else { 1e6 };
+            let tmax = if l.effort > 0.0 { 1.5 * l.effort } else { 1e6 };
             (lo..=hi).contains(&q[i]) && v[i].abs() <= vmax && tau[i].abs() <= tmax
         })
     }

@@ -430,6 +430,16 @@ fn one_huge_finite_sample_does_not_poison_the_physical_estimator() {
             "{huge}: a rejected sample changes nothing"
         );
     }
+    // A torque-sensor spike beyond what the drive can apply (2× J2's 244 N·m) is a fault.
+    let s = est
+        .update(
+            &q,
+            &[0.1, 0.2, 0.1, 0.0, 0.3, -0.1],
+            &[1.0, 488.0, 5.0, 0.1, 0.5, 0.01],
+        )
+        .expect("status");
+    assert!(s.update.implausible);
+    assert_eq!(*est.parameters(), before);
     // Good samples afterwards are taken again (the filters were not poisoned).
     let s = est
         .update(&q, &[0.1, 0.2, 0.1, 0.0, 0.3, -0.1], &tau)

@@ -13,6 +13,9 @@ pub const ALPHA: f64 = 0.4;
 /// The sensors' velocity filter (Hz) the estimators align their other signals with
 /// (`rac_sim::SensorConfig::default().velocity_cutoff_hz`).
 pub const VELOCITY_FILTER_HZ: f64 = 100.0;
+/// Table 1's forgetting rate k (1/s): the payload changes (picked, dropped, hit), so the
+/// controller's estimator forgets data older than about 1/k = 5 s.
+pub const FORGETTING: f64 = 0.2;
 /// Largest payload mass the payload estimator admits (kg).
 pub const PAYLOAD_MASS_MAX: f64 = 4.0;
 
@@ -34,7 +37,7 @@ pub fn paper(
 }
 
 /// The physical estimator of an unknown payload at frame `tip`, for control at `period`:
-/// Table 1's cut-off and α, no forgetting, Γ₀ = 100, ρ_m = 1e4, mass in
+/// Table 1's cut-off, α and forgetting (0.2 /s), Γ₀ = 100, ρ_m = 1e4, mass in
 /// [0, [`PAYLOAD_MASS_MAX`]] kg, COM within 15 cm of the tool, joint friction estimated,
 /// signals aligned with the sensors' 100 Hz velocity filter. The one the controller uses.
 pub fn payload(tip: FrameId, period: f64) -> PhysicalEstimatorConfig {
@@ -42,7 +45,7 @@ pub fn payload(tip: FrameId, period: f64) -> PhysicalEstimatorConfig {
         dt: period,
         cutoff_hz: CUTOFF_HZ,
         alpha: ALPHA,
-        forgetting: 0.0,
+        forgetting: FORGETTING,
         gamma0: 100.0,
         rho_max: 1e4,
         excitation_window: 1.0,
@@ -57,11 +60,12 @@ pub fn payload(tip: FrameId, period: f64) -> PhysicalEstimatorConfig {
 }
 
 /// The payload estimator of an identification run (exciting trajectory, no controller
-/// feeding on it): a lower α = 0.05 (faster convergence, the excitation is persistent),
+/// feeding on it, a payload that does not change: no forgetting): a lower α = 0.05 (faster convergence, the excitation is persistent),
 /// Γ₀ = 1e3, ρ_m = 1e6, a 2 s excitation window, COM within 20 cm.
 pub fn payload_identification(tip: FrameId, period: f64) -> PhysicalEstimatorConfig {
     PhysicalEstimatorConfig {
         alpha: 0.05,
+        forgetting: 0.0,
         gamma0: 1e3,
         rho_max: 1e6,
         excitation_window: 2.0,

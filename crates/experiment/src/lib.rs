@@ -36,6 +36,7 @@
 mod controllers;
 mod error;
 pub mod estimators;
+pub mod faults;
 pub mod identification;
 pub mod metrics;
 mod robot;

@@ -416,7 +416,11 @@ impl Simulation {
         };
         // The plant step divides the control period exactly (≤ the configured step), so the
         // torque is held for exactly one period and every measurement is taken once per period.
-        let substeps = ((sc.control_period / sc.plant.dt).ceil() as usize).max(1);
+        let mut substeps = ((sc.control_period / sc.plant.dt).ceil() as usize).max(1);
+        // Tick jitter is applied at the substep resolution: at least 20 per period (5 %).
+        if sc.faults.iter().any(|f| matches!(f, Fault::Jitter { .. })) {
+            substeps = substeps.max(20);
+        }
         let mut plant_cfg = sc.plant.clone();
         plant_cfg.dt = sc.control_period / substeps as f64;
         let plant = Plant::new(&sc.truth, &loaded, &sc.q0, plant_cfg)?;

@@ -4,6 +4,7 @@
 
 mod common;
 mod estimation;
+mod faults;
 mod models;
 mod paper;
 mod plot;
@@ -88,7 +89,7 @@ pub struct Outcome {
     pub headline: String,
 }
 
-const SCENARIOS: [&str; 4] = ["paper", "estimation", "robustness", "models"];
+const SCENARIOS: [&str; 5] = ["paper", "estimation", "robustness", "faults", "models"];
 
 /// Runs the scenarios on a pool of `--jobs` workers; `Ok(false)` when a check failed.
 pub fn run(args: &Args) -> anyhow::Result<bool> {
@@ -198,6 +199,7 @@ fn run_on_pool(args: &Args) -> anyhow::Result<bool> {
             "paper" => paper::run(args, &dir)?,
             "estimation" => estimation::run(args, &dir)?,
             "robustness" => robustness::run(args, &dir)?,
+            "faults" => faults::run(args, &dir)?,
             "models" => models::run(args)?,
             _ => unreachable!("scenario list and dispatch agree"),
         };

@@ -1,0 +1,160 @@
+//! Scenario `faults`: every fault of `rac_experiment::faults::suite` injected into the paper
+//! cycle (8 s: the lift, the hold and the collision), for the robust adaptive law with both
+//! estimators and PD, each scored against the same run without the fault.
+
+use std::fmt::Write as _;
+
+use rac_experiment::faults::{
+    FAULT_RUN_S, FaultOutcome, RECOVERY_LIMIT_S, RECOVERY_MARGIN_MM, score, suite,
+};
+use rac_experiment::{Controller, PaperSetup, RunSpec};
+use rayon::prelude::*;
+
+use super::common::sig;
+use super::{Args, Check, Outcome};
+
+const CONTROLLERS: [Controller; 3] = [
+    Controller::RaPhysical,
+    Controller::RaPaper,
+    Controller::PdGravity,
+];
+
+/// Runs the scenario.
+pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
+    let setup = PaperSetup::rv4f()?;
+    let periods: Vec<f64> = if args.quick {
+        vec![1e-3]
+    } else {
+        vec![1e-3, rac_sim::RV4F_CYCLE]
+    };
+    // (period, controller, case index or None for the healthy run)
+    let mut jobs = Vec::new();
+    for &p in &periods {
+        for c in CONTROLLERS {
+            jobs.push((p, c, None));
+            for i in 0..suite(p).len() {
+                jobs.push((p, c, Some(i)));
+            }
+        }
+    }
+    let spec_of = |p: f64, c: Controller, i: Option<usize>| -> RunSpec {
+        let base = RunSpec {
+            duration: FAULT_RUN_S,
+            ..RunSpec::paper_cycle(c, p, args.seed)
+        };
+        match i {
+            Some(i) => suite(p)[i].spec(&base),
+            None => base,
+        }
+    };
+    let records: Vec<anyhow::Result<rac_experiment::Record>> = jobs
+        .par_iter()
+        .map(|&(p, c, i)| {
+            let sc = setup.scenario(&spec_of(p, c, i))?;
+            Ok(rac_sim::run(&sc)?)
+        })
+        .collect();
+    let records: Vec<rac_experiment::Record> =
+        records.into_iter().collect::<anyhow::Result<_>>()?;
+    let find = |p: f64, c: Controller, i: Option<usize>| {
+        jobs.iter()
+            .position(|j| j.0 == p && j.1 == c && j.2 == i)
+            .map(|k| &records[k])
+    };
+    let mut report = String::new();
+    writeln!(
+        report,
+        "The paper cycle's first {FAULT_RUN_S} s (payload, perturbed model, the collision at 4.2 s), seed {}, each fault at 3 s unless stated. Survived: no NaN torque reached the plant, the estimates stayed finite, the run did not diverge, and within {RECOVERY_LIMIT_S} s of the fault's end the tool error came back within {RECOVERY_MARGIN_MM} mm of the same run without the fault, for good.\n",
+        args.seed
+    )?;
+    let mut checks = Vec::new();
+    let mut all_results = Vec::new();
+    for &p in &periods {
+        let cases = suite(p);
+        writeln!(
+            report,
+            "## {} ms\n\n| fault | {} |\n|---|---|---|---|",
+            sig(p * 1e3, 2),
+            CONTROLLERS.map(|c| c.name()).join(" | ")
+        )?;
+        let mut survived = [0usize; 3];
+        for (i, case) in cases.iter().enumerate() {
+            let mut cells = Vec::new();
+            for (ci, c) in CONTROLLERS.iter().enumerate() {
+                let (Some(h), Some(f)) = (find(p, *c, None), find(p, *c, Some(i))) else {
+                    anyhow::bail!("fault runs missing")
+                };
+                let o: FaultOutcome = score(h, f, case.end);
+                survived[ci] += usize::from(o.survived);
+                cells.push(format!(
+                    "{} (back in {}, peak +{} mm{})",
+                    if o.survived { "survived" } else { "**failed**" },
+                    o.recovery_s
+                        .map_or("never".into(), |r| format!("{} s", sig(r, 3))),
+                    sig(o.peak_excess_mm, 3),
+                    if o.torque_finite && o.estimates_finite {
+                        ""
+                    } else {
+                        ", NaN"
+                    }
+                ));
+                all_results.push((p, *c, case.name.clone(), o));
+            }
+            writeln!(report, "| {} | {} |", case.name, cells.join(" | "))?;
+        }
+        writeln!(
+            report,
+            "| **faults survived** | {} |\n",
+            survived
+                .iter()
+                .map(|s| format!("{s} / {}", cases.len()))
+                .collect::<Vec<_>>()
+                .join(" | ")
+        )?;
+        if p == 1e-3 {
+            checks.push(Check::below(
+                "1 ms: faults not survived by RA (physical est.)",
+                (cases.len() - survived[0]) as f64,
+                0.5,
+            ));
+        } else {
+            // At the RV-4F's 7.1 ms cycle the continuous-time design is weak (the paper
+            // scenario's 7.1 ms rows): reported as measured, not gated, until the
+            // discrete-time design exists.
+            writeln!(
+                report,
+                "At {} ms RA (physical est.) survives {} of {} faults: a finding, not a gate (the continuous-time design scaled to this period is the weak point, see the `paper` report's 7.1 ms rows). The healthy run keeps the payload, so after a drop every controller's error differs from it by the payload's effect.\n",
+                sig(p * 1e3, 2),
+                survived[0],
+                cases.len()
+            )?;
+        }
+    }
+    let nan = all_results
+        .iter()
+        .filter(|r| !(r.3.torque_finite && r.3.estimates_finite))
+        .count();
+    checks.push(Check::below(
+        "runs where a NaN reached the plant or an estimate",
+        nan as f64,
+        0.5,
+    ));
+    let json: Vec<serde_json::Value> = all_results
+        .iter()
+        .map(|(p, c, name, o)| {
+            serde_json::json!({"period": p, "controller": c, "fault": name, "outcome": o})
+        })
+        .collect();
+    std::fs::write(
+        out.join("results.json"),
+        serde_json::to_string_pretty(&json)?,
+    )?;
+    writeln!(report, "Every outcome as typed JSON: `results.json`.")?;
+    Ok(Outcome {
+        name: "faults",
+        checks,
+        report,
+        verdicts: vec![],
+        headline: String::new(),
+    })
+}

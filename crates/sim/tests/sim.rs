@@ -375,6 +375,13 @@ fn injected_faults_do_what_they_say_and_no_nan_reaches_the_plant() {
         friction: true,
         velocity_filter_hz: Some(100.0),
     }));
+    // A jitter fault runs the plant at ≥ 20 substeps per period from the start; the healthy
+    // reference gets the same resolution (a jitter window past the end).
+    sc.faults = vec![Fault::Jitter {
+        from: 100.0,
+        to: 101.0,
+        fraction: 0.2,
+    }];
     let healthy = run(&sc).expect("healthy");
     sc.faults = vec![
         Fault::EncoderGlitch {

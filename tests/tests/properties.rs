@@ -166,7 +166,7 @@ proptest! {
         let pose = Se3::new(nalgebra::Matrix3::identity(), nalgebra::Vector3::new(dx[0], dx[1], dx[2]));
         let mut reference = TaskReference::hold(pose);
         reference.twist = Vector6::from_fn(|k, _| dx[k] * 0.1);
-        let r = c.step(&q, &v, &reference, ModelSource::Nominal).map(|t| t.clone());
+        let r = c.step(&q, &v, &reference, ModelSource::Nominal).cloned();
         prop_assert!(c.torque().iter().all(|x| x.is_finite()), "{r:?}: {:?}", c.torque());
         if r.is_err() {
             prop_assert!(c.diagnostics().safe_output);

@@ -8,6 +8,10 @@
 //! previous direction (allocation-free, O(p²)); [`ExcitationMonitor::exact_level`] computes
 //! it by an eigen-decomposition when an exact figure is wanted (it allocates: not for the
 //! control tick).
+//!
+//! Cost per update: the decay is a scalar (`W = scale · W_stored`, renormalised when the
+//! scale gets small), the outer products touch only the regressor's non-zero rows (three per
+//! output for the paper's per-axis model).
 
 use nalgebra::{DMatrix, DVector};
 
@@ -18,9 +22,12 @@ use crate::error::{Error, positive};
 pub struct ExcitationMonitor {
     decay: f64,
     dt: f64,
+    /// `W = scale · info`.
     info: DMatrix<f64>,
+    scale: f64,
     x: DVector<f64>,
     y: DVector<f64>,
+    nz: Vec<usize>,
     level: f64,
 }
 
@@ -34,8 +41,10 @@ impl ExcitationMonitor {
             decay: (-dt / window).exp(),
             dt,
             info: DMatrix::zeros(p, p),
+            scale: 1.0,
             x,
             y: DVector::zeros(p),
+            nz: Vec::with_capacity(p),
             level: 0.0,
         })
     }
@@ -45,10 +54,22 @@ impl ExcitationMonitor {
         if gamma_t.nrows() != self.info.nrows() || !gamma_t.iter().all(|v| v.is_finite()) {
             return;
         }
-        self.info *= self.decay;
+        self.scale *= self.decay;
+        if self.scale < 1e-100 {
+            self.info *= self.scale;
+            self.scale = 1.0;
+        }
+        let w = self.dt / self.scale;
         for j in 0..gamma_t.ncols() {
             let g = gamma_t.column(j);
-            self.info.ger(self.dt, &g, &g, 1.0);
+            self.nz.clear();
+            self.nz.extend((0..g.len()).filter(|&i| g[i] != 0.0));
+            for &a in &self.nz {
+                let ga = w * g[a];
+                for &b in &self.nz {
+                    self.info[(a, b)] += ga * g[b];
+                }
+            }
         }
         // Power iteration on σ·1 − W (σ ≥ λ_max by Gershgorin) converges to W's smallest
         // eigenvector.
@@ -64,7 +85,7 @@ impl ExcitationMonitor {
             self.x /= norm;
         }
         self.info.mul_to(&self.x, &mut self.y);
-        self.level = self.x.dot(&self.y).max(0.0);
+        self.level = (self.scale * self.x.dot(&self.y)).max(0.0);
     }
 
     /// The tracked `λ_min(W)` (an upper bound converging to it).
@@ -77,11 +98,11 @@ impl ExcitationMonitor {
         if self.info.is_empty() {
             return 0.0;
         }
-        self.info.clone().symmetric_eigenvalues().min()
+        (self.info.clone() * self.scale).symmetric_eigenvalues().min()
     }
 
-    /// The windowed information matrix.
-    pub fn information(&self) -> &DMatrix<f64> {
-        &self.info
+    /// The windowed information matrix `W` (allocates: a scaled copy of the stored one).
+    pub fn information(&self) -> DMatrix<f64> {
+        &self.info * self.scale
     }
 }

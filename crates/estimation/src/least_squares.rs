@@ -275,6 +275,7 @@ impl LeastSquares {
             }
         }
         let c = m2 / w;
+        let mut dense_update = false;
         for j in 0..gamma_t.ncols() {
             let g = gamma_t.column(j);
             let sparse = sparse_gamma_g(&self.gamma, &g.as_view(), &mut self.gg, &mut self.nz);
@@ -284,23 +285,31 @@ impl LeastSquares {
             // term is non-zero only on the rows and columns where Γg is.
             self.theta.axpy(e / s, &self.gg, 1.0);
             if sparse {
-                for &a in &self.nz {
+                // Each entry pair computed once and written to both halves: Γ stays exactly
+                // symmetric.
+                for (ia, &a) in self.nz.iter().enumerate() {
                     let ga = self.gg[a] / s;
-                    for &b in &self.nz {
-                        self.gamma[(a, b)] -= ga * self.gg[b];
+                    for &b in &self.nz[ia..] {
+                        let v = self.gamma[(a, b)] - ga * self.gg[b];
+                        self.gamma[(a, b)] = v;
+                        self.gamma[(b, a)] = v;
                     }
                 }
             } else {
                 self.gamma.ger(-1.0 / s, &self.gg, &self.gg, 1.0);
+                dense_update = true;
             }
         }
-        // Rank-one downdates drift from symmetry in floating point (the classic RLS
-        // instability with a large Γ₀): restore it every step.
-        for r in 0..p {
-            for c in 0..r {
-                let m = 0.5 * (self.gamma[(r, c)] + self.gamma[(c, r)]);
-                self.gamma[(r, c)] = m;
-                self.gamma[(c, r)] = m;
+        // Dense rank-one downdates drift from symmetry in floating point (the classic RLS
+        // instability with a large Γ₀): restore it after them. (The sparse path and the
+        // scalar forgetting keep Γ exactly symmetric.)
+        if dense_update {
+            for r in 0..p {
+                for c in 0..r {
+                    let m = 0.5 * (self.gamma[(r, c)] + self.gamma[(c, r)]);
+                    self.gamma[(r, c)] = m;
+                    self.gamma[(c, r)] = m;
+                }
             }
         }
         let bound = gershgorin(&self.gamma);

@@ -98,7 +98,9 @@ impl ExcitationMonitor {
         if self.info.is_empty() {
             return 0.0;
         }
-        (self.info.clone() * self.scale).symmetric_eigenvalues().min()
+        (self.info.clone() * self.scale)
+            .symmetric_eigenvalues()
+            .min()
     }
 
     /// The windowed information matrix `W` (allocates: a scaled copy of the stored one).

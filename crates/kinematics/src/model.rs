@@ -251,10 +251,17 @@ impl Model {
             .ok_or_else(|| Error::UnknownJoint(name.to_owned()))
     }
 
-    /// Inertia of the body moved by joint `j` (all links merged into it), in the joint frame.
+    /// Inertia of the body moved by joint `j` (all links merged into it), in the joint frame
+    /// (panics when out of range: ids come from [`Model::joint_id`]; see
+    /// [`Model::get_body_inertia`] for an unchecked id).
     #[inline]
     pub fn body_inertia(&self, j: JointId) -> &Inertia {
         &self.bodies[j.0]
+    }
+
+    /// [`Model::body_inertia`], or `None` when the id is out of range.
+    pub fn get_body_inertia(&self, j: JointId) -> Option<&Inertia> {
+        self.bodies.get(j.0)
     }
 
     /// Inertias of all bodies in joint order.

@@ -337,4 +337,6 @@ fn a_data_of_another_model_and_an_unknown_frame_id_are_errors_not_panics() {
         "{r:?}"
     );
     assert!(model.get_frame(rac_kinematics::FrameId(999)).is_none());
+    assert!(model.get_body_inertia(rac_kinematics::JointId(6)).is_none());
+    assert!(model.get_body_inertia(rac_kinematics::JointId(5)).is_some());
 }

@@ -480,24 +480,13 @@ impl JointPd {
         v_d: &[f64],
     ) -> Result<&DVector<f64>, Error> {
         let n = self.model.nv();
-        for (what, x) in [("q", q), ("v", v), ("q_d", q_d), ("v_d", v_d)] {
-            check_len(what, x, n)?;
-        }
-        if !q
-            .iter()
-            .chain(v)
-            .chain(q_d)
-            .chain(v_d)
-            .all(|x| x.is_finite())
-        {
-            return Err(joint_safe_output(
-                &self.model,
-                &mut self.data,
-                q,
-                &mut self.tau,
-                "joint PD input",
-            ));
-        }
+        let inputs = [("q", q), ("v", v), ("q_d", q_d), ("v_d", v_d)];
+        check_joint_inputs(
+            &inputs,
+            n,
+            (&self.model, &mut self.data, &mut self.tau),
+            "joint PD input",
+        )?;
         if self.gravity_compensation {
             let g = gravity(&self.model, &mut self.data, q)?;
             self.tau.copy_from(g);
@@ -560,25 +549,13 @@ impl JointComputedTorque {
         a_d: &[f64],
     ) -> Result<&DVector<f64>, Error> {
         let n = self.model.nv();
-        for (what, x) in [("q", q), ("v", v), ("q_d", q_d), ("v_d", v_d), ("a_d", a_d)] {
-            check_len(what, x, n)?;
-        }
-        if !q
-            .iter()
-            .chain(v)
-            .chain(q_d)
-            .chain(v_d)
-            .chain(a_d)
-            .all(|x| x.is_finite())
-        {
-            return Err(joint_safe_output(
-                &self.model,
-                &mut self.data,
-                q,
-                &mut self.tau,
-                "joint computed-torque input",
-            ));
-        }
+        let inputs = [("q", q), ("v", v), ("q_d", q_d), ("v_d", v_d), ("a_d", a_d)];
+        check_joint_inputs(
+            &inputs,
+            n,
+            (&self.model, &mut self.data, &mut self.tau),
+            "joint computed-torque input",
+        )?;
         for i in 0..n {
             self.acc[i] = a_d[i] + self.kd * (v_d[i] - v[i]) + self.kp * (q_d[i] - q[i]);
         }
@@ -596,6 +573,24 @@ impl JointComputedTorque {
             });
         }
         Ok(&self.tau)
+    }
+}
+
+/// The joint controllers' input checks: a wrong length is an error; a non-finite entry an
+/// error with the safe output (gravity hold at `inputs[0]`, the measured `q`) in `tau`.
+fn check_joint_inputs(
+    inputs: &[(&'static str, &[f64])],
+    n: usize,
+    (model, data, tau): (&Model, &mut Data, &mut DVector<f64>),
+    what: &'static str,
+) -> Result<(), Error> {
+    for (name, x) in inputs {
+        check_len(name, x, n)?;
+    }
+    if inputs.iter().all(|(_, x)| x.iter().all(|v| v.is_finite())) {
+        Ok(())
+    } else {
+        Err(joint_safe_output(model, data, inputs[0].1, tau, what))
     }
 }
 

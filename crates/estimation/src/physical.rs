@@ -371,15 +371,9 @@ impl PhysicalEstimator {
     }
 
     fn predict_into_prior(&mut self) {
-        let n = self.nominal.nv();
-        let th = self.ls.estimate();
-        for r in 0..n {
-            let mut s = 0.0;
-            for c in 0..self.gamma_t.nrows() {
-                s += self.gamma_t[(c, r)] * th[c];
-            }
-            self.prior[r] = s + self.target_offset(r);
-        }
+        let mut prior = std::mem::take(&mut self.prior);
+        self.predicted_torque(&mut prior);
+        self.prior = prior;
     }
 
     /// The **a-priori** torque prediction of the last sample (length nv): the parameters

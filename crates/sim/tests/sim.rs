@@ -175,6 +175,26 @@ fn quick_scenario(law: Law, period: f64, duration: f64, seed: u64) -> Scenario {
     }
 }
 
+/// The physical payload estimator at 1 kHz (rac-sim cannot use rac-experiment's settings).
+fn payload_estimator(tcp: rac_kinematics::FrameId) -> EstimatorChoice {
+    EstimatorChoice::Physical(Box::new(rac_estimation::PhysicalEstimatorConfig {
+        dt: 1e-3,
+        cutoff_hz: 20.0,
+        alpha: 0.4,
+        forgetting: 0.0,
+        gamma0: 100.0,
+        rho_max: 1e4,
+        excitation_window: 1.0,
+        mode: rac_estimation::PhysicalMode::Payload {
+            frame: tcp,
+            mass_max: 4.0,
+            com_max: 0.15,
+        },
+        friction: true,
+        velocity_filter_hz: Some(100.0),
+    }))
+}
+
 fn suited(period: f64) -> RobustGains {
     let truth = model("rv4f.urdf");
     let tcp = truth.frame_id("tcp").expect("tcp");
@@ -247,22 +267,7 @@ fn stepping_to_the_end_gives_the_record_of_run_bit_for_bit() {
     };
     sc.intruder = Some(paper_intruder(&truth, "tcp", &at, 0.4, 0.01).expect("intruder"));
     sc.payload = sc.payload.map(|(p, _, _)| (p, 0.2, 0.7));
-    sc.estimator = EstimatorChoice::Physical(Box::new(rac_estimation::PhysicalEstimatorConfig {
-        dt: 1e-3,
-        cutoff_hz: 20.0,
-        alpha: 0.4,
-        forgetting: 0.0,
-        gamma0: 100.0,
-        rho_max: 1e4,
-        excitation_window: 1.0,
-        mode: rac_estimation::PhysicalMode::Payload {
-            frame: tcp,
-            mass_max: 4.0,
-            com_max: 0.15,
-        },
-        friction: true,
-        velocity_filter_hz: Some(100.0),
-    }));
+    sc.estimator = payload_estimator(tcp);
     let whole = run(&sc).expect("run");
     let mut sim = Simulation::new(&sc).expect("new");
     assert_eq!(sim.ticks(), 800);
@@ -359,22 +364,7 @@ fn injected_faults_do_what_they_say_and_no_nan_reaches_the_plant() {
     let truth = model("rv4f.urdf");
     let tcp = truth.frame_id("tcp").expect("tcp");
     let mut sc = quick_scenario(Law::RobustAdaptive(suited(1e-3)), 1e-3, 3.0, 4);
-    sc.estimator = EstimatorChoice::Physical(Box::new(rac_estimation::PhysicalEstimatorConfig {
-        dt: 1e-3,
-        cutoff_hz: 20.0,
-        alpha: 0.4,
-        forgetting: 0.0,
-        gamma0: 100.0,
-        rho_max: 1e4,
-        excitation_window: 1.0,
-        mode: rac_estimation::PhysicalMode::Payload {
-            frame: tcp,
-            mass_max: 4.0,
-            com_max: 0.15,
-        },
-        friction: true,
-        velocity_filter_hz: Some(100.0),
-    }));
+    sc.estimator = payload_estimator(tcp);
     // A jitter fault runs the plant at ≥ 20 substeps per period from the start; the healthy
     // reference gets the same resolution (a jitter window past the end).
     sc.faults = vec![Fault::Jitter {

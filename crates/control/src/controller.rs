@@ -559,18 +559,23 @@ impl JointComputedTorque {
         for i in 0..n {
             self.acc[i] = a_d[i] + self.kd * (v_d[i] - v[i]) + self.kp * (q_d[i] - q[i]);
         }
-        let tau = rac_dynamics::rnea(&self.model, &mut self.data, q, v, &self.acc)?;
-        self.tau.copy_from(tau);
+        // Finite inputs far beyond physics make RNEA's result non-finite: that is a rejected
+        // tick too, answered with the safe output rather than the previous tick's torque.
+        match rac_dynamics::rnea(&self.model, &mut self.data, q, v, &self.acc) {
+            Ok(tau) => self.tau.copy_from(tau),
+            Err(_) => {
+                return Err(joint_safe_output(
+                    &self.model,
+                    &mut self.data,
+                    q,
+                    &mut self.tau,
+                    "computed torque",
+                ));
+            }
+        }
         for (i, j) in self.model.joints().iter().enumerate() {
             let lim = j.limits.effort;
             self.tau[i] = self.tau[i].clamp(-lim, lim);
-        }
-        if !self.tau.iter().all(|x| x.is_finite()) {
-            self.tau.fill(0.0);
-            return Err(Error::NonFinite {
-                what: "computed torque",
-                fallback: "zero",
-            });
         }
         Ok(&self.tau)
     }

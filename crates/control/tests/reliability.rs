@@ -183,3 +183,22 @@ fn estimated_bodies_that_are_not_finite_give_an_error_and_the_nominal_gravity_ho
     assert!(matches!(r, Err(Error::NonFinite { .. })), "{r:?}");
     assert!((c.torque() - g_of(&m, &Q)).amax() < 1e-12);
 }
+
+#[test]
+fn joint_computed_torque_answers_a_non_finite_result_with_the_gravity_hold() {
+    let m = rv4f();
+    let mut c = rac_control::JointComputedTorque::new(&m, 400.0, 40.0).expect("controller");
+    // A normal tick far from the reference leaves a large torque ...
+    c.step(
+        &Q,
+        &[0.0; 6],
+        &[0.5, 0.6, 1.2, 0.3, 0.5, 0.2],
+        &[0.0; 6],
+        &[0.0; 6],
+    )
+    .expect("tick");
+    // ... and a velocity of 1e160 (finite, but RNEA's result is not) must not keep it.
+    let r = c.step(&Q, &[1e160; 6], &Q, &[0.0; 6], &[0.0; 6]);
+    assert!(matches!(r, Err(Error::NonFinite { .. })), "{r:?}");
+    assert!((c.torque() - g_of(&m, &Q)).amax() < 1e-12);
+}

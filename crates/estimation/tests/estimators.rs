@@ -383,7 +383,6 @@ fn a_tiny_mass_with_a_first_moment_does_not_become_a_huge_inertia() {
 fn rv4f_estimators() -> (Model, PhysicalEstimator, PaperEstimator) {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/rv4f.urdf");
     let model = Model::from_urdf_path(root).expect("rv4f");
-    let tcp = model.frame_id("tcp").expect("tcp");
     let cfg = PhysicalEstimatorConfig {
         dt: 1e-3,
         cutoff_hz: 20.0,
@@ -396,7 +395,6 @@ fn rv4f_estimators() -> (Model, PhysicalEstimator, PaperEstimator) {
         friction: true,
         velocity_filter_hz: Some(100.0),
     };
-    let _ = tcp;
     let full = PhysicalEstimator::new(&model, &cfg).expect("full");
     let nominal = TaskSpaceModel {
         lambda: nalgebra::Matrix6::identity() * 5.0,

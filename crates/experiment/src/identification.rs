@@ -414,7 +414,6 @@ pub fn identify(
             projected_pct: 100.0 * s.projected[e] as f64 / s.updates.max(1) as f64,
         });
     }
-    let tcp = setup.truth.frame_id(TOOL)?;
     let pl = payload_inertia(spec.payload);
     let none = || Error::Spec("the payload estimator has no payload".into());
     let p = est.payload_truth.payload().ok_or_else(none)?;
@@ -425,7 +424,6 @@ pub fn identify(
             .find(|(t, _)| *t >= frac * spec.duration)
             .map_or(0.0, |(_, m)| *m)
     };
-    let _ = tcp;
     let result = IdentificationResult {
         spec: spec.clone(),
         scores,

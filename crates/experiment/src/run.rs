@@ -45,6 +45,11 @@ impl PaperSetup {
 
     /// The simulator scenario of `spec`.
     pub fn scenario(&self, spec: &RunSpec) -> Result<Scenario, Error> {
+        Ok(self.scenario_and_budget(spec)?.0)
+    }
+
+    /// The scenario of `spec` and the budget its law came from (built once).
+    fn scenario_and_budget(&self, spec: &RunSpec) -> Result<(Scenario, Budget), Error> {
         spec.validate()?;
         let ctl_model = self.controller_model(spec)?;
         let tcp = ctl_model.frame_id(TOOL)?;
@@ -76,7 +81,7 @@ impl PaperSetup {
             counts_per_rev: base.counts_per_rev / spec.noise.max(1e-3),
             ..base
         };
-        Ok(Scenario {
+        let scenario = Scenario {
             truth: self.truth.clone(),
             tip: TOOL.into(),
             controller_model: ctl_model,
@@ -102,15 +107,15 @@ impl PaperSetup {
             duration: spec.duration,
             seed: spec.seed,
             faults: spec.faults.clone(),
-        })
+        };
+        Ok((scenario, budget))
     }
 
     /// Runs `spec` and keeps its record.
     pub fn run_with_record(&self, spec: &RunSpec) -> Result<(RunResult, Record), Error> {
-        let sc = self.scenario(spec)?;
+        let (sc, budget) = self.scenario_and_budget(spec)?;
         let rec = rac_sim::run(&sc)?;
-        let result = self.result(spec, &rec)?;
-        Ok((result, rec))
+        Ok((self.result_with(spec, &rec, &budget), rec))
     }
 
     /// Runs `spec`.
@@ -120,16 +125,17 @@ impl PaperSetup {
 
     /// The result of `spec` from its record.
     pub fn result(&self, spec: &RunSpec, rec: &Record) -> Result<RunResult, Error> {
-        let budget = self.budget(spec)?;
+        Ok(self.result_with(spec, rec, &self.budget(spec)?))
+    }
+
+    fn result_with(&self, spec: &RunSpec, rec: &Record, budget: &Budget) -> RunResult {
         let law = budget.law(spec.controller);
-        let rho = loop_numbers(&law, &budget.lambda_diag, spec.period);
-        let lambda_g = convergence_rate(&law);
-        Ok(RunResult {
+        RunResult {
             spec: spec.clone(),
-            rho: rho.into(),
-            lambda_g: lambda_g.into(),
+            rho: loop_numbers(&law, &budget.lambda_diag, spec.period).into(),
+            lambda_g: convergence_rate(&law).into(),
             summary: summarise(rec, &self.efforts(), spec.collision.map(|c| c.t_hit)),
-        })
+        }
     }
 }
 

@@ -350,15 +350,7 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
 
     chatter(&setup, &seeds, &rows, &mut report, &mut verdicts)?;
     table1(&setup, &seeds, &mut report)?;
-    figures(
-        out,
-        &setup,
-        &specs,
-        &results,
-        &records,
-        seeds[0],
-        &mut report,
-    )?;
+    figures(out, &setup, &specs, &records, seeds[0], &mut report)?;
     std::fs::write(
         out.join("results.json"),
         serde_json::to_string_pretty(&results)?,
@@ -581,12 +573,10 @@ fn table1(setup: &PaperSetup, seeds: &[u64], report: &mut String) -> anyhow::Res
     Ok(())
 }
 
-#[allow(clippy::too_many_arguments)]
 fn figures(
     out: &std::path::Path,
     setup: &PaperSetup,
     specs: &[RunSpec],
-    results: &[RunResult],
     records: &[Record],
     seed: u64,
     report: &mut String,
@@ -747,7 +737,6 @@ fn figures(
             records[i].to_csv(),
         )?;
     }
-    let _ = results;
     writeln!(
         report,
         "\n## Figures (seed {seed}, suited gains, 1 ms, payload)\n"

@@ -4,7 +4,8 @@
 
 use nalgebra::{DVector, Matrix6, Vector6};
 use rac_dynamics::{
-    Data, TaskSpaceConfig, TaskSpaceModel, gravity, task_space, task_space_with_inertias,
+    Data, TaskSpaceConfig, TaskSpaceModel, friction_torque, gravity, task_space,
+    task_space_with_inertias,
 };
 use rac_kinematics::{FrameId, Inertia, Model};
 
@@ -17,10 +18,32 @@ use crate::pose::{TaskReference, pose_error};
 pub enum ModelSource<'a> {
     /// The controller's own (nominal) model.
     Nominal,
-    /// An estimated model given by its body inertias (e.g. the physical estimator's).
+    /// An estimated model given by its body inertias (e.g. the physical estimator's); joint
+    /// friction from the controller's model.
     Inertias(&'a [Inertia]),
-    /// Task-space terms given directly (e.g. the paper's per-axis estimates).
+    /// An estimated model given by its body inertias and joint friction (viscous `damping`
+    /// N·m·s/rad and Coulomb `coulomb` N·m per joint, both ≥ 0; e.g. the physical estimator
+    /// with friction columns).
+    Estimated {
+        /// Body inertias, one per joint.
+        bodies: &'a [Inertia],
+        /// Viscous friction per joint.
+        damping: &'a [f64],
+        /// Coulomb friction per joint.
+        coulomb: &'a [f64],
+    },
+    /// Task-space terms given directly (e.g. the paper's per-axis estimates). They are the
+    /// whole model: no joint friction is added to them.
     Task(&'a TaskSpaceModel),
+}
+
+impl<'a> ModelSource<'a> {
+    fn bodies(&self) -> Option<&'a [Inertia]> {
+        match *self {
+            ModelSource::Inertias(b) | ModelSource::Estimated { bodies: b, .. } => Some(b),
+            _ => None,
+        }
+    }
 }
 
 /// The control law.
@@ -92,6 +115,8 @@ pub struct Diagnostics {
 pub struct TaskController {
     model: Model,
     data: Data,
+    /// Workspace of the estimated model (`ModelSource::Inertias`).
+    est_data: Data,
     tip: FrameId,
     cfg: ControllerConfig,
     tau: DVector<f64>,
@@ -146,6 +171,7 @@ impl TaskController {
         Ok(Self {
             model: model.clone(),
             data: Data::new(model),
+            est_data: Data::new(model),
             tip,
             cfg,
             tau: DVector::zeros(6),
@@ -286,7 +312,19 @@ impl TaskController {
                 fallback,
             });
         }
-        if let ModelSource::Inertias(b) = source
+        if let ModelSource::Estimated {
+            damping, coulomb, ..
+        } = source
+            && !(damping.len() == 6
+                && coulomb.len() == 6
+                && damping
+                    .iter()
+                    .chain(coulomb)
+                    .all(|x| x.is_finite() && *x >= 0.0))
+        {
+            return Err(self.safe_output(q, "model friction (6 finite values >= 0 each)"));
+        }
+        if let Some(b) = source.bodies()
             && !b.iter().all(|i| {
                 i.mass.is_finite()
                     && i.mass >= 0.0
@@ -296,20 +334,22 @@ impl TaskController {
         {
             return Err(self.safe_output(q, "model inertias"));
         }
-        let computed = match source {
-            ModelSource::Inertias(b) => task_space_with_inertias(
+        // The nominal bundle always: its J, pose and twist, and the nominal Λ̂, μ̂ that
+        // shape every feedback term. An estimated model enters only the feedforward.
+        let computed =
+            task_space(&self.model, &mut self.data, self.tip, q, v, &self.cfg.task).map(|_| ());
+        let computed = match (computed, source.bodies()) {
+            (Ok(()), Some(b)) => task_space_with_inertias(
                 &self.model,
                 b,
-                &mut self.data,
+                &mut self.est_data,
                 self.tip,
                 q,
                 v,
                 &self.cfg.task,
             )
             .map(|_| ()),
-            _ => {
-                task_space(&self.model, &mut self.data, self.tip, q, v, &self.cfg.task).map(|_| ())
-            }
+            (r, _) => r,
         };
         if let Err(e) = computed {
             self.hold(q);
@@ -319,9 +359,13 @@ impl TaskController {
         last.copy_from_slice(q);
         self.last_q = Some(last);
         let t = self.data.task_space();
+        let nominal = t.model();
         let m = match source {
             ModelSource::Task(tm) => *tm,
-            _ => t.model(),
+            ModelSource::Inertias(_) | ModelSource::Estimated { .. } => {
+                self.est_data.task_space().model()
+            }
+            ModelSource::Nominal => nominal,
         };
         let e = pose_error(&reference.pose, &t.placement);
         let xdot = t.velocity;
@@ -329,8 +373,6 @@ impl TaskController {
         let (force, s, robust, robust_sat) = match &self.cfg.law {
             Law::RobustAdaptive(g) => {
                 let s = e_dot + g.lambda_g.component_mul(&e);
-                let xd_eq = reference.twist + g.lambda_g.component_mul(&e);
-                let xdd_eq = reference.accel + g.lambda_g.component_mul(&e_dot);
                 let k = feedback(&g.k, &t.lambda);
                 let mut robust = Vector6::zeros();
                 let mut sat_mask = 0u8;
@@ -341,15 +383,14 @@ impl TaskController {
                     }
                     robust[i] = g.beta * (g.delta[i] + g.eta) * crate::sat(r);
                 }
-                let f = m.lambda * xdd_eq + m.mu * xd_eq + m.p + k * s + robust;
+                let f =
+                    compensation(&m, &nominal, reference, &g.lambda_g, &e, &e_dot) + k * s + robust;
                 (f, s, robust, sat_mask)
             }
             Law::Adaptive(g) => {
                 let s = e_dot + g.lambda_g.component_mul(&e);
-                let xd_eq = reference.twist + g.lambda_g.component_mul(&e);
-                let xdd_eq = reference.accel + g.lambda_g.component_mul(&e_dot);
                 let k = feedback(&g.k, &t.lambda);
-                let f = m.lambda * xdd_eq + m.mu * xd_eq + m.p + k * s;
+                let f = compensation(&m, &nominal, reference, &g.lambda_g, &e, &e_dot) + k * s;
                 (f, s, Vector6::zeros(), 0)
             }
             Law::TaskPd {
@@ -387,9 +428,31 @@ impl TaskController {
         if gravity_in_law && !matches!(source, ModelSource::Task(_)) {
             let f_no_g = force - m.p;
             t.jacobian.tr_mul_to(&f_no_g, &mut self.tau);
-            self.tau += self.data.gravity();
+            self.tau += match source.bodies() {
+                Some(_) => self.est_data.gravity(),
+                None => self.data.gravity(),
+            };
         } else {
             t.jacobian.tr_mul_to(&force, &mut self.tau);
+        }
+        // Friction feedforward of the model-based laws, at the desired joint velocity
+        // `q̇_d = J⁻¹ ẋ_d` (no measured velocity: the steep Coulomb slope would feed the
+        // velocity noise back): `τ += b q̇_d + F tanh(q̇_d / v_s)`.
+        let model_based = matches!(
+            self.cfg.law,
+            Law::RobustAdaptive(_) | Law::Adaptive(_) | Law::ComputedTorque { .. }
+        );
+        if model_based && !matches!(source, ModelSource::Task(_)) {
+            let qd = t.j_inv * reference.twist;
+            for (i, j) in self.model.joints().iter().enumerate() {
+                let (b, f) = match source {
+                    ModelSource::Estimated {
+                        damping, coulomb, ..
+                    } => (damping[i], coulomb[i]),
+                    _ => (j.damping, j.friction),
+                };
+                self.tau[i] += friction_torque(b, f, qd[i]);
+            }
         }
         let mut torque_sat = 0u32;
         if self.cfg.torque_limits {
@@ -421,6 +484,29 @@ impl TaskController {
         }
         Ok(&self.tau)
     }
+}
+
+/// The model terms of the law, `M̂ ẍ_eq + Ĉ ẋ_eq + Ĝ` with `ẍ_eq = ẍ_d + Λ_g ė`,
+/// `ẋ_eq = ẋ_d + Λ_g e`, split by what they are: the feedforward `M̂ ẍ_d + Ĉ ẋ_d + Ĝ`
+/// with the law's model `m` (the estimate when there is one), and the feedback parts
+/// `Λ̂ Λ_g ė + μ̂ Λ_g e` with the nominal model. The same as the paper's terms when `m` is
+/// the nominal model; with an estimate, the loop's gains stay the ones the design derived
+/// (an estimate that triples a wrist inertia, or the paper's diagonal per-axis inertia on a
+/// coupled arm, would otherwise move a mode of the sampled loop past its stability limit;
+/// `docs/paper.md`, "Feedback through the nominal model").
+fn compensation(
+    m: &TaskSpaceModel,
+    nominal: &TaskSpaceModel,
+    reference: &TaskReference,
+    lambda_g: &Vector6<f64>,
+    e: &Vector6<f64>,
+    e_dot: &Vector6<f64>,
+) -> Vector6<f64> {
+    m.lambda * reference.accel
+        + m.mu * reference.twist
+        + m.p
+        + nominal.lambda * lambda_g.component_mul(e_dot)
+        + nominal.mu * lambda_g.component_mul(e)
 }
 
 /// `K` as a matrix: diagonal, or `ω·Λ` (inertia-shaped).

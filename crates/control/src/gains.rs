@@ -6,6 +6,7 @@ use rac_dynamics::{Data, TaskSpaceConfig, task_space};
 use rac_kinematics::{FrameId, Model};
 
 use crate::error::Error;
+use crate::sampled::{SampledLoop, VelocityEstimate};
 
 /// The feedback gain `K` of Eq. 11.
 #[derive(Clone, Debug, PartialEq)]
@@ -104,13 +105,13 @@ pub enum BoundaryLayer {
     /// Per axis from the diagonal task inertia: `β(Δ_k+η)/Φ_k = ω_r Λ̂_kk`. Ignores the
     /// coupling of the task inertia: on the RV-4F one mode of the in-layer robust loop runs
     /// at 25 ω_r, beyond the sampled loop's limit, and the robust term chatters as a relay
-    /// (a 167 Hz limit cycle at 1 ms). Kept as the default because it is what the
-    /// comparison was first made with; see `docs/paper.md`.
-    #[default]
+    /// (a 167 Hz limit cycle at 1 ms). Kept as the ablation that shows it; see
+    /// `docs/paper.md`.
     PerAxis,
     /// From the coupled in-layer loop: `D = diag(β(Δ_k+η)/Φ_k)` shaped by the effective
     /// inertias `1/(Λ̂⁻¹)_kk` and scaled so that `λ_max(Λ̂⁻¹ D) = ω_r`. No mode is faster than
     /// ω_r, so the linear loop inside the layer is stable and the term does not chatter.
+    #[default]
     Coupled,
 }
 
@@ -119,8 +120,17 @@ pub enum BoundaryLayer {
 pub struct SuitedSpec {
     /// Control period T (s).
     pub period: f64,
-    /// Sampled-loop margin ρ: `(ω_K + ω_r)·T = ρ`, well below the stability limit 2.
-    pub margin: f64,
+    /// How the controller estimates velocity (the sensors' filter is part of the loop).
+    pub velocity: VelocityEstimate,
+    /// Whole periods between a sample and the instant its torque takes effect.
+    pub delay_ticks: usize,
+    /// Gain margin of the derived loop: the loop rate is the sampled loop's stability limit
+    /// divided by this (2: the classical 6 dB; the loop then tolerates a true task inertia
+    /// half the model's, well beyond the spread and payload the spec admits).
+    pub gain_margin: f64,
+    /// `Λ_g / ω`, the error's convergence rate as a fraction of the loop rate (see
+    /// `docs/paper.md` for why 1/2).
+    pub convergence_ratio: f64,
     /// Largest payload (kg) the controller is not told about.
     pub payload: f64,
     /// Lever of the payload's COM from the tip (m), for the moment it makes.
@@ -139,13 +149,16 @@ impl Default for SuitedSpec {
     fn default() -> Self {
         Self {
             period: 1e-3,
-            margin: 0.25,
+            velocity: VelocityEstimate::Filtered { cutoff_hz: 100.0 },
+            delay_ticks: 0,
+            gain_margin: 2.0,
+            convergence_ratio: 0.5,
             payload: 4.0,
             payload_lever: 0.1,
             spread: 0.2,
             accel: [2.0, 4.0],
             disturbance: [40.0, 4.0],
-            layer: BoundaryLayer::PerAxis,
+            layer: BoundaryLayer::Coupled,
         }
     }
 }
@@ -153,8 +166,11 @@ impl Default for SuitedSpec {
 /// The derivation's intermediate figures (for reports).
 #[derive(Clone, Debug, PartialEq)]
 pub struct SuitedReport {
-    /// Total loop rate ω_K + ω_r (1/s).
+    /// Total loop rate ω = ω_K + ω_r (1/s).
     pub loop_rate: f64,
+    /// The sampled loop's stability limit for ω (1/s), with the period, hold, delay and
+    /// velocity filter of the spec: the loop rate is this over the gain margin.
+    pub rate_limit: f64,
     /// The robust term's in-layer gain per axis `β(Δ_k+η)/Φ_k`.
     pub robust_gain: Vector6<f64>,
     /// Per axis, `Λ̂_kk (Λ̂⁻¹)_kk ≥ 1`: how much stiffer a force on axis k alone makes that
@@ -173,7 +189,10 @@ pub struct SuitedReport {
 impl RobustGains {
     /// Gains derived for `model`'s frame `tip` around configuration `q_ref`:
     ///
-    /// 1. the loop rate `ω = ρ/T` is split evenly between `K = ω_K Λ̂(q)` and the robust
+    /// 1. the loop rate ω is the exact stability limit of the sampled loop
+    ///    ([`SampledLoop::rate_limit`]: the period's zero-order hold, the computation delay,
+    ///    the velocity estimate's difference and low-pass, and the velocity gain the law's
+    ///    model term `Λ̂ Λ_g ė` adds) divided by the gain margin. It is split evenly between `K = ω_K Λ̂(q)` and the robust
     ///    term's linear gain inside the boundary layer, `D = diag(β(Δ_k+η)/Φ_k)`. With
     ///    [`BoundaryLayer::PerAxis`], `D_k = ω_r Λ̂_kk`. With [`BoundaryLayer::Coupled`]: the
     ///    robust term is diagonal but the task inertia is not: an axis pushed alone accelerates with
@@ -183,7 +202,7 @@ impl RobustGains {
     ///    every mode of the coupled sampled loop then has `ω_r T ≤ ρ/2` (a `D` of
     ///    `ω_r Λ̂_kk` would put one mode at 25 ω_r there, past the sampled loop's limit, and
     ///    the robust term would chatter as a relay);
-    /// 2. `Λ_g = ω/5` on every axis (the error converges well inside the loop bandwidth);
+    /// 2. `Λ_g = r ω` on every axis with the spec's convergence ratio r;
     /// 3. `Δ_k` bounds Eq. 15 per axis for the spec: `σ(Λ_kk a_k + |p_k|)` for the model
     ///    error, `m_p (a + g)` (linear) or `m_p g r_p` (angular) for the unknown payload, plus
     ///    the disturbance; `η = 0.05·min Δ_k`; β = 1.2 as in Table 1;
@@ -197,11 +216,14 @@ impl RobustGains {
         q_ref: &[f64],
         spec: &SuitedSpec,
     ) -> Result<(Self, SuitedReport), Error> {
-        if !(spec.period > 0.0 && spec.margin > 0.0 && spec.margin < 2.0) {
-            return Err(Error::Config(
-                "period > 0 and 0 < margin < 2 are required".into(),
-            ));
+        if !(spec.gain_margin.is_finite() && spec.gain_margin >= 1.0) {
+            return Err(Error::Config(format!(
+                "the gain margin must be >= 1, got {}",
+                spec.gain_margin
+            )));
         }
+        let sampled = SampledLoop::new(spec.period, spec.velocity, spec.delay_ticks)?;
+        let rate_limit = sampled.rate_limit(spec.convergence_ratio, true)?;
         let mut data = Data::new(model);
         let t = task_space(
             model,
@@ -216,7 +238,7 @@ impl RobustGains {
                 "the reference configuration is too close to a singularity".into(),
             ));
         }
-        let omega = spec.margin / spec.period;
+        let omega = rate_limit / spec.gain_margin;
         let (omega_k, omega_r) = (omega / 2.0, omega / 2.0);
         let lam = Vector6::from_fn(|k, _| t.lambda[(k, k)]);
         let g = model.gravity().norm();
@@ -261,7 +283,7 @@ impl RobustGains {
         };
         let phi = Vector6::from_fn(|k, _| beta * (delta[k] + eta) / robust_gain[k]);
         let gains = Self {
-            lambda_g: Vector6::from_element(omega / 5.0),
+            lambda_g: Vector6::from_element(spec.convergence_ratio * omega),
             k: FeedbackGain::InertiaShaped { omega: omega_k },
             beta,
             delta,
@@ -278,6 +300,7 @@ impl RobustGains {
             gains,
             SuitedReport {
                 loop_rate: omega,
+                rate_limit,
                 robust_gain,
                 coupling,
                 robust_rate,

@@ -4,7 +4,8 @@
 //! saturation (Eq. 28), task-space references and SO(3) pose errors, the robust adaptive law
 //! (Eqs. 8–11, 14) with `M̂, Ĉ, Ĝ` from a source the caller chooses ([`ModelSource`]), the
 //! baselines (task-space PD with the same feedback, computed torque, joint PD), actuator
-//! limits, graceful singularity handling and a safe output on bad measurements.
+//! limits, graceful singularity handling and a safe output on bad measurements; and the
+//! exact analysis of the sampled loop ([`sampled`]) the gains are derived from.
 //!
 //! ```
 //! use rac_control::{ControllerConfig, Law, ModelSource, RobustGains, TaskController, TaskReference};
@@ -29,6 +30,7 @@ mod controller;
 mod error;
 mod gains;
 mod pose;
+pub mod sampled;
 
 pub use controller::{
     ControllerConfig, Diagnostics, JointComputedTorque, JointPd, Law, ModelSource, TaskController,

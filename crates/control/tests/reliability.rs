@@ -202,3 +202,117 @@ fn joint_computed_torque_answers_a_non_finite_result_with_the_gravity_hold() {
     assert!(matches!(r, Err(Error::NonFinite { .. })), "{r:?}");
     assert!((c.torque() - g_of(&m, &Q)).amax() < 1e-12);
 }
+
+/// A reference `hold` moved by `dx` along world x (a tracking error of `dx`).
+fn offset(r: &TaskReference, dx: f64) -> TaskReference {
+    let mut r = *r;
+    r.pose.translation.x += dx;
+    r
+}
+
+#[test]
+fn an_estimated_model_changes_the_feedforward_never_the_feedback() {
+    // At rest with a 2 mm error and a reference at rest, the law's torque is feedback plus
+    // gravity. An estimate that triples every inertia may change the gravity it compensates
+    // but not the feedback: τ(estimate) − ĝ(estimate) = τ(nominal) − g(nominal).
+    let m = rv4f();
+    let reference = offset(&hold_at(&m, &Q), 0.002);
+    let heavy: Vec<Inertia> = m
+        .body_inertias()
+        .iter()
+        .map(|b| Inertia::new(3.0 * b.mass, b.com, 3.0 * b.rot_inertia))
+        .collect();
+    let heavy_model = m.clone().with_body_inertias(&heavy).expect("heavy");
+    for law in [Law::RobustAdaptive(suited(&m)), Law::Adaptive(suited(&m))] {
+        let mut c = controller(&m, law, TaskSpaceConfig::default()).expect("ctl");
+        let nominal = c
+            .step(&Q, &[0.0; 6], &reference, ModelSource::Nominal)
+            .expect("nominal")
+            .clone();
+        let estimated = c
+            .step(&Q, &[0.0; 6], &reference, ModelSource::Inertias(&heavy))
+            .expect("estimated")
+            .clone();
+        let fb_nominal = &nominal - g_of(&m, &Q);
+        let fb_estimated = &estimated - g_of(&heavy_model, &Q);
+        assert!(fb_nominal.norm() > 1.0, "the error must produce feedback");
+        assert!(
+            (&fb_nominal - &fb_estimated).norm() < 1e-9 * fb_nominal.norm(),
+            "{fb_nominal} vs {fb_estimated}"
+        );
+    }
+}
+
+#[test]
+fn friction_is_fed_forward_at_the_desired_velocity_from_the_source_given() {
+    // A reference moving at 0.1 m/s along x with the arm on it: the law adds
+    // b q̇_d + F tanh(q̇_d / v_s); with an estimate's friction, that friction.
+    let m = rv4f();
+    let mut reference = hold_at(&m, &Q);
+    reference.twist[0] = 0.1;
+    let mut c = controller(
+        &m,
+        Law::RobustAdaptive(suited(&m)),
+        TaskSpaceConfig::default(),
+    )
+    .expect("ctl");
+    let bodies = m.body_inertias().to_vec();
+    let zero = [0.0; 6];
+    let double_b: Vec<f64> = m.joints().iter().map(|j| 2.0 * j.damping).collect();
+    let coulomb: Vec<f64> = m.joints().iter().map(|j| j.friction).collect();
+    let as_model = c
+        .step(&Q, &zero, &reference, ModelSource::Inertias(&bodies))
+        .expect("model friction")
+        .clone();
+    let none = c
+        .step(
+            &Q,
+            &zero,
+            &reference,
+            ModelSource::Estimated {
+                bodies: &bodies,
+                damping: &zero,
+                coulomb: &zero,
+            },
+        )
+        .expect("no friction")
+        .clone();
+    let doubled = c
+        .step(
+            &Q,
+            &zero,
+            &reference,
+            ModelSource::Estimated {
+                bodies: &bodies,
+                damping: &double_b,
+                coulomb: &coulomb,
+            },
+        )
+        .expect("doubled viscous")
+        .clone();
+    let qd = c.task_space().j_inv * reference.twist;
+    for (i, j) in m.joints().iter().enumerate() {
+        let ff = rac_dynamics::friction_torque(j.damping, j.friction, qd[i]);
+        assert!((as_model[i] - none[i] - ff).abs() < 1e-9, "joint {i}");
+        assert!(
+            (doubled[i] - as_model[i] - j.damping * qd[i]).abs() < 1e-9,
+            "joint {i}"
+        );
+    }
+    assert!(qd.norm() > 0.01, "the reference must move the joints");
+    // Bad friction is a rejected tick with the gravity hold.
+    let bad = [f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0];
+    let err = c.step(
+        &Q,
+        &zero,
+        &reference,
+        ModelSource::Estimated {
+            bodies: &bodies,
+            damping: &bad,
+            coulomb: &zero,
+        },
+    );
+    assert!(err.is_err());
+    assert!(c.diagnostics().safe_output);
+    assert!((c.torque() - g_of(&m, &Q)).norm() < 1e-9);
+}

@@ -63,3 +63,15 @@ pub use rnea::{
 };
 pub use task::{TaskSpaceConfig, task_space, task_space_with_inertias};
 pub use task_types::{TaskSpace, TaskSpaceModel};
+
+/// Smoothing speed `v_s` (rad/s) of the stack's Coulomb friction model
+/// `τ_f = b q̇ + F tanh(q̇ / v_s)` (viscous `b`, Coulomb `F`: a joint's URDF `<dynamics
+/// damping friction>`): the controllers' friction feedforward, the physical estimator's
+/// friction columns and rac-sim's default plant use it.
+pub const COULOMB_SPEED: f64 = 0.02;
+
+/// The friction torque `b q̇ + F tanh(q̇ / v_s)` of one joint ([`COULOMB_SPEED`]).
+#[inline]
+pub fn friction_torque(damping: f64, coulomb: f64, qdot: f64) -> f64 {
+    damping * qdot + coulomb * (qdot / COULOMB_SPEED).tanh()
+}

@@ -64,7 +64,8 @@ pub struct PhysicalEstimatorConfig {
     pub excitation_window: f64,
     /// Which parameters.
     pub mode: PhysicalMode,
-    /// Also estimate joint friction: per joint a viscous `b_i ∈ [0, 50]` N·m·s/rad and a
+    /// Also estimate joint friction, starting from the nominal model's: per joint a viscous
+    /// `b_i ∈ [0, 50]` N·m·s/rad and a
     /// Coulomb `F_i ∈ [0, 30]` N·m with regressor columns `q̇_i` and `tanh(q̇_i / 0.02)`
     /// (the plant's smooth Coulomb law). Without them, friction is read as payload.
     pub friction: bool,
@@ -193,7 +194,9 @@ impl PhysicalEstimator {
             lower.extend(std::iter::repeat_n(0.0, 2 * n));
             upper.extend(std::iter::repeat_n(50.0, n));
             upper.extend(std::iter::repeat_n(30.0, n));
-            initial.extend(std::iter::repeat_n(0.0, 2 * n));
+            // Start from the nominal model's friction (URDF `<dynamics>`), within the bounds.
+            initial.extend(nominal.joints().iter().map(|j| j.damping.clamp(0.0, 50.0)));
+            initial.extend(nominal.joints().iter().map(|j| j.friction.clamp(0.0, 30.0)));
             p + 2 * n
         } else {
             p
@@ -327,7 +330,7 @@ impl PhysicalEstimator {
             let k0 = self.n_inertial;
             for r in 0..n {
                 self.gamma_t[(k0 + r, r)] = self.v_f[r];
-                self.gamma_t[(k0 + n + r, r)] = (self.v_f[r] / 0.02).tanh();
+                self.gamma_t[(k0 + n + r, r)] = (self.v_f[r] / rac_dynamics::COULOMB_SPEED).tanh();
             }
         }
         self.monitor.update(&self.gamma_t);
@@ -421,6 +424,15 @@ impl PhysicalEstimator {
         let mut p = [0.0; 10];
         p.copy_from_slice(&self.ls.estimate().as_slice()[..10]);
         Some(physical_inertia(&p, self.com_limit).transformed(&self.frame_placement.inverse()))
+    }
+
+    /// The joint friction estimates `(viscous b_i, Coulomb F_i)`, each of length nv, when the
+    /// estimator estimates friction (`PhysicalEstimatorConfig::friction`).
+    pub fn friction(&self) -> Option<(&[f64], &[f64])> {
+        let n = self.nominal.nv();
+        let th = self.ls.estimate().as_slice();
+        let k0 = self.n_inertial;
+        (th.len() == k0 + 2 * n).then(|| (&th[k0..k0 + n], &th[k0 + n..]))
     }
 
     /// The raw parameter estimates.

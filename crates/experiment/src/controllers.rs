@@ -104,11 +104,13 @@ pub enum Estimator {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Preset {
-    /// Derived for the model and period ([`RobustGains::suited`], per-axis boundary layer).
+    /// Derived for the model and period ([`RobustGains::suited`]: the sampled loop's
+    /// stability limit over a gain margin of 2, the boundary layer sized for the coupled
+    /// in-layer loop, [`BoundaryLayer::Coupled`]): no chatter.
     Suited,
-    /// As `Suited`, with the boundary layer sized for the coupled in-layer loop
-    /// ([`BoundaryLayer::Coupled`]): no chatter.
-    SuitedCoupled,
+    /// As `Suited`, with the boundary layer sized per axis from the diagonal task inertia
+    /// ([`BoundaryLayer::PerAxis`]): the ablation that shows the chatter.
+    SuitedPerAxis,
     /// Table 1 exactly.
     Table1,
 }
@@ -118,7 +120,7 @@ impl Preset {
     pub fn name(self) -> &'static str {
         match self {
             Preset::Suited => "suited",
-            Preset::SuitedCoupled => "suited, coupled layer",
+            Preset::SuitedPerAxis => "suited, per-axis layer",
             Preset::Table1 => "Table 1",
         }
     }
@@ -155,7 +157,7 @@ impl Budget {
         let t = at_rest(model, tip, q_ref)?;
         let lambda_diag = Vector6::from_fn(|k, _| t.lambda[(k, k)]);
         let (robust, suited) = match preset {
-            Preset::Suited | Preset::SuitedCoupled => {
+            Preset::Suited | Preset::SuitedPerAxis => {
                 let (g, r) = RobustGains::suited(
                     model,
                     tip,
@@ -163,9 +165,9 @@ impl Budget {
                     &SuitedSpec {
                         period,
                         layer: if preset == Preset::Suited {
-                            BoundaryLayer::PerAxis
-                        } else {
                             BoundaryLayer::Coupled
+                        } else {
+                            BoundaryLayer::PerAxis
                         },
                         ..Default::default()
                     },

@@ -61,6 +61,7 @@ impl IdentificationSpec {
                 mass: 0.05,
                 com: 0.003,
                 inertia: 0.05,
+                friction: 0.1,
             },
             trajectory_period: 8.0,
             harmonics: 4,

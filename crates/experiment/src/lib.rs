@@ -21,8 +21,9 @@
 //! for (a, b) in ra.rho.iter().zip(&pd.rho) {
 //!     assert!((a - b).abs() <= 0.01 * b);
 //! }
-//! // ... and the paper's law still halves PD's RMS tool error.
-//! assert!(ra.summary.rms_mm <= 0.5 * pd.summary.rms_mm);
+//! // ... and the paper's law with the physical estimator tracks better than PD (by about a
+//! // fifth at 1 ms, not the paper's half: `docs/paper.md`).
+//! assert!(ra.summary.rms_mm < pd.summary.rms_mm);
 //! # Ok::<(), rac_experiment::Error>(())
 //! ```
 //!

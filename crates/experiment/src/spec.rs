@@ -26,16 +26,25 @@ pub struct Uncertainty {
     pub com: f64,
     /// Relative inertia error σ_I.
     pub inertia: f64,
+    /// Relative joint-friction error σ_f (viscous and Coulomb; ±30 % when absent).
+    #[serde(default = "default_friction_error")]
+    pub friction: f64,
+}
+
+fn default_friction_error() -> f64 {
+    Perturbation::default().friction
 }
 
 impl Default for Uncertainty {
-    /// Mass ±15 %, COM ±1 cm, inertia ±20 % (`rac_sim::Perturbation::default()`).
+    /// Mass ±15 %, COM ±1 cm, inertia ±20 %, friction ±30 %
+    /// (`rac_sim::Perturbation::default()`).
     fn default() -> Self {
         let p = Perturbation::default();
         Self {
             mass: p.mass,
             com: p.com,
             inertia: p.inertia,
+            friction: p.friction,
         }
     }
 }
@@ -46,6 +55,7 @@ impl From<Uncertainty> for Perturbation {
             mass: u.mass,
             com: u.com,
             inertia: u.inertia,
+            friction: u.friction,
         }
     }
 }
@@ -136,6 +146,7 @@ impl RunSpec {
             ("uncertainty.mass", u.mass),
             ("uncertainty.com", u.com),
             ("uncertainty.inertia", u.inertia),
+            ("uncertainty.friction", u.friction),
         ] {
             if !(v.is_finite() && (0.0..1.0).contains(&v)) {
                 return Err(bad(what, v));
@@ -187,7 +198,7 @@ pub struct MonteCarlo {
 }
 
 impl Default for MonteCarlo {
-    /// Mass ±30 %, COM ±2 cm, inertia ±40 %; payload 0–4 kg; noise ×0.5–2; overlap 0–2 cm at
+    /// Mass ±30 %, COM ±2 cm, inertia ±40 %, friction ±60 %; payload 0–4 kg; noise ×0.5–2; overlap 0–2 cm at
     /// 3.5–5 s; 8 s of the cycle at 1 ms.
     fn default() -> Self {
         Self {
@@ -195,6 +206,7 @@ impl Default for MonteCarlo {
                 mass: 0.3,
                 com: 0.02,
                 inertia: 0.4,
+                friction: 0.6,
             },
             payload: (0.0, 4.0),
             noise: (0.5, 2.0),
@@ -218,6 +230,7 @@ impl MonteCarlo {
                 mass: self.uncertainty.mass * spread,
                 com: self.uncertainty.com * spread,
                 inertia: self.uncertainty.inertia * spread,
+                friction: self.uncertainty.friction * spread,
             };
             let payload = rng.random_range(self.payload.0..=self.payload.1);
             let noise = rng.random_range(self.noise.0..=self.noise.1);

@@ -22,7 +22,7 @@ fn run_all(setup: &PaperSetup, ctls: &[Controller]) -> Vec<RunResult> {
 #[test]
 fn every_controller_gets_the_same_loop_number_and_convergence_rate() {
     let setup = PaperSetup::rv4f().expect("setup");
-    for preset in [Preset::Suited, Preset::SuitedCoupled, Preset::Table1] {
+    for preset in [Preset::Suited, Preset::SuitedPerAxis, Preset::Table1] {
         for period in [1e-3, 7.1e-3] {
             let spec = RunSpec {
                 preset,
@@ -44,9 +44,27 @@ fn every_controller_gets_the_same_loop_number_and_convergence_rate() {
                     assert!((lg[k] - budget.robust.lambda_g[k]).abs() <= 1e-12 * lg[k]);
                 }
             }
-            if preset == Preset::Suited {
-                // The suited derivation's margin: ρ = 0.25 on every axis.
-                assert!(rho.iter().all(|r| (r - 0.25).abs() < 1e-9), "{rho:?}");
+            if let Some(d) = &budget.suited {
+                // The suited loop rate is the sampled loop's stability limit over the gain
+                // margin of 2, and that limit is a real boundary: the robust adaptive law's
+                // axis loop (k_v = (1 + r) ω, k_p = r ω²) is stable at ω, unstable just
+                // past the limit.
+                assert!((d.loop_rate - d.rate_limit / 2.0).abs() < 1e-9 * d.loop_rate);
+                let l = rac_control::sampled::SampledLoop::new(
+                    period,
+                    rac_control::sampled::VelocityEstimate::Filtered { cutoff_hz: 100.0 },
+                    0,
+                )
+                .expect("loop");
+                let r = budget.robust.lambda_g[0] / d.loop_rate;
+                let (kv, kp) = rac_control::sampled::SampledLoop::gains(d.loop_rate, r, true);
+                assert!(
+                    l.spectral_radius(kv, kp) < 0.95,
+                    "{period}: stable with margin"
+                );
+                let (kv, kp) =
+                    rac_control::sampled::SampledLoop::gains(1.01 * d.rate_limit, r, true);
+                assert!(!l.is_stable(kv, kp), "{period}: unstable past the limit");
             }
         }
     }
@@ -195,13 +213,13 @@ fn the_embedded_rv4f_is_the_bundled_file() {
 fn the_coupled_boundary_layer_keeps_every_in_layer_mode_at_the_robust_rate() {
     let setup = PaperSetup::rv4f().expect("setup");
     let spec = RunSpec::paper_cycle(Controller::RaPhysical, 1e-3, 1);
-    let per_axis = setup.budget(&spec).expect("per axis");
-    let coupled = setup
+    let coupled = setup.budget(&spec).expect("coupled");
+    let per_axis = setup
         .budget(&RunSpec {
-            preset: Preset::SuitedCoupled,
+            preset: Preset::SuitedPerAxis,
             ..spec
         })
-        .expect("coupled");
+        .expect("per axis");
     let (p, c) = (per_axis.suited.expect("p"), coupled.suited.expect("c"));
     let omega_r = p.loop_rate / 2.0;
     // The RV-4F flange couples x with ry: the per-axis layer puts a mode far past ω_r ...
@@ -222,15 +240,15 @@ fn the_coupled_boundary_layer_keeps_every_in_layer_mode_at_the_robust_rate() {
 #[test]
 fn the_recorded_orientation_does_not_flip_where_the_tool_pitch_crosses_pi() {
     // The cycle's start pose puts the tool pitch 0.5° past π, so the principal log's axis
-    // flips as soon as the tool's orientation error crosses it — at 7.1 ms PD's reaches
-    // 19°. The record's rotation vectors are continuous along the reference, so they stay
+    // flips as soon as the tool's orientation error crosses it — at 7.1 ms PD's reaches a
+    // few degrees. The record's rotation vectors are continuous along the reference, so they stay
     // as close as the orientation error says and Eq. 30's series has no jump.
     let setup = PaperSetup::rv4f().expect("setup");
     let spec = RunSpec::paper_cycle(Controller::PdGravity, 7.1e-3, 1);
     let (result, rec) = setup.run_with_record(&spec).expect("run");
     assert!(
-        result.summary.max_deg > 5.0,
-        "the test needs large orientation errors"
+        result.summary.max_deg > 1.0,
+        "the test needs orientation errors well past the 0.5° to the cut"
     );
     let angle = |r: &[f64]| (r[3] * r[3] + r[4] * r[4] + r[5] * r[5]).sqrt();
     let first = angle(&rec.x_ref[0..6]);

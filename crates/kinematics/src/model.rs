@@ -357,6 +357,31 @@ impl Model {
         Ok(self)
     }
 
+    /// The same model with this joint friction, one value per joint in model order: viscous
+    /// `damping` (N·m·s/rad) and Coulomb `coulomb` (N·m), as URDF `<dynamics damping
+    /// friction>`. Negative or non-finite values are rejected.
+    pub fn with_friction(mut self, damping: &[f64], coulomb: &[f64]) -> Result<Model, Error> {
+        for (what, x) in [("damping", damping), ("friction", coulomb)] {
+            crate::error::check_vector(what, x, self.nv())?;
+            if let Some(i) = x.iter().position(|a| *a < 0.0) {
+                return Err(Error::NonFiniteValue {
+                    element: format!("joint `{}`", self.joints[i].name),
+                    field: if what == "damping" {
+                        "damping (must be >= 0)"
+                    } else {
+                        "friction (must be >= 0)"
+                    },
+                    value: x[i],
+                });
+            }
+        }
+        for ((j, b), f) in self.joints.iter_mut().zip(damping).zip(coulomb) {
+            j.damping = *b;
+            j.friction = *f;
+        }
+        Ok(self)
+    }
+
     /// The same model with these armatures (reflected rotor inertias, kg·m² or kg), one per
     /// joint in model order. Negative or non-finite values are rejected.
     pub fn with_armature(mut self, armature: &[f64]) -> Result<Model, Error> {

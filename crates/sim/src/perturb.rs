@@ -3,7 +3,9 @@
 //! Each body's mass and rotational inertia are scaled by `1 + σ_m u` and `1 + σ_I u'`
 //! (`u, u'` uniform in `[−1, 1]`, independent per body), and its COM shifted by up to `σ_c`
 //! metres per axis. The result is checked like a URDF body (a draw that is not physical is
-//! redrawn with the next numbers of the stream).
+//! redrawn with the next numbers of the stream). Then each joint's viscous and Coulomb
+//! friction are scaled by `1 + σ_f u` (drawn after every body, so the bodies of a seed do not
+//! depend on σ_f).
 
 use rac_kinematics::{Inertia, Model};
 use rand::{Rng, SeedableRng};
@@ -20,6 +22,8 @@ pub struct Perturbation {
     pub com: f64,
     /// Relative inertia error σ_I.
     pub inertia: f64,
+    /// Relative joint-friction error σ_f (viscous and Coulomb).
+    pub friction: f64,
 }
 
 impl Default for Perturbation {
@@ -28,6 +32,7 @@ impl Default for Perturbation {
             mass: 0.15,
             com: 0.01,
             inertia: 0.2,
+            friction: 0.3,
         }
     }
 }
@@ -58,5 +63,14 @@ pub fn perturbed(model: &Model, p: &Perturbation, seed: u64) -> Result<Model, Er
             }
         }
     }
-    Ok(model.clone().with_body_inertias(&bodies)?)
+    let mut damping = Vec::with_capacity(model.nv());
+    let mut coulomb = Vec::with_capacity(model.nv());
+    for j in model.joints() {
+        damping.push(j.damping * (1.0 + p.friction * rng.random_range(-1.0..=1.0)));
+        coulomb.push(j.friction * (1.0 + p.friction * rng.random_range(-1.0..=1.0)));
+    }
+    Ok(model
+        .clone()
+        .with_body_inertias(&bodies)?
+        .with_friction(&damping, &coulomb)?)
 }

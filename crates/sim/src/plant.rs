@@ -51,7 +51,7 @@ impl Default for PlantConfig {
             dt: 5e-4,
             integrator: Integrator::Rk4,
             friction: true,
-            coulomb_speed: 0.02,
+            coulomb_speed: rac_dynamics::COULOMB_SPEED,
             limit_stiffness: 2e4,
             limit_damping: 200.0,
         }

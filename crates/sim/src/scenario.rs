@@ -693,7 +693,14 @@ impl Simulation {
                         paper_model = p.model();
                         ModelSource::Task(&paper_model)
                     }
-                    Est::Physical(p) => ModelSource::Inertias(p.bodies()),
+                    Est::Physical(p) => match p.friction() {
+                        Some((damping, coulomb)) => ModelSource::Estimated {
+                            bodies: p.bodies(),
+                            damping,
+                            coulomb,
+                        },
+                        None => ModelSource::Inertias(p.bodies()),
+                    },
                 };
                 match ctl.step(&self.sensors.q, &self.sensors.v, &reference, source) {
                     Ok(t) => self.tau.copy_from(t),

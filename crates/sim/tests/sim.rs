@@ -436,3 +436,30 @@ fn injected_faults_do_what_they_say_and_no_nan_reaches_the_plant() {
     sc.faults = vec![Fault::TorqueNan { at: 1.0, joint: 9 }];
     assert!(matches!(Simulation::new(&sc), Err(Error::Config(_))));
 }
+
+#[test]
+fn the_controller_model_has_perturbed_friction_within_its_bound_and_the_same_bodies() {
+    let truth = model("rv4f.urdf");
+    let p = Perturbation::default();
+    let a = perturbed(&truth, &p, 7).expect("perturbed");
+    let none =
+        perturbed(&truth, &Perturbation { friction: 0.0, ..p }, 7).expect("no friction error");
+    let mut moved = 0;
+    for ((t, x), n) in truth.joints().iter().zip(a.joints()).zip(none.joints()) {
+        for (tv, xv, nv) in [
+            (t.damping, x.damping, n.damping),
+            (t.friction, x.friction, n.friction),
+        ] {
+            assert!((xv - tv).abs() <= p.friction * tv + 1e-12, "{xv} vs {tv}");
+            assert_eq!(nv, tv, "σ_f = 0 keeps the URDF's friction");
+            if (xv - tv).abs() > 1e-9 {
+                moved += 1;
+            }
+        }
+    }
+    assert!(moved >= 6, "friction perturbed: {moved} of 12 values");
+    // The bodies of a seed do not depend on σ_f.
+    assert_eq!(a.body_inertias(), none.body_inertias());
+    // Negative friction is refused.
+    assert!(truth.clone().with_friction(&[-1.0; 6], &[0.0; 6]).is_err());
+}

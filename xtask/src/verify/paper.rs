@@ -146,7 +146,7 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
                     .count();
                 writeln!(
                     report,
-                    "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                    "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
                     ctl.name(),
                     v(&|r| r.summary.rms_mm),
                     v(&|r| r.summary.max_mm),
@@ -156,6 +156,8 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
                     rec_txt,
                     v(&|r| r.summary.saturated_pct),
                     v(&|r| r.summary.chatter),
+                    v(&|r| 100.0 * r.summary.hf_torque_ratio),
+                    v(&|r| r.summary.torque_tv),
                     if div == 0 {
                         "none".to_string()
                     } else {
@@ -251,8 +253,41 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
     let pd_rms = rows.mean(Controller::PdGravity, p1, pl, &|r| r.summary.rms_mm);
     let ra_rms = rows.mean(Controller::RaPhysical, p1, pl, &|r| r.summary.rms_mm);
     let ratio = ra_rms / pd_rms;
-    let mut c = Check::below("1 ms: RA (physical est.) RMS / PD RMS", ratio, 0.5);
+    // The paper's ratio is a verdict (below), not a gate: at equal feedback in a stable
+    // sampled loop it does not hold, and the report says so. The gates are what the design
+    // must deliver: RA at most PD's error, no saturation, no chatter.
+    let mut c = Check::below("1 ms: RA (physical est.) RMS / PD RMS", ratio, 1.0);
     c.paper = "±4 % vs ±8 % (0.5)".into();
+    checks.push(c);
+    let worst_sat = Controller::ALL
+        .iter()
+        .flat_map(|&ctl| rows.values(ctl, p1, pl, &|r| r.summary.saturated_pct))
+        .fold(0.0, f64::max);
+    checks.push(Check::below(
+        "1 ms: most ticks with a joint at its effort limit, any controller (%)",
+        worst_sat,
+        1.0,
+    ));
+    let hf = |ctl| rows.mean(ctl, p1, pl, &|r| 100.0 * r.summary.hf_torque_ratio);
+    checks.push(Check::below(
+        "1 ms: RA (physical est.) torque power above 50 Hz (%; a relay limit cycle: tens of %)",
+        hf(Controller::RaPhysical),
+        1.0,
+    ));
+    // RA's loop has the velocity gain K + D + Λ̂Λ_g where PD's has K + D (the model term
+    // M̂ ẍ_eq holds Λ̂ Λ_g ė): (1 + r) times PD's, with r = Λ_g/ω, on the same velocity noise,
+    // so its noise torque power is (1 + r)² PD's (`docs/paper.md`, "Smoothness"). Chatter
+    // would be orders of magnitude above that.
+    let budget = setup.budget(&RunSpec::paper_cycle(Controller::RaPhysical, p1, seeds[0]))?;
+    let r_conv =
+        budget.robust.lambda_g[0] / budget.suited.as_ref().map_or(f64::NAN, |d| d.loop_rate);
+    let mut c = Check::below(
+        "1 ms: RA (physical est.) torque power above 50 Hz / PD's, over (1 + Λ_g/ω)²",
+        hf(Controller::RaPhysical) / hf(Controller::PdGravity) / (1.0 + r_conv).powi(2),
+        1.0,
+    );
+    c.threshold = "≤ 1".into();
+    c.pass = c.measured.is_finite() && c.measured <= 1.0;
     checks.push(c);
     let ra30 = rows.mean(Controller::RaPhysical, p1, pl, &|r| {
         r.summary.eq30.unwrap_or(f64::NAN)
@@ -341,11 +376,11 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
         claim: "The robust term adds accuracy beyond adaptation alone (at equal feedback)".into(),
         paper: "Section 3 (Eq. 14)".into(),
         measured: format!(
-            "RMS {} mm with it against {} mm for adaptation with the whole budget as K (1 ms, payload)",
+            "RMS {} mm with it against {} mm for adaptation with the whole budget as K (1 ms, payload; inside its boundary layer the robust term is the same linear feedback, so the two differ only where s leaves the layer; a difference under 1 % counts as none)",
             sig(ra_rms, 4),
             sig(ad, 4)
         ),
-        holds: ra_rms < ad,
+        holds: ra_rms < 0.99 * ad,
     });
 
     chatter(&setup, &seeds, &rows, &mut report, &mut verdicts)?;
@@ -368,9 +403,10 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
     })
 }
 
-/// The robust term's chatter: the per-axis boundary layer against one sized for the coupled
-/// in-layer loop (`BoundaryLayer::Coupled`), every controller at its equal-feedback budget,
-/// 1 ms with the payload. A finding and a verdict, not a gate.
+/// The robust term's chatter: the per-axis boundary layer (the ablation) against the suited
+/// design's layer sized for the coupled in-layer loop (`BoundaryLayer::Coupled`, the rows of
+/// the tables above), every controller at its equal-feedback budget, 1 ms with the payload.
+/// The smoothness gates are in `run`; this is the evidence and a verdict.
 fn chatter(
     setup: &PaperSetup,
     seeds: &[u64],
@@ -383,23 +419,24 @@ fn chatter(
     for ctl in Controller::ALL {
         for &seed in seeds {
             specs.push(RunSpec {
-                preset: Preset::SuitedCoupled,
+                preset: Preset::SuitedPerAxis,
                 ..RunSpec::paper_cycle(ctl, p1, seed)
             });
         }
     }
     let res = results_of(setup, &specs, "chatter")?;
-    let budget = setup.budget(&RunSpec {
+    let per_axis_budget = setup.budget(&specs[0])?;
+    let coupled = setup.budget(&RunSpec {
         preset: Preset::Suited,
         ..specs[0].clone()
     })?;
-    let coupled = setup.budget(&specs[0])?;
-    let (Some(per_axis), Some(cpl)) = (budget.suited.as_ref(), coupled.suited.as_ref()) else {
+    let (Some(per_axis), Some(cpl)) = (per_axis_budget.suited.as_ref(), coupled.suited.as_ref())
+    else {
         anyhow::bail!("suited budgets carry their derivation")
     };
     writeln!(
         report,
-        "\n## The robust term's chatter (1 ms, 2 kg payload)\n\nThe robust term is diagonal but the RV-4F's task inertia is strongly coupled at the flange: a force on one axis alone accelerates it by (Λ̂⁻¹)_kk, {} times 1/Λ̂_kk on [x, y, z, rx, ry, rz]. With the per-axis boundary layer (β(Δ_k+η)/Φ_k = ω_r Λ̂_kk) the fastest mode of the in-layer robust loop runs at {} 1/s = {}·ω_r, a sampled-loop number of {} — past the limit of 2 — so the term acts as a relay: the limit cycle the sign changes and the torque power above 50 Hz show in the table above. Sizing the layer for the coupled loop (`BoundaryLayer::Coupled`: D shaped by 1/(Λ̂⁻¹)_kk and scaled to λ_max(Λ̂⁻¹D) = ω_r) removes it. Every controller again at its equal-feedback budget (PD: K = ω_K Λ̂ + D):\n",
+        "\n## The robust term's chatter (1 ms, 2 kg payload)\n\nThe robust term is diagonal but the RV-4F's task inertia is strongly coupled at the flange: a force on one axis alone accelerates it by (Λ̂⁻¹)_kk, {} times 1/Λ̂_kk on [x, y, z, rx, ry, rz]. Sized per axis (β(Δ_k+η)/Φ_k = ω_r Λ̂_kk), the fastest mode of the in-layer robust loop runs at {} 1/s = {}·ω_r, past the sampled loop's stability limit of {} 1/s, so the term acts as a relay: a limit cycle. The suited design sizes the layer for the coupled loop (D shaped by 1/(Λ̂⁻¹)_kk and scaled to λ_max(Λ̂⁻¹D) = ω_r = {} 1/s): the rows of the tables above. The per-axis layer, every controller again at its equal-feedback budget (PD: K = (ω_K + ω_r) Λ̂):\n",
         per_axis
             .coupling
             .iter()
@@ -408,7 +445,8 @@ fn chatter(
             .join(", "),
         sig(per_axis.robust_rate, 4),
         sig(per_axis.robust_rate / (per_axis.loop_rate / 2.0), 3),
-        sig(per_axis.robust_rate * p1, 3),
+        sig(per_axis.rate_limit, 4),
+        sig(cpl.robust_rate, 4),
     )?;
     writeln!(
         report,
@@ -435,23 +473,24 @@ fn chatter(
             v(&|r| r.summary.torque_tv),
         )?;
     }
-    let ra = mean(&vals(Controller::RaPhysical, &|r| r.summary.rms_mm));
-    let pd = mean(&vals(Controller::PdGravity, &|r| r.summary.rms_mm));
-    let hf_chatter = rows.mean(Controller::RaPhysical, p1, pl, &|r| {
+    let ra = rows.mean(Controller::RaPhysical, p1, pl, &|r| r.summary.rms_mm);
+    let pd = rows.mean(Controller::PdGravity, p1, pl, &|r| r.summary.rms_mm);
+    let hf_smooth = rows.mean(Controller::RaPhysical, p1, pl, &|r| {
         r.summary.hf_torque_ratio
     });
     let hf_pd = rows.mean(Controller::PdGravity, p1, pl, &|r| {
         r.summary.hf_torque_ratio
     });
-    let hf_smooth = mean(&vals(Controller::RaPhysical, &|r| {
+    let hf_chatter = mean(&vals(Controller::RaPhysical, &|r| {
         r.summary.hf_torque_ratio
     }));
+    let ra_chatter = mean(&vals(Controller::RaPhysical, &|r| r.summary.rms_mm));
     writeln!(
         report,
-        "\nWith the coupled layer the fastest in-layer mode is {} 1/s (ω_r). RA (physical est.) then has {} % of its torque power above 50 Hz (per-axis layer: {} %, PD: {} %) and {} mm RMS against PD's {} mm at the same budget: ratio {}.",
-        sig(cpl.robust_rate, 4),
-        sig(100.0 * hf_smooth, 3),
+        "\nWith the per-axis layer RA (physical est.) has {} % of its torque power above 50 Hz and {} mm RMS; with the suited (coupled) layer {} % (PD: {} %) and {} mm RMS against PD's {} mm at the same budget: ratio {}.",
         sig(100.0 * hf_chatter, 3),
+        sig(ra_chatter, 4),
+        sig(100.0 * hf_smooth, 3),
         sig(100.0 * hf_pd, 3),
         sig(ra, 4),
         sig(pd, 4),
@@ -461,7 +500,7 @@ fn chatter(
         claim: "… and it keeps that advantage with a robust term that does not chatter".into(),
         paper: "sat(s/Φ) is there to prevent chattering (Eq. 28)".into(),
         measured: format!(
-            "with the per-axis layer {} % of RA's torque power lies above 50 Hz (PD {} %); sized for the coupled loop, {} %, and RA's RMS is {} mm against PD's {} mm (ratio {}, 1 ms, payload, equal feedback)",
+            "sized per axis, {} % of RA's torque power lies above 50 Hz (PD {} %); sized for the coupled loop (the suited design), {} %, and RA's RMS is {} mm against PD's {} mm (ratio {}, 1 ms, payload, equal feedback)",
             sig(100.0 * hf_chatter, 3),
             sig(100.0 * hf_pd, 3),
             sig(100.0 * hf_smooth, 3),

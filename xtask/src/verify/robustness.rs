@@ -36,10 +36,11 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
     let mut report = String::new();
     writeln!(
         report,
-        "{draws} seeded draws, each run by every controller at equal feedback: parameter error up to mass ±{} %, COM ±{} cm, inertia ±{} %; payload {}–{} kg; noise ×{}–{}; collision overlap {}–{} cm at {}–{} s; {} s of the cycle at {} ms. Bounded: the tool error stays within {BOUND_MM} mm and the run does not diverge.\n",
+        "{draws} seeded draws, each run by every controller at equal feedback: parameter error up to mass ±{} %, COM ±{} cm, inertia ±{} %, friction ±{} %; payload {}–{} kg; noise ×{}–{}; collision overlap {}–{} cm at {}–{} s; {} s of the cycle at {} ms. Bounded: the tool error stays within {BOUND_MM} mm and the run does not diverge.\n",
         sig(mc.uncertainty.mass * 100.0, 2),
         sig(mc.uncertainty.com * 100.0, 2),
         sig(mc.uncertainty.inertia * 100.0, 2),
+        sig(mc.uncertainty.friction * 100.0, 2),
         mc.payload.0,
         mc.payload.1,
         mc.noise.0,

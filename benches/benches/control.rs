@@ -30,6 +30,7 @@ fn control(c: &mut Criterion) {
         law: Law::RobustAdaptive(RobustGains::paper()),
         task: TaskSpaceConfig::default(),
         torque_limits: true,
+        state: Default::default(),
     };
     let mut ctl = TaskController::new(model, tcp, cfg).expect("controller");
     let nominal = TaskSpaceModel {

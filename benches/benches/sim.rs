@@ -30,6 +30,7 @@ fn sim(c: &mut Criterion) {
         tracking: Tracking::Tool {
             path: cyc.path,
             law: Law::RobustAdaptive(gains),
+            state: rac_control::StateEstimate::Measured,
         },
         task: TaskSpaceConfig::default(),
         torque_limits: true,

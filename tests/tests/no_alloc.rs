@@ -137,6 +137,7 @@ fn a_control_tick_with_estimation_does_not_allocate() {
         law: Law::RobustAdaptive(RobustGains::paper()),
         task: TaskSpaceConfig::default(),
         torque_limits: true,
+        state: Default::default(),
     };
     let mut ctl = TaskController::new(&model, tcp, cfg).expect("controller");
     let q = [0.0, 0.3, 1.5, 0.0, 0.9, 0.0];
@@ -164,6 +165,32 @@ fn a_control_tick_with_estimation_does_not_allocate() {
         }
     });
     assert_eq!(n, 0, "a control tick allocated {n} times");
+    // The discrete design's observer (the model integrated over the period) does not either.
+    let mut discrete = TaskController::new(
+        &model,
+        tcp,
+        ControllerConfig {
+            law: Law::RobustAdaptive(RobustGains::paper()),
+            task: TaskSpaceConfig::default(),
+            torque_limits: true,
+            state: rac_control::StateEstimate::Reconstructed {
+                period: 7.1e-3,
+                delay_ticks: 1,
+            },
+        },
+    )
+    .expect("controller");
+    let bodies = model.body_inertias().to_vec();
+    let n = allocations_in(|| {
+        for k in 0..200 {
+            let mut qk = q;
+            qk[0] += 1e-4 * k as f64;
+            discrete
+                .step(&qk, &v, &reference, ModelSource::Inertias(&bodies))
+                .expect("step");
+        }
+    });
+    assert_eq!(n, 0, "a discrete-design tick allocated {n} times");
 }
 
 #[test]

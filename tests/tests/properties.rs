@@ -162,6 +162,7 @@ proptest! {
             law: Law::RobustAdaptive(gains),
             task: TaskSpaceConfig::default(),
             torque_limits: true,
+            state: Default::default(),
         }).expect("controller");
         let pose = Se3::new(nalgebra::Matrix3::identity(), nalgebra::Vector3::new(dx[0], dx[1], dx[2]));
         let mut reference = TaskReference::hold(pose);

@@ -71,6 +71,30 @@ pub enum Law {
     },
 }
 
+/// Which joint velocity the law acts on.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub enum StateEstimate {
+    /// The measured `q̇` as given to `step` (e.g. a drive's filtered encoder difference).
+    #[default]
+    Measured,
+    /// The discrete-time design's observer: the controller's model (friction included)
+    /// integrated over the last period from the last tick's estimate under the torque held
+    /// since, corrected by the measured position, `q̇̂_k = q̇_sim + (q_k − q_sim)/T` (RK4,
+    /// steps ≤ [`OBSERVER_STEP`]); then predicted `delay_ticks` periods ahead under the
+    /// torque in flight, to the instant the new torque takes effect. With the exact model the
+    /// estimate is the true velocity to integration accuracy; a force error ΔF on the model
+    /// puts it off by about `(T/2) M̂⁻¹ ΔF`, from the last period only (the correction
+    /// forgets older errors). The measured `q̇` is used on the first tick, after a rejected
+    /// one and when the result is not finite or not plausible (`docs/paper.md`, "The discrete
+    /// design").
+    Reconstructed {
+        /// Control period T (s).
+        period: f64,
+        /// Whole periods between the sample and the instant the torque takes effect.
+        delay_ticks: usize,
+    },
+}
+
 /// Settings of a [`TaskController`].
 #[derive(Clone, Debug)]
 pub struct ControllerConfig {
@@ -80,6 +104,8 @@ pub struct ControllerConfig {
     pub task: TaskSpaceConfig,
     /// Clamp each joint torque to the model's effort limit.
     pub torque_limits: bool,
+    /// The state the law acts on.
+    pub state: StateEstimate,
 }
 
 /// What one tick computed, besides the torque.
@@ -108,6 +134,9 @@ pub struct Diagnostics {
     /// The tick was rejected and the torque is the safe output (gravity hold or zero), not
     /// the law's.
     pub safe_output: bool,
+    /// The joint velocity the law acted on: the measured one, or the reconstruction
+    /// ([`StateEstimate::Reconstructed`]).
+    pub velocity: [f64; 6],
 }
 
 /// A task-space controller for one tip frame, with its workspace allocated once.
@@ -124,6 +153,15 @@ pub struct TaskController {
     /// The last configuration that passed the checks (for the gravity hold after a tick
     /// whose `q` cannot be used).
     last_q: Option<[f64; 6]>,
+    /// Workspace of the state reconstruction's forward dynamics.
+    pred_data: Data,
+    /// The measured `q` of the previous tick when that tick was accepted (reconstruction).
+    prev_q: Option<[f64; 6]>,
+    /// The reconstructed state of this tick.
+    rec_q: [f64; 6],
+    rec_v: [f64; 6],
+    /// The observer's velocity at the previous accepted tick.
+    obs_v: [f64; 6],
 }
 
 fn check_len(what: &'static str, x: &[f64], n: usize) -> Result<(), Error> {
@@ -158,6 +196,19 @@ impl TaskController {
             g.validate()?;
         }
         cfg.task.validate()?;
+        if let StateEstimate::Reconstructed {
+            period,
+            delay_ticks,
+        } = cfg.state
+            && !(period.is_finite()
+                && period > 0.0
+                && delay_ticks <= crate::sampled::MAX_DELAY_TICKS)
+        {
+            return Err(Error::Config(format!(
+                "state reconstruction needs a positive period (got {period} s) and at most {} ticks of delay (got {delay_ticks})",
+                crate::sampled::MAX_DELAY_TICKS
+            )));
+        }
         if let Law::ComputedTorque { kp, kv } = &cfg.law
             && !kp
                 .iter()
@@ -177,6 +228,11 @@ impl TaskController {
             tau: DVector::zeros(6),
             diag: Diagnostics::default(),
             last_q: None,
+            pred_data: Data::new(model),
+            prev_q: None,
+            rec_q: [0.0; 6],
+            rec_v: [0.0; 6],
+            obs_v: [0.0; 6],
         })
     }
 
@@ -209,6 +265,8 @@ impl TaskController {
     /// The safe torque after a rejected tick: the gravity hold at `q` when it can be used,
     /// else at the last configuration that could, else zero. Returns the fallback's name.
     fn hold(&mut self, q: &[f64]) -> &'static str {
+        // The next tick cannot difference against this one.
+        self.prev_q = None;
         let usable = q.len() == 6 && q.iter().all(|x| x.is_finite()) && self.plausible_q(q);
         let at: Option<[f64; 6]> = if usable {
             let mut a = [0.0; 6];
@@ -273,6 +331,82 @@ impl TaskController {
         })
     }
 
+    /// The state the law acts on this tick ([`StateEstimate`]): the measurement, or the
+    /// reconstruction when there is an accepted previous tick and its result is finite and
+    /// plausible (else the measurement).
+    fn state_for_law(&mut self, q: &[f64; 6], v: &[f64]) -> ([f64; 6], [f64; 6]) {
+        let mut measured_v = [0.0; 6];
+        measured_v.copy_from_slice(v);
+        let StateEstimate::Reconstructed {
+            period: t,
+            delay_ticks,
+        } = self.cfg.state
+        else {
+            return (*q, measured_v);
+        };
+        let Some(prev) = self.prev_q else {
+            self.obs_v = measured_v;
+            return (*q, measured_v);
+        };
+        // Predict: the model from the last tick's state under the torque held since.
+        let Some((q_sim, v_sim)) = self.integrate(&prev, &self.obs_v.clone(), t) else {
+            return (*q, measured_v);
+        };
+        // Correct with the measured position: the velocity error that put the prediction
+        // off by Δq over the period is Δq/T.
+        for i in 0..6 {
+            self.rec_v[i] = v_sim[i] + (q[i] - q_sim[i]) / t;
+        }
+        self.rec_q = *q;
+        if delay_ticks > 0 {
+            let (q0, v0) = (self.rec_q, self.rec_v);
+            match self.integrate(&q0, &v0, delay_ticks as f64 * t) {
+                Some((qd, vd)) => (self.rec_q, self.rec_v) = (qd, vd),
+                None => return (*q, measured_v),
+            }
+        }
+        let finite = self.rec_q.iter().chain(&self.rec_v).all(|x| x.is_finite());
+        if finite && self.plausible_v(&self.rec_v) && self.plausible_q(&self.rec_q) {
+            (self.rec_q, self.rec_v)
+        } else {
+            (*q, measured_v)
+        }
+    }
+
+    /// The controller's model (with its friction) from `(q, v)` over `span` seconds under
+    /// the torque of the last tick, held: RK4 with steps of at most [`OBSERVER_STEP`].
+    fn integrate(&mut self, q: &[f64; 6], v: &[f64; 6], span: f64) -> Option<([f64; 6], [f64; 6])> {
+        let n = (span / OBSERVER_STEP).ceil().max(1.0) as usize;
+        let h = span / n as f64;
+        let (mut q, mut v) = (*q, *v);
+        for _ in 0..n {
+            let k1 = self.model_accel(&q, &v)?;
+            let (q2, v2) = (add(&q, &v, 0.5 * h), add(&v, &k1, 0.5 * h));
+            let k2 = self.model_accel(&q2, &v2)?;
+            let (q3, v3) = (add(&q, &v2, 0.5 * h), add(&v, &k2, 0.5 * h));
+            let k3 = self.model_accel(&q3, &v3)?;
+            let (q4, v4) = (add(&q, &v3, h), add(&v, &k3, h));
+            let k4 = self.model_accel(&q4, &v4)?;
+            for i in 0..6 {
+                q[i] += h / 6.0 * (v[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]);
+                v[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+            }
+        }
+        Some((q, v))
+    }
+
+    /// `q̈ = M̂⁻¹(τ_{k−1} − ĥ(q, v) − τ̂_f(v))` with the controller's model.
+    fn model_accel(&mut self, q: &[f64; 6], v: &[f64; 6]) -> Option<[f64; 6]> {
+        let mut tau = [0.0; 6];
+        for (i, j) in self.model.joints().iter().enumerate() {
+            tau[i] = self.tau[i] - friction_torque(j.damping, j.friction, v[i]);
+        }
+        let a = rac_dynamics::aba(&self.model, &mut self.pred_data, q, v, &tau).ok()?;
+        let mut out = [0.0; 6];
+        out.copy_from_slice(a.as_slice());
+        out.iter().all(|x| x.is_finite()).then_some(out)
+    }
+
     /// One control tick from measured `q`, `q̇` (length 6) and the reference. Returns the
     /// joint torque (also in [`TaskController::torque`]).
     pub fn step(
@@ -334,6 +468,10 @@ impl TaskController {
         {
             return Err(self.safe_output(q, "model inertias"));
         }
+        let mut measured_q = [0.0; 6];
+        measured_q.copy_from_slice(q);
+        let (q_use, v_use) = self.state_for_law(&measured_q, v);
+        let (q, v) = (&q_use[..], &v_use[..]);
         // The nominal bundle always: its J, pose and twist, and the nominal Λ̂, μ̂ that
         // shape every feedback term. An estimated model enters only the feedforward.
         let computed =
@@ -478,13 +616,25 @@ impl TaskController {
             sigma_min: sigma,
             damped,
             safe_output: false,
+            velocity: v_use,
         };
         if !self.tau.iter().all(|x| x.is_finite()) {
             return Err(self.safe_output(q, "computed torque"));
         }
+        self.prev_q = Some(measured_q);
+        self.obs_v = v_use;
         Ok(&self.tau)
     }
 }
+
+/// `x + h·d`, componentwise.
+fn add(x: &[f64; 6], d: &[f64; 6], h: f64) -> [f64; 6] {
+    std::array::from_fn(|i| x[i] + h * d[i])
+}
+
+/// Longest step (s) of the discrete design's observer when it integrates the controller's
+/// model over a period (rac-sim's plant uses the same bound by default).
+pub const OBSERVER_STEP: f64 = 5e-4;
 
 /// The model terms of the law, `M̂ ẍ_eq + Ĉ ẋ_eq + Ĝ` with `ẍ_eq = ẍ_d + Λ_g ė`,
 /// `ẋ_eq = ẋ_d + Λ_g e`, split by what they are: the feedforward `M̂ ẍ_d + Ĉ ẋ_d + Ĝ`

@@ -143,6 +143,13 @@ pub struct SuitedSpec {
     pub disturbance: [f64; 2],
     /// How the boundary layer is sized.
     pub layer: BoundaryLayer,
+    /// The former, continuous-time design: `ω = ρ/T` with this fixed ρ whatever the sampled
+    /// loop allows (`None`: derived from the sampled loop). Kept to compare designs; the
+    /// derivation still refuses a ρ at which the spec's sampled loop is unstable.
+    pub fixed_loop_number: Option<f64>,
+    /// The least loop rate ω (1/s) the task needs (0: none): a period whose sampled loop
+    /// cannot give it, at the gain margin, is refused.
+    pub min_loop_rate: f64,
 }
 
 impl Default for SuitedSpec {
@@ -159,6 +166,8 @@ impl Default for SuitedSpec {
             accel: [2.0, 4.0],
             disturbance: [40.0, 4.0],
             layer: BoundaryLayer::Coupled,
+            fixed_loop_number: None,
+            min_loop_rate: 0.0,
         }
     }
 }
@@ -238,7 +247,27 @@ impl RobustGains {
                 "the reference configuration is too close to a singularity".into(),
             ));
         }
-        let omega = rate_limit / spec.gain_margin;
+        let omega = match spec.fixed_loop_number {
+            Some(rho) if rho.is_finite() && rho > 0.0 => rho / spec.period,
+            Some(rho) => {
+                return Err(Error::Config(format!(
+                    "the fixed loop number must be positive, got {rho}"
+                )));
+            }
+            None => rate_limit / spec.gain_margin,
+        };
+        if omega >= rate_limit {
+            return Err(Error::Config(format!(
+                "ω = {omega:.4} 1/s is past the sampled loop's stability limit {rate_limit:.4} 1/s at T = {} s",
+                spec.period
+            )));
+        }
+        if omega < spec.min_loop_rate {
+            return Err(Error::Config(format!(
+                "at T = {} s the sampled loop allows ω = {omega:.4} 1/s (limit {rate_limit:.4} over a gain margin of {}), below the {} 1/s the spec needs",
+                spec.period, spec.gain_margin, spec.min_loop_rate
+            )));
+        }
         let (omega_k, omega_r) = (omega / 2.0, omega / 2.0);
         let lam = Vector6::from_fn(|k, _| t.lambda[(k, k)]);
         let g = model.gravity().norm();

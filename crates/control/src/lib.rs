@@ -14,7 +14,7 @@
 //!
 //! let model = Model::from_urdf_path(concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/rv4f.urdf"))?;
 //! let tcp = model.frame_id("tcp")?;
-//! let cfg = ControllerConfig { law: Law::RobustAdaptive(RobustGains::paper()), task: TaskSpaceConfig::default(), torque_limits: true };
+//! let cfg = ControllerConfig { law: Law::RobustAdaptive(RobustGains::paper()), task: TaskSpaceConfig::default(), torque_limits: true, state: Default::default() };
 //! let mut ctl = TaskController::new(&model, tcp, cfg)?;
 //! let q = [0.0, 0.3, 1.5, 0.0, 0.9, 0.0];
 //! let mut kin = Data::new(&model);
@@ -33,7 +33,8 @@ mod pose;
 pub mod sampled;
 
 pub use controller::{
-    ControllerConfig, Diagnostics, JointComputedTorque, JointPd, Law, ModelSource, TaskController,
+    ControllerConfig, Diagnostics, JointComputedTorque, JointPd, Law, ModelSource, StateEstimate,
+    TaskController,
 };
 pub use error::Error;
 pub use gains::{BoundaryLayer, FeedbackGain, RobustGains, SuitedReport, SuitedSpec};

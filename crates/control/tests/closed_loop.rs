@@ -56,6 +56,7 @@ fn controller(model: &Model, law: Law) -> TaskController {
             law,
             task: TaskSpaceConfig::default(),
             torque_limits: false,
+            state: Default::default(),
         },
     )
     .expect("controller")
@@ -256,7 +257,8 @@ fn bad_inputs_give_errors_and_a_safe_torque() {
             ControllerConfig {
                 law: Law::RobustAdaptive(g),
                 task: TaskSpaceConfig::default(),
-                torque_limits: true
+                torque_limits: true,
+                state: Default::default(),
             }
         )
         .is_err()
@@ -275,6 +277,7 @@ fn torque_limits_are_applied_and_reported() {
             law: Law::RobustAdaptive(RobustGains::paper()),
             task: TaskSpaceConfig::default(),
             torque_limits: true,
+            state: Default::default(),
         },
     )
     .expect("ctl");

@@ -28,6 +28,7 @@ fn controller(model: &Model, law: Law, task: TaskSpaceConfig) -> Result<TaskCont
             law,
             task,
             torque_limits: true,
+            state: Default::default(),
         },
     )
 }
@@ -315,4 +316,44 @@ fn friction_is_fed_forward_at_the_desired_velocity_from_the_source_given() {
     assert!(err.is_err());
     assert!(c.diagnostics().safe_output);
     assert!((c.torque() - g_of(&m, &Q)).norm() < 1e-9);
+}
+
+#[test]
+fn the_gains_derivation_refuses_a_period_or_a_rate_its_sampled_loop_cannot_carry() {
+    let m = rv4f();
+    let tcp = m.frame_id("tcp").expect("tcp");
+    let at = |period: f64, min_loop_rate: f64, fixed: Option<f64>| {
+        RobustGains::suited(
+            &m,
+            tcp,
+            &Q,
+            &SuitedSpec {
+                period,
+                min_loop_rate,
+                fixed_loop_number: fixed,
+                ..SuitedSpec::default()
+            },
+        )
+    };
+    // 1 ms carries a loop rate of 300 1/s, 10 ms does not (its limit is about 96 1/s).
+    let (_, r) = at(1e-3, 300.0, None).expect("1 ms");
+    assert!(r.loop_rate >= 300.0 && r.loop_rate < r.rate_limit);
+    let err = at(10e-3, 300.0, None).expect_err("10 ms");
+    assert!(err.to_string().contains("below the 300"), "{err}");
+    // A fixed loop number past the sampled loop's limit is refused, one below it is not.
+    assert!(at(1e-3, 0.0, Some(2.0)).is_err());
+    assert!(at(1e-3, 0.0, Some(0.25)).is_ok());
+    // A gain margin below 1 is refused.
+    assert!(
+        RobustGains::suited(
+            &m,
+            tcp,
+            &Q,
+            &SuitedSpec {
+                gain_margin: 0.5,
+                ..SuitedSpec::default()
+            }
+        )
+        .is_err()
+    );
 }

@@ -16,7 +16,10 @@
 //! report can print it and a gate can compare.
 
 use nalgebra::Vector6;
-use rac_control::{BoundaryLayer, FeedbackGain, Law, RobustGains, SuitedReport, SuitedSpec};
+use rac_control::sampled::VelocityEstimate;
+use rac_control::{
+    BoundaryLayer, FeedbackGain, Law, RobustGains, StateEstimate, SuitedReport, SuitedSpec,
+};
 use rac_dynamics::{Data, TaskSpaceConfig, TaskSpaceModel, task_space};
 use rac_kinematics::{FrameId, Model};
 use serde::{Deserialize, Serialize};
@@ -111,16 +114,37 @@ pub enum Preset {
     /// As `Suited`, with the boundary layer sized per axis from the diagonal task inertia
     /// ([`BoundaryLayer::PerAxis`]): the ablation that shows the chatter.
     SuitedPerAxis,
+    /// The discrete-time design: every controller acts on the reconstructed state
+    /// ([`StateEstimate::Reconstructed`]: the velocity at the sample from the position
+    /// difference, the applied torque and the model, instead of the sensors' filtered one),
+    /// and the gains are derived from that sampled loop (exact velocity: no filter lag).
+    Discrete,
+    /// The continuous-time design scaled with the period, as rac had it before the sampled
+    /// loop was analysed: ω = 0.25/T, Λ_g = ω/5 (coupled layer). For comparison only.
+    Continuous,
     /// Table 1 exactly.
     Table1,
 }
 
 impl Preset {
+    /// The state the controllers of this preset act on at control period `period` (s).
+    pub fn state(self, period: f64) -> StateEstimate {
+        match self {
+            Preset::Discrete => StateEstimate::Reconstructed {
+                period,
+                delay_ticks: 0,
+            },
+            _ => StateEstimate::Measured,
+        }
+    }
+
     /// Name for tables.
     pub fn name(self) -> &'static str {
         match self {
             Preset::Suited => "suited",
             Preset::SuitedPerAxis => "suited, per-axis layer",
+            Preset::Discrete => "discrete design",
+            Preset::Continuous => "continuous design (ρ = 0.25)",
             Preset::Table1 => "Table 1",
         }
     }
@@ -157,21 +181,28 @@ impl Budget {
         let t = at_rest(model, tip, q_ref)?;
         let lambda_diag = Vector6::from_fn(|k, _| t.lambda[(k, k)]);
         let (robust, suited) = match preset {
-            Preset::Suited | Preset::SuitedPerAxis => {
-                let (g, r) = RobustGains::suited(
-                    model,
-                    tip,
-                    q_ref,
-                    &SuitedSpec {
-                        period,
-                        layer: if preset == Preset::Suited {
-                            BoundaryLayer::Coupled
-                        } else {
-                            BoundaryLayer::PerAxis
-                        },
-                        ..Default::default()
+            Preset::Suited | Preset::SuitedPerAxis | Preset::Discrete | Preset::Continuous => {
+                let base = SuitedSpec {
+                    period,
+                    ..Default::default()
+                };
+                let spec = match preset {
+                    Preset::SuitedPerAxis => SuitedSpec {
+                        layer: BoundaryLayer::PerAxis,
+                        ..base
                     },
-                )?;
+                    Preset::Discrete => SuitedSpec {
+                        velocity: VelocityEstimate::Exact,
+                        ..base
+                    },
+                    Preset::Continuous => SuitedSpec {
+                        fixed_loop_number: Some(0.25),
+                        convergence_ratio: 0.2,
+                        ..base
+                    },
+                    _ => base,
+                };
+                let (g, r) = RobustGains::suited(model, tip, q_ref, &spec)?;
                 (g, Some(r))
             }
             Preset::Table1 => (RobustGains::paper(), None),

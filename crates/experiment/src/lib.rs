@@ -59,7 +59,7 @@ pub use spec::{
 pub use summary::{FLOOR, HF_CUTOFF_HZ, RECOVERY_BAND_MM, Summary, WINDOW_BEFORE, summarise};
 
 // The types this crate's API mentions, so that a user needs no other rac crate.
-pub use rac_control::{BoundaryLayer, FeedbackGain, Law, RobustGains, SuitedReport};
+pub use rac_control::{BoundaryLayer, FeedbackGain, Law, RobustGains, StateEstimate, SuitedReport};
 pub use rac_estimation::{PaperEstimatorConfig, PhysicalEstimatorConfig};
 pub use rac_kinematics::{FrameId, Inertia, Model};
 pub use rac_sim::{Fault, FourierTrajectory, PaperCycle, Record, Scenario, Simulation, StepStatus};

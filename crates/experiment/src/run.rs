@@ -88,6 +88,7 @@ impl PaperSetup {
             tracking: Tracking::Tool {
                 path: self.cycle.path.clone(),
                 law,
+                state: spec.preset.state(spec.period),
             },
             task: TaskSpaceConfig::default(),
             torque_limits: true,

@@ -22,7 +22,13 @@ fn run_all(setup: &PaperSetup, ctls: &[Controller]) -> Vec<RunResult> {
 #[test]
 fn every_controller_gets_the_same_loop_number_and_convergence_rate() {
     let setup = PaperSetup::rv4f().expect("setup");
-    for preset in [Preset::Suited, Preset::SuitedPerAxis, Preset::Table1] {
+    for preset in [
+        Preset::Suited,
+        Preset::SuitedPerAxis,
+        Preset::Discrete,
+        Preset::Continuous,
+        Preset::Table1,
+    ] {
         for period in [1e-3, 7.1e-3] {
             let spec = RunSpec {
                 preset,
@@ -44,7 +50,7 @@ fn every_controller_gets_the_same_loop_number_and_convergence_rate() {
                     assert!((lg[k] - budget.robust.lambda_g[k]).abs() <= 1e-12 * lg[k]);
                 }
             }
-            if let Some(d) = &budget.suited {
+            if let (Some(d), Preset::Suited | Preset::SuitedPerAxis) = (&budget.suited, preset) {
                 // The suited loop rate is the sampled loop's stability limit over the gain
                 // margin of 2, and that limit is a real boundary: the robust adaptive law's
                 // axis loop (k_v = (1 + r) ω, k_p = r ω²) is stable at ω, unstable just

@@ -39,6 +39,12 @@ pub use scenario::{
     StepStatus, Tracking, joint_reference, run,
 };
 pub use sensors::{SensorConfig, Sensors};
+
+// The types a `Scenario` mentions, so that a user needs no other rac crate to build one.
+pub use rac_control::{BoundaryLayer, Law, RobustGains, StateEstimate, SuitedSpec};
+pub use rac_dynamics::TaskSpaceConfig;
+pub use rac_estimation::{PaperEstimatorConfig, PhysicalEstimatorConfig, PhysicalMode};
+pub use rac_kinematics::{FrameId, Inertia, Model};
 pub use trajectory::{
     CartesianPath, FourierTrajectory, JointQuintic, Segment, inverse_kinematics, quintic,
 };

@@ -6,8 +6,8 @@
 
 use nalgebra::{DVector, Vector3, Vector6};
 use rac_control::{
-    ControllerConfig, JointComputedTorque, Law, ModelSource, TaskController, TaskReference,
-    pose_error, rotation_vector_near, so3_log,
+    ControllerConfig, JointComputedTorque, Law, ModelSource, StateEstimate, TaskController,
+    TaskReference, pose_error, rotation_vector_near, so3_log,
 };
 use rac_dynamics::{TaskSpaceConfig, TaskSpaceModel, task_space};
 use rac_estimation::{
@@ -65,6 +65,9 @@ pub enum Tracking {
         path: CartesianPath,
         /// The task-space law.
         law: Law,
+        /// The state the law acts on (the measured one, or the discrete design's
+        /// reconstruction).
+        state: StateEstimate,
     },
     /// A joint trajectory (e.g. an exciting one for identification), tracked by joint
     /// computed torque on the controller's model ([`JointComputedTorque`]).
@@ -426,13 +429,14 @@ impl Simulation {
         let plant = Plant::new(&sc.truth, &loaded, &sc.q0, plant_cfg)?;
         let sensors = Sensors::new(n, sc.sensors.clone(), sc.seed ^ 0x5EED);
         let ctl = match &sc.tracking {
-            Tracking::Tool { law, .. } => Ctl::Task(Box::new(TaskController::new(
+            Tracking::Tool { law, state, .. } => Ctl::Task(Box::new(TaskController::new(
                 &sc.controller_model,
                 ctl_tip,
                 ControllerConfig {
                     law: law.clone(),
                     task: sc.task,
                     torque_limits: sc.torque_limits,
+                    state: *state,
                 },
             )?)),
             Tracking::Joint { trajectory, kp, kd } => {

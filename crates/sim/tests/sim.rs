@@ -159,6 +159,7 @@ fn quick_scenario(law: Law, period: f64, duration: f64, seed: u64) -> Scenario {
         tracking: Tracking::Tool {
             path: cyc.path,
             law,
+            state: StateEstimate::Measured,
         },
         task: TaskSpaceConfig::default(),
         torque_limits: true,
@@ -462,4 +463,104 @@ fn the_controller_model_has_perturbed_friction_within_its_bound_and_the_same_bod
     assert_eq!(a.body_inertias(), none.body_inertias());
     // Negative friction is refused.
     assert!(truth.clone().with_friction(&[-1.0; 6], &[0.0; 6]).is_err());
+}
+
+#[test]
+fn the_discrete_designs_reconstruction_recovers_the_velocity_at_the_sample() {
+    // The exact model, no noise, friction on both sides: the controller is told the true
+    // positions at two ticks 7.1 ms apart and applies its own torque in between, held. The
+    // velocity it reconstructs for the second tick must match the plant's to integration
+    // accuracy; the bare position difference (the mean velocity of the period) is far off.
+    let m = model("rv4f.urdf");
+    let tcp = m.frame_id("tcp").expect("tcp");
+    let t = 7.1e-3;
+    let gains = RobustGains::suited(&m, tcp, &RV4F_START, &SuitedSpec::default())
+        .expect("gains")
+        .0;
+    for scale in [0.1, 1.0] {
+        let mut ctl = rac_control::TaskController::new(
+            &m,
+            tcp,
+            rac_control::ControllerConfig {
+                law: Law::RobustAdaptive(gains.clone()),
+                task: TaskSpaceConfig::default(),
+                torque_limits: true,
+                state: StateEstimate::Reconstructed {
+                    period: t,
+                    delay_ticks: 0,
+                },
+            },
+        )
+        .expect("controller");
+        let substeps = 71;
+        let mut plant = Plant::new(
+            &m,
+            &m,
+            &RV4F_START,
+            PlantConfig {
+                dt: t / substeps as f64,
+                ..Default::default()
+            },
+        )
+        .expect("plant");
+        // Slow joints (friction's steep Coulomb region, where the velocity sticks within the
+        // period) and fast ones.
+        plant.v = DVector::from_vec(vec![0.3, -0.2, 0.25, 0.4, -0.3, 0.5]) * scale;
+        // Hold the start pose: the law pushes back, so the acceleration over the period is large.
+        let mut kin = Data::new(&m);
+        forward_kinematics_with_velocity(&m, &mut kin, &RV4F_START, &[0.0; 6]).expect("fk");
+        let reference = rac_control::TaskReference::hold(*kin.world_from_frame(tcp));
+        let mut worst_rec: f64 = 0.0;
+        let mut worst_diff: f64 = 0.0;
+        let mut worst_acc: f64 = 0.0;
+        let mut q_prev = plant.q.clone();
+        for tick in 0..6 {
+            let q = plant.q.clone();
+            let v = plant.v.clone();
+            // The measured velocity seeds the observer at the first tick and is wrong (zero)
+            // afterwards: the law must not use it.
+            let measured = if tick == 0 {
+                v.clone()
+            } else {
+                DVector::zeros(6)
+            };
+            let tau = ctl
+                .step(
+                    q.as_slice(),
+                    measured.as_slice(),
+                    &reference,
+                    rac_control::ModelSource::Nominal,
+                )
+                .expect("tick")
+                .clone();
+            if tick > 0 {
+                let rec = ctl.diagnostics().velocity;
+                for i in 0..6 {
+                    let diff = (q[i] - q_prev[i]) / t;
+                    worst_rec = worst_rec.max((rec[i] - v[i]).abs());
+                    worst_diff = worst_diff.max((diff - v[i]).abs());
+                }
+            }
+            q_prev = q;
+            let v0 = plant.v.clone();
+            for _ in 0..substeps {
+                plant.step(&tau, &mut |_, _, _, _, _| {}).expect("step");
+            }
+            worst_acc = worst_acc.max(((&plant.v - &v0) / t).amax());
+        }
+        assert!(
+            worst_acc > 1.0,
+            "the test needs real accelerations: {worst_acc} rad/s²"
+        );
+        assert!(
+            worst_diff > 1e-2,
+            "the position difference lags: {worst_diff} rad/s"
+        );
+        // The observer integrates with 0.5 ms steps, the plant with 0.1 ms: what is left is
+        // that integration error.
+        assert!(
+            worst_rec < 1e-3 * worst_diff,
+            "scale {scale}: reconstructed {worst_rec} rad/s off, the difference {worst_diff}"
+        );
+    }
 }

@@ -269,6 +269,7 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
             y_label: "kg",
             series: per_test(&|t| t.mass_history.clone()),
             markers: vec![],
+            log: false,
         },
     )?;
     let titles = [
@@ -290,6 +291,7 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
                 y_label: "% of bound",
                 series: per_test(&|t| t.scores[e].normalised.clone()),
                 markers: vec![],
+                log: false,
             },
         )?;
     }
@@ -307,6 +309,7 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
                 })
                 .collect(),
             markers: vec![],
+            log: false,
         },
     )?;
     writeln!(report, "\n![payload mass](payload_mass_estimate.png)")?;

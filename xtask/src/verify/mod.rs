@@ -7,6 +7,7 @@ mod estimation;
 mod faults;
 mod models;
 mod paper;
+mod period;
 mod plot;
 mod robustness;
 
@@ -89,7 +90,14 @@ pub struct Outcome {
     pub headline: String,
 }
 
-const SCENARIOS: [&str; 5] = ["paper", "estimation", "robustness", "faults", "models"];
+const SCENARIOS: [&str; 6] = [
+    "paper",
+    "period",
+    "estimation",
+    "robustness",
+    "faults",
+    "models",
+];
 
 /// Runs the scenarios on a pool of `--jobs` workers; `Ok(false)` when a check failed.
 pub fn run(args: &Args) -> anyhow::Result<bool> {
@@ -197,6 +205,7 @@ fn run_on_pool(args: &Args) -> anyhow::Result<bool> {
         let started = std::time::Instant::now();
         let outcome = match name {
             "paper" => paper::run(args, &dir)?,
+            "period" => period::run(args, &dir)?,
             "estimation" => estimation::run(args, &dir)?,
             "robustness" => robustness::run(args, &dir)?,
             "faults" => faults::run(args, &dir)?,

@@ -661,6 +661,7 @@ fn figures(
                 &ctl3,
             ),
             markers: marker.clone(),
+            log: false,
         },
     )?;
     save(
@@ -674,6 +675,7 @@ fn figures(
                 &ctl3,
             ),
             markers: marker.clone(),
+            log: false,
         },
     )?;
     save(
@@ -684,6 +686,7 @@ fn figures(
             y_label: "%",
             series: curves(&|r| metrics::normalised_control_series(&r.tau, &eff), &ctl3),
             markers: marker.clone(),
+            log: false,
         },
     )?;
     let theta_max: Vec<f64> = {
@@ -708,6 +711,7 @@ fn figures(
                 &[(ira, "RA (paper est.)", 1)],
             ),
             markers: marker.clone(),
+            log: false,
         },
     )?;
     save(
@@ -726,6 +730,7 @@ fn figures(
                 ],
             ),
             markers: marker.clone(),
+            log: false,
         },
     )?;
     let path_series = |i: usize, name: &'static str, color: usize, reference: bool| Series {
@@ -757,6 +762,7 @@ fn figures(
                 path_series(iph, "RA (physical est.)", 2, false),
             ],
             markers: marker.clone(),
+            log: false,
         },
     )?;
     save(
@@ -767,6 +773,7 @@ fn figures(
             y_label: "N",
             series: curves(&|r| r.contact_force.clone(), &ctl3),
             markers: vec![],
+            log: false,
         },
     )?;
     for ctl in Controller::ALL {

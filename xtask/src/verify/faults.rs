@@ -22,11 +22,8 @@ const CONTROLLERS: [Controller; 3] = [
 /// Runs the scenario.
 pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
     let setup = PaperSetup::rv4f()?;
-    let periods: Vec<f64> = if args.quick {
-        vec![1e-3]
-    } else {
-        vec![1e-3, rac_sim::RV4F_CYCLE]
-    };
+    // Both periods, in `--quick` too (the 7.1 ms runs are the cheap ones).
+    let periods: Vec<f64> = vec![1e-3, rac_sim::RV4F_CYCLE];
     // (period, controller, case index or None for the healthy run)
     let mut jobs = Vec::new();
     for &p in &periods {
@@ -111,22 +108,18 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
                 .collect::<Vec<_>>()
                 .join(" | ")
         )?;
-        if p == 1e-3 {
-            checks.push(Check::below(
-                "1 ms: faults not survived by RA (physical est.)",
-                (cases.len() - survived[0]) as f64,
-                0.5,
-            ));
-        } else {
-            // At the RV-4F's 7.1 ms cycle the continuous-time design is weak (the paper
-            // scenario's 7.1 ms rows): reported as measured, not gated, until the
-            // discrete-time design exists.
+        checks.push(Check::below(
+            format!(
+                "{} ms: faults not survived by RA (physical est.)",
+                sig(p * 1e3, 2)
+            ),
+            (cases.len() - survived[0]) as f64,
+            0.5,
+        ));
+        if p != 1e-3 {
             writeln!(
                 report,
-                "At {} ms RA (physical est.) survives {} of {} faults: a finding, not a gate (the continuous-time design scaled to this period is the weak point, see the `paper` report's 7.1 ms rows). The healthy run keeps the payload, so after a drop every controller's error differs from it by the payload's effect.\n",
-                sig(p * 1e3, 2),
-                survived[0],
-                cases.len()
+                "The healthy run keeps the payload, so after a drop every controller's error differs from it by the payload's effect.\n"
             )?;
         }
     }

@@ -174,8 +174,8 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
         }
     }
 
-    // The real cycles in detail.
-    for &p in &[3.5e-3, 7.1e-3] {
+    // The real cycles in detail, and 1 ms (what the discrete design costs in smoothness).
+    for &p in &[1e-3, 3.5e-3, 7.1e-3] {
         writeln!(
             report,
             "\n## {} in detail\n\n| design | controller | RMS mm | max mm | max deg | saturated % | torque power > 50 Hz % | diverged |\n|---|---|---|---|---|---|---|---|",

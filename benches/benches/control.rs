@@ -62,16 +62,48 @@ fn control(c: &mut Criterion) {
     let tau = [1.0, 20.0, 5.0, 0.1, 0.5, 0.01];
     g.bench_function("law_plus_payload_estimator", |b| {
         b.iter(|| {
-            ctl.step(
-                black_box(&q),
-                &v,
-                &reference,
-                ModelSource::Inertias(payload.bodies()),
-            )
-            .expect("step");
+            // As rac-sim feeds it: the estimate's bodies and friction.
+            let source = match payload.friction() {
+                Some((damping, coulomb)) => ModelSource::Estimated {
+                    bodies: payload.bodies(),
+                    damping,
+                    coulomb,
+                },
+                None => ModelSource::Inertias(payload.bodies()),
+            };
+            ctl.step(black_box(&q), &v, &reference, source)
+                .expect("step");
             black_box(payload.update(&q, &v, &tau).expect("update"));
         })
     });
+    // The discrete design's observer (the model integrated over the period, RK4 steps of at
+    // most 0.5 ms): at 1 ms and at the RV-4F's 7.1 ms.
+    for (name, period) in [
+        ("discrete_observer_1ms", 1e-3),
+        ("discrete_observer_7_1ms", 7.1e-3),
+    ] {
+        let mut discrete = TaskController::new(
+            model,
+            tcp,
+            ControllerConfig {
+                law: Law::RobustAdaptive(RobustGains::paper()),
+                task: TaskSpaceConfig::default(),
+                torque_limits: true,
+                state: rac_control::StateEstimate::Reconstructed {
+                    period,
+                    delay_ticks: 0,
+                },
+            },
+        )
+        .expect("controller");
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                discrete
+                    .step(black_box(&q), &v, &reference, ModelSource::Nominal)
+                    .expect("step");
+            })
+        });
+    }
     g.finish();
     let mut g = c.benchmark_group("rv4f/estimator_update");
     g.bench_function("paper_18", |b| {

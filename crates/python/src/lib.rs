@@ -312,17 +312,7 @@ impl PyModel {
 /// `"pd_gravity"`) at `period` seconds and `seed`, as JSON text.
 #[pyfunction]
 fn paper_cycle_json(controller: &str, period: f64, seed: u64) -> PyResult<String> {
-    let ctl: rac_experiment::Controller =
-        serde_json::from_value(serde_json::Value::String(controller.to_owned())).map_err(|_| {
-            let known: Vec<&str> = rac_experiment::Controller::ALL
-                .iter()
-                .map(|c| c.key())
-                .collect();
-            PyValueError::new_err(format!(
-                "unknown controller `{controller}` (known: {})",
-                known.join(", ")
-            ))
-        })?;
+    let ctl = controllers(&[controller.to_owned()])?[0];
     let spec = rac_experiment::RunSpec::paper_cycle(ctl, period, seed);
     spec.validate().map_err(value_error)?;
     serde_json::to_string(&spec).map_err(value_error)
@@ -362,11 +352,66 @@ fn run_json<'py>(py: Python<'py>, spec: &str) -> PyResult<(String, Bound<'py, Py
     Ok((json, series))
 }
 
+/// Parses controller names (`"ra_physical"`, …).
+fn controllers(names: &[String]) -> PyResult<Vec<rac_experiment::Controller>> {
+    names
+        .iter()
+        .map(|n| {
+            serde_json::from_value(serde_json::Value::String(n.clone())).map_err(|_| {
+                let known: Vec<&str> = rac_experiment::Controller::ALL
+                    .iter()
+                    .map(|c| c.key())
+                    .collect();
+                PyValueError::new_err(format!(
+                    "unknown controller `{n}` (known: {})",
+                    known.join(", ")
+                ))
+            })
+        })
+        .collect()
+}
+
+/// The Monte Carlo design of the robustness study (`rac_experiment::MonteCarlo`) as JSON:
+/// the defaults, or `design` (JSON of the same fields) instead.
+#[pyfunction]
+#[pyo3(signature = (design=None))]
+fn monte_carlo_design_json(design: Option<&str>) -> PyResult<String> {
+    let mc: rac_experiment::MonteCarlo = match design {
+        Some(d) => {
+            serde_json::from_str(d).map_err(|e| PyValueError::new_err(format!("design: {e}")))?
+        }
+        None => rac_experiment::MonteCarlo::default(),
+    };
+    serde_json::to_string(&mc).map_err(value_error)
+}
+
+/// `draws` seeded draws of the Monte Carlo design `design` (JSON, see
+/// [`monte_carlo_design_json`]), each run by every controller of `controllers`: the specs, as a
+/// JSON list in draw order.
+#[pyfunction]
+fn monte_carlo_json(
+    design: &str,
+    draws: usize,
+    seed: u64,
+    controllers_: Vec<String>,
+) -> PyResult<String> {
+    let mc: rac_experiment::MonteCarlo =
+        serde_json::from_str(design).map_err(|e| PyValueError::new_err(format!("design: {e}")))?;
+    let ctls = controllers(&controllers_)?;
+    let specs = mc.sample(draws, seed, &ctls);
+    for s in &specs {
+        s.validate().map_err(value_error)?;
+    }
+    serde_json::to_string(&specs).map_err(value_error)
+}
+
 /// The `rac._rac` extension module.
 #[pymodule]
 fn _rac(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyModel>()?;
     m.add_function(wrap_pyfunction!(paper_cycle_json, m)?)?;
     m.add_function(wrap_pyfunction!(run_json, m)?)?;
+    m.add_function(wrap_pyfunction!(monte_carlo_design_json, m)?)?;
+    m.add_function(wrap_pyfunction!(monte_carlo_json, m)?)?;
     Ok(())
 }

@@ -21,8 +21,21 @@ import json
 from typing import Any, Dict
 
 from ._rac import Model, paper_cycle_json, run_json
+from .sweeps import monte_carlo, monte_carlo_design, robustness_table, run_sequential, sweep, write_table
 
-__all__ = ["Model", "CONTROLLERS", "paper_cycle", "run", "to_dataframe"]
+__all__ = [
+    "Model",
+    "CONTROLLERS",
+    "paper_cycle",
+    "run",
+    "to_dataframe",
+    "sweep",
+    "run_sequential",
+    "monte_carlo",
+    "monte_carlo_design",
+    "robustness_table",
+    "write_table",
+]
 
 #: The controllers of the comparison, by the names specs use.
 CONTROLLERS = (

@@ -1,0 +1,216 @@
+"""Sweeps of closed-loop runs on Ray: a list of specs, or a sampled Monte Carlo design, run as
+Ray tasks on the local machine (the default) or a cluster (``address="auto"`` or
+``"ray://host:10001"``), streamed back as they finish, collected into one table.
+
+A run's result depends only on its spec (every random draw is seeded by it), never on the
+worker or the order: a sweep gives exactly the numbers of the same runs done one after the
+other. A run that raises (a bad spec) or diverges is a row with that status; a worker that
+dies is retried by Ray (``max_retries``) and, if it keeps dying, reported as such; the sweep
+always finishes with every other row.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import sys
+from typing import Any, Dict, Iterable, List, Optional, Sequence
+
+from ._rac import monte_carlo_design_json, monte_carlo_json, run_json
+
+#: The columns of a sweep's table, after the spec's own.
+SUMMARY_COLUMNS = (
+    "rms_mm",
+    "max_mm",
+    "max_deg",
+    "saturated_pct",
+    "peak_after_mm",
+    "hf_torque_ratio",
+    "diverged_s",
+)
+SPEC_COLUMNS = ("controller", "preset", "period", "seed", "payload", "noise")
+#: "Bounded", as in ``cargo xtask verify``'s robustness report: the tool error stays within
+#: this (mm) and the run does not diverge.
+BOUND_MM = 5.0
+
+
+def monte_carlo_design(**overrides: Any) -> Dict[str, Any]:
+    """The robustness study's Monte Carlo design (``rac_experiment::MonteCarlo``) as a dict:
+    ``uncertainty`` (mass, com, inertia, friction), ``payload``, ``noise``, ``overlap``,
+    ``t_hit`` (ranges), ``duration``, ``period``; keyword arguments replace fields."""
+    design = json.loads(monte_carlo_design_json(None))
+    for k, v in overrides.items():
+        if k not in design:
+            raise ValueError(f"unknown design field `{k}` (known: {', '.join(design)})")
+        design[k] = v
+    return json.loads(monte_carlo_design_json(json.dumps(design)))
+
+
+def monte_carlo(
+    draws: int,
+    seed: int = 1,
+    controllers: Sequence[str] = ("ra_physical", "pd_gravity", "computed_torque"),
+    design: Optional[Dict[str, Any]] = None,
+) -> List[Dict[str, Any]]:
+    """``draws`` seeded draws of ``design`` (default :func:`monte_carlo_design`), each run by
+    every controller of ``controllers``: the specs, draw by draw, the same as
+    ``cargo xtask verify``'s robustness scenario samples."""
+    d = design if design is not None else monte_carlo_design()
+    return json.loads(monte_carlo_json(json.dumps(d), int(draws), int(seed), list(controllers)))
+
+
+def _row(index: int, spec: Dict[str, Any], status: str, result: Optional[Dict[str, Any]]) -> Dict[str, Any]:
+    row: Dict[str, Any] = {"index": index}
+    for k in SPEC_COLUMNS:
+        row[k] = spec.get(k)
+    row["status"] = status
+    summary = (result or {}).get("summary", {})
+    for k in SUMMARY_COLUMNS:
+        row[k] = summary.get(k)
+    return row
+
+
+def _status(result: Dict[str, Any]) -> str:
+    d = result["summary"].get("diverged_s")
+    return "ok" if d is None else f"diverged at {d:.4g} s"
+
+
+def run_sequential(specs: Iterable[Dict[str, Any]]) -> List[Dict[str, Any]]:
+    """The rows of :func:`sweep`, computed one after the other in this process (no Ray)."""
+    rows = []
+    for i, spec in enumerate(specs):
+        try:
+            text, _ = run_json(json.dumps(spec))
+        except ValueError as e:
+            rows.append(_row(i, spec, f"error: {e}", None))
+            continue
+        result = json.loads(text)
+        rows.append(_row(i, spec, _status(result), result))
+    return rows
+
+
+def sweep(
+    specs: Sequence[Dict[str, Any]],
+    address: Optional[str] = None,
+    max_retries: int = 2,
+    progress: bool = True,
+    num_cpus: Optional[int] = None,
+) -> List[Dict[str, Any]]:
+    """Runs ``specs`` as Ray tasks and returns one row per spec, in spec order.
+
+    ``address``: ``None`` starts (or joins) a local Ray; ``"auto"`` or ``"ray://…"`` a
+    cluster. Each row has the spec's ``controller, preset, period, seed, payload, noise``, a
+    ``status`` (``ok``, ``diverged at … s``, ``error: …`` for a run that raised, ``worker
+    died: …`` when Ray gave up on a task after ``max_retries``), and the summary's
+    ``rms_mm, max_mm, max_deg, saturated_pct, peak_after_mm, hf_torque_ratio, diverged_s``.
+    With ``progress`` a line per finished run goes to stderr.
+    """
+    import ray  # optional dependency: `pip install ray`
+
+    if not ray.is_initialized():
+        ray.init(
+            address=address,
+            num_cpus=num_cpus,
+            include_dashboard=False,
+            log_to_driver=False,
+            ignore_reinit_error=True,
+        )
+
+    @ray.remote(max_retries=max_retries)
+    def run_one(spec_text: str) -> str:
+        from rac._rac import run_json as run_remote
+
+        text, _ = run_remote(spec_text)
+        return text
+
+    pending = {run_one.remote(json.dumps(s)): i for i, s in enumerate(specs)}
+    rows: List[Optional[Dict[str, Any]]] = [None] * len(specs)
+    done = 0
+    while pending:
+        ready, _ = ray.wait(list(pending), num_returns=1)
+        for ref in ready:
+            i = pending.pop(ref)
+            try:
+                result = json.loads(ray.get(ref))
+                rows[i] = _row(i, specs[i], _status(result), result)
+            except ray.exceptions.RayTaskError as e:
+                cause = e.cause if getattr(e, "cause", None) is not None else e
+                rows[i] = _row(i, specs[i], f"error: {cause}", None)
+            except (ray.exceptions.WorkerCrashedError, ray.exceptions.NodeDiedError) as e:
+                rows[i] = _row(i, specs[i], f"worker died: {type(e).__name__}", None)
+            done += 1
+            if progress:
+                print(f"rac.sweep: {done}/{len(specs)} ({rows[i]['status']})", file=sys.stderr)
+    return [r for r in rows if r is not None]
+
+
+def write_table(rows: List[Dict[str, Any]], path: str) -> str:
+    """Writes the rows as Parquet (``path`` with ``.parquet``) when pyarrow is installed, else
+    as CSV (``.csv``); returns the path written."""
+    stem = path.rsplit(".", 1)[0] if path.endswith((".parquet", ".csv")) else path
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        out = stem + ".csv"
+        with open(out, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(rows[0]) if rows else ["index"])
+            w.writeheader()
+            w.writerows(rows)
+        return out
+    out = stem + ".parquet"
+    pq.write_table(pa.Table.from_pylist(rows), out)
+    return out
+
+
+def _sig(x: float, digits: int = 4) -> str:
+    """As ``cargo xtask verify`` prints numbers: ``digits`` significant digits."""
+    if x != x:
+        return "n/a"
+    if x == 0:
+        return "0"
+    import math
+
+    mag = math.floor(math.log10(abs(x)))
+    if not -4 <= mag < 6:
+        return f"{x:.{digits - 1}e}"
+    return f"{x:.{max(digits - 1 - mag, 0)}f}"
+
+
+def _quantile(v: List[float], p: float) -> float:
+    """Nearest rank, as verify's."""
+    s = sorted(v)
+    return s[round((len(s) - 1) * p)] if s else float("nan")
+
+
+NAMES = {
+    "pd_gravity": "PD + g",
+    "computed_torque": "computed torque",
+    "ra_nominal": "RA, no adaptation",
+    "adaptive_only": "adaptation, no robust term",
+    "ra_paper": "RA (paper est.)",
+    "ra_physical": "RA (physical est.)",
+}
+
+
+def robustness_table(rows: List[Dict[str, Any]]) -> str:
+    """The rows as the table of ``cargo xtask verify``'s robustness report (Markdown): per
+    controller the median, p95 and worst of the RMS and max tool error, and how many runs
+    stayed bounded (within :data:`BOUND_MM` mm, no divergence); failed runs are counted
+    apart."""
+    lines = [
+        "| controller | RMS median mm | RMS p95 mm | RMS worst mm | max median mm | max p95 mm | max worst mm | bounded | failed |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for ctl in dict.fromkeys(r["controller"] for r in rows):
+        rs = [r for r in rows if r["controller"] == ctl]
+        ok = [r for r in rs if r["rms_mm"] is not None]
+        rms = [r["rms_mm"] for r in ok]
+        mx = [r["max_mm"] for r in ok]
+        bounded = sum(1 for r in ok if r["diverged_s"] is None and r["max_mm"] <= BOUND_MM)
+        lines.append(
+            f"| {NAMES.get(ctl, ctl)} | {_sig(_quantile(rms, 0.5))} | {_sig(_quantile(rms, 0.95))} | "
+            f"{_sig(_quantile(rms, 1.0))} | {_sig(_quantile(mx, 0.5))} | {_sig(_quantile(mx, 0.95))} | "
+            f"{_sig(_quantile(mx, 1.0))} | {bounded} of {len(rs)} | {len(rs) - len(ok)} |"
+        )
+    return "\n".join(lines) + "\n"

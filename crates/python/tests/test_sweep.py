@@ -1,0 +1,62 @@
+"""Sweeps on a local Ray: the same numbers as the same runs done one after the other, failed
+runs reported without losing the others, the table written and rendered."""
+
+import math
+
+import pytest
+
+import rac
+
+
+@pytest.fixture(scope="module")
+def ray_local():
+    import ray
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, ignore_reinit_error=True)
+    yield ray
+    ray.shutdown()
+
+
+def twenty_specs():
+    design = rac.monte_carlo_design(duration=2.0)
+    specs = rac.monte_carlo(10, seed=5, controllers=("ra_physical", "pd_gravity"), design=design)
+    assert len(specs) == 20
+    return specs
+
+
+def test_a_sweep_on_ray_gives_exactly_the_sequential_numbers(ray_local):
+    specs = twenty_specs()
+    on_ray = rac.sweep(specs, progress=False)
+    here = rac.run_sequential(specs)
+    assert on_ray == here  # every float bit for bit, in spec order
+    assert all(r["status"] == "ok" for r in on_ray)
+    # The draws differ: payloads, noise and results are not all the same.
+    assert len({r["payload"] for r in on_ray}) > 5
+    assert len({r["rms_mm"] for r in on_ray}) == 20
+
+
+def test_a_failed_run_is_a_row_and_the_others_survive(ray_local, tmp_path):
+    specs = twenty_specs()[:4]
+    bad = dict(specs[0], period=-1.0)
+    rows = rac.sweep(specs[:2] + [bad] + specs[2:], progress=False)
+    assert [r["status"] == "ok" for r in rows] == [True, True, False, True, True]
+    assert rows[2]["status"].startswith("error") and "period" in rows[2]["status"]
+    assert rows[2]["rms_mm"] is None
+    table = rac.robustness_table(rows)
+    assert "| RA (physical est.) |" in table and "| PD + g |" in table
+    ra_row = next(line for line in table.splitlines() if line.startswith("| RA (physical est.)"))
+    assert ra_row.endswith("| 1 |"), ra_row  # the failed one is counted apart
+    out = rac.write_table(rows, str(tmp_path / "sweep.parquet"))
+    import pyarrow.parquet as pq
+
+    back = pq.read_table(out).to_pylist()
+    assert len(back) == 5
+    assert back[0]["rms_mm"] == rows[0]["rms_mm"]
+    assert back[2]["rms_mm"] is None or math.isnan(back[2]["rms_mm"])
+
+
+def test_a_design_with_an_unknown_field_or_controller_is_refused():
+    with pytest.raises(ValueError, match="unknown design field"):
+        rac.monte_carlo_design(mass=0.1)
+    with pytest.raises(ValueError, match="unknown controller"):
+        rac.monte_carlo(2, controllers=("pid",))

@@ -405,10 +405,219 @@ fn monte_carlo_json(
     serde_json::to_string(&specs).map_err(value_error)
 }
 
+/// A 4×4 homogeneous matrix as a pose, refusing one whose rotation is not a rotation.
+fn pose_of(m: &numpy::PyReadonlyArray2<'_, f64>) -> PyResult<rac_kinematics::Se3> {
+    let a = m.as_array();
+    if a.shape() != [4, 4] {
+        return Err(PyValueError::new_err(format!(
+            "a pose is a 4×4 homogeneous matrix, got shape {:?}",
+            a.shape()
+        )));
+    }
+    let r = nalgebra::Matrix3::from_fn(|i, j| a[[i, j]]);
+    let t = nalgebra::Vector3::new(a[[0, 3]], a[[1, 3]], a[[2, 3]]);
+    let orthonormal = (r.transpose() * r - nalgebra::Matrix3::identity()).norm() < 1e-6;
+    if !(r.iter().chain(t.iter()).all(|x| x.is_finite()) && orthonormal && r.determinant() > 0.0) {
+        return Err(PyValueError::new_err(
+            "the pose's rotation block must be finite, orthonormal and proper",
+        ));
+    }
+    Ok(rac_kinematics::Se3::new(r, t))
+}
+
+fn vector6(x: Option<PyReadonlyArray1<'_, f64>>, what: &str) -> PyResult<nalgebra::Vector6<f64>> {
+    match x {
+        None => Ok(nalgebra::Vector6::zeros()),
+        Some(x) => {
+            let s = x.as_slice()?;
+            if s.len() != 6 {
+                return Err(PyValueError::new_err(format!(
+                    "{what} has {} entries, 6 expected",
+                    s.len()
+                )));
+            }
+            Ok(nalgebra::Vector6::from_column_slice(s))
+        }
+    }
+}
+
+/// The physical estimator of an unknown payload at a tool frame (`rac_estimation`, with the
+/// settings of `rac_experiment::estimators::payload`: Table 1's cut-off, α and forgetting,
+/// joint friction estimated).
+#[pyclass(name = "PayloadEstimator", module = "rac")]
+struct PyPayloadEstimator {
+    est: rac_estimation::PhysicalEstimator,
+}
+
+#[pymethods]
+impl PyPayloadEstimator {
+    /// An estimator for `model`'s frame `tip`, sampled every `period` seconds.
+    #[new]
+    #[pyo3(signature = (model, tip, period=1e-3))]
+    fn new(model: &PyModel, tip: &str, period: f64) -> PyResult<Self> {
+        let f = model.frame(tip)?;
+        let cfg = rac_experiment::estimators::payload(f, period);
+        let est =
+            rac_estimation::PhysicalEstimator::new(&model.model, &cfg).map_err(value_error)?;
+        Ok(Self { est })
+    }
+
+    /// One sample of measured joint positions, velocities and torques. Returns a dict:
+    /// `rejected`, `implausible`, `frozen`, `projected` (parameters clamped to their
+    /// bounds), `excitation` (Eq. 26). A rejected sample leaves the estimator as it was.
+    fn update<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: PyReadonlyArray1<'py, f64>,
+        v: PyReadonlyArray1<'py, f64>,
+        tau: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let s = self
+            .est
+            .update(q.as_slice()?, v.as_slice()?, tau.as_slice()?)
+            .map_err(value_error)?;
+        let d = PyDict::new(py);
+        d.set_item("rejected", s.update.rejected)?;
+        d.set_item("implausible", s.update.implausible)?;
+        d.set_item("frozen", s.update.frozen)?;
+        d.set_item("projected", s.update.projected)?;
+        d.set_item("excitation", s.excitation)?;
+        Ok(d)
+    }
+
+    /// The raw parameter estimates (the payload's ten inertial parameters, then per joint the
+    /// viscous and the Coulomb friction).
+    #[getter]
+    fn parameters<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        vector(py, self.est.parameters().as_slice())
+    }
+
+    /// The payload estimate: `(mass kg, COM in the tool frame m)`.
+    #[getter]
+    fn payload(&self) -> Option<(f64, [f64; 3])> {
+        self.est
+            .payload()
+            .map(|p| (p.mass, [p.com.x, p.com.y, p.com.z]))
+    }
+}
+
+/// A task-space controller of one tool frame: the robust adaptive law or a baseline, with the
+/// gains of the equal-feedback budget `rac_experiment` derives for the model (`preset`
+/// `"suited"`, `"discrete"`, `"table1"`, …) at the control period and the design pose.
+#[pyclass(name = "TaskController", module = "rac")]
+struct PyTaskController {
+    ctl: rac_control::TaskController,
+}
+
+#[pymethods]
+impl PyTaskController {
+    /// A controller of `model`'s frame `tip`: `controller` as in specs (`"ra_physical"`,
+    /// `"pd_gravity"`, …; which estimator feeds it is the caller's: pass one to `step`),
+    /// gains derived at `period` around the design pose `q_ref` (default: the model at
+    /// zero), `preset` one of `suited`, `suited_per_axis`, `discrete`, `continuous`, `table1`.
+    #[new]
+    #[pyo3(signature = (model, tip, controller="ra_nominal", period=1e-3, q_ref=None, preset="suited"))]
+    fn new(
+        model: &PyModel,
+        tip: &str,
+        controller: &str,
+        period: f64,
+        q_ref: Option<PyReadonlyArray1<'_, f64>>,
+        preset: &str,
+    ) -> PyResult<Self> {
+        let f = model.frame(tip)?;
+        let ctl = controllers(&[controller.to_owned()])?[0];
+        let preset: rac_experiment::Preset =
+            serde_json::from_value(serde_json::Value::String(preset.to_owned()))
+                .map_err(|_| PyValueError::new_err(format!("unknown preset `{preset}`")))?;
+        let q_ref: Vec<f64> = match &q_ref {
+            Some(q) => q.as_slice()?.to_vec(),
+            None => vec![0.0; model.model.nq()],
+        };
+        let budget = rac_experiment::Budget::new(&model.model, f, &q_ref, period, preset)
+            .map_err(value_error)?;
+        let cfg = rac_control::ControllerConfig {
+            law: budget.law(ctl),
+            task: TaskSpaceConfig::default(),
+            torque_limits: true,
+            state: preset.state(period),
+        };
+        let ctl = rac_control::TaskController::new(&model.model, f, cfg).map_err(value_error)?;
+        Ok(Self { ctl })
+    }
+
+    /// One tick from measured `q`, `v` and the reference pose (4×4), twist and acceleration
+    /// (6 each, world-aligned `[linear; angular]`, default zero); with `estimator`, its
+    /// model (bodies and friction) feeds the law's feed-forward. Returns the joint torque.
+    /// A rejected tick raises `ValueError`, and `torque` then holds the safe torque.
+    #[pyo3(signature = (q, v, pose, twist=None, accel=None, estimator=None))]
+    // The Python signature: keyword arguments with defaults, one Rust parameter each.
+    #[allow(clippy::too_many_arguments)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: PyReadonlyArray1<'py, f64>,
+        v: PyReadonlyArray1<'py, f64>,
+        pose: numpy::PyReadonlyArray2<'py, f64>,
+        twist: Option<PyReadonlyArray1<'py, f64>>,
+        accel: Option<PyReadonlyArray1<'py, f64>>,
+        estimator: Option<PyRef<'py, PyPayloadEstimator>>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let reference = rac_control::TaskReference {
+            pose: pose_of(&pose)?,
+            twist: vector6(twist, "twist")?,
+            accel: vector6(accel, "accel")?,
+        };
+        let source = match &estimator {
+            Some(e) => match e.est.friction() {
+                Some((damping, coulomb)) => rac_control::ModelSource::Estimated {
+                    bodies: e.est.bodies(),
+                    damping,
+                    coulomb,
+                },
+                None => rac_control::ModelSource::Inertias(e.est.bodies()),
+            },
+            None => rac_control::ModelSource::Nominal,
+        };
+        let tau = self
+            .ctl
+            .step(q.as_slice()?, v.as_slice()?, &reference, source)
+            .map_err(value_error)?;
+        Ok(vector(py, tau.as_slice()))
+    }
+
+    /// The last torque (the law's, or the safe torque after a rejected tick).
+    #[getter]
+    fn torque<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        vector(py, self.ctl.torque().as_slice())
+    }
+
+    /// The last tick's diagnostics: `e`, `e_dot`, `s`, `force`, `robust_force` (6 each),
+    /// `lyapunov`, `sigma_min`, `damped`, `safe_output`, `torque_saturated` (bit mask).
+    #[getter]
+    fn diagnostics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let g = self.ctl.diagnostics();
+        let d = PyDict::new(py);
+        d.set_item("e", vector(py, g.e.as_slice()))?;
+        d.set_item("e_dot", vector(py, g.e_dot.as_slice()))?;
+        d.set_item("s", vector(py, g.s.as_slice()))?;
+        d.set_item("force", vector(py, g.force.as_slice()))?;
+        d.set_item("robust_force", vector(py, g.robust_force.as_slice()))?;
+        d.set_item("lyapunov", g.lyapunov)?;
+        d.set_item("sigma_min", g.sigma_min)?;
+        d.set_item("damped", g.damped)?;
+        d.set_item("safe_output", g.safe_output)?;
+        d.set_item("torque_saturated", g.torque_saturated)?;
+        Ok(d)
+    }
+}
+
 /// The `rac._rac` extension module.
 #[pymodule]
 fn _rac(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyModel>()?;
+    m.add_class::<PyTaskController>()?;
+    m.add_class::<PyPayloadEstimator>()?;
     m.add_function(wrap_pyfunction!(paper_cycle_json, m)?)?;
     m.add_function(wrap_pyfunction!(run_json, m)?)?;
     m.add_function(wrap_pyfunction!(monte_carlo_design_json, m)?)?;

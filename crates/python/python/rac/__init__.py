@@ -20,11 +20,13 @@ from __future__ import annotations
 import json
 from typing import Any, Dict
 
-from ._rac import Model, paper_cycle_json, run_json
+from ._rac import Model, PayloadEstimator, TaskController, paper_cycle_json, run_json
 from .sweeps import monte_carlo, monte_carlo_design, robustness_table, run_sequential, sweep, write_table
 
 __all__ = [
     "Model",
+    "TaskController",
+    "PayloadEstimator",
     "CONTROLLERS",
     "paper_cycle",
     "run",

@@ -9,7 +9,7 @@ venv="$root/target/python-venv"
 if [ ! -x "$venv/bin/python" ]; then
     python3 -m venv "$venv"
 fi
-"$venv/bin/pip" install --quiet --disable-pip-version-check "maturin>=1.7,<2" "numpy>=1.21" "pytest>=7" "pandas>=1.5" "pyarrow>=12" "ray>=2.9"
+"$venv/bin/pip" install --quiet --disable-pip-version-check "maturin>=1.7,<2" "numpy>=1.21" "pytest>=7" "pandas>=1.5" "pyarrow>=12" "ray[tune]>=2.9"
 # Release: the bindings are timed against Pinocchio's (`bench.py`). (Not the `test` profile:
 # `cargo rustc --profile test` builds a test harness, not a loadable library.)
 VIRTUAL_ENV="$venv" PATH="$venv/bin:$PATH" "$venv/bin/maturin" develop --quiet --release

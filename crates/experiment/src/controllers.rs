@@ -173,6 +173,19 @@ impl Budget {
         period: f64,
         preset: Preset,
     ) -> Result<Self, Error> {
+        Self::tuned(model, tip, q_ref, period, preset, None)
+    }
+
+    /// [`Budget::new`] with gains below the preset's ([`crate::Tuning`]): the loop rate scaled
+    /// by `loop_scale` (the gain margin divided by it) and `Λ_g/ω` chosen.
+    pub fn tuned(
+        model: &Model,
+        tip: FrameId,
+        q_ref: &[f64],
+        period: f64,
+        preset: Preset,
+        tuning: Option<crate::Tuning>,
+    ) -> Result<Self, Error> {
         if !(period.is_finite() && period > 0.0) {
             return Err(Error::Spec(format!(
                 "control period {period} s must be positive"
@@ -202,8 +215,22 @@ impl Budget {
                     },
                     _ => base,
                 };
+                let spec = match tuning {
+                    Some(t) => SuitedSpec {
+                        gain_margin: spec.gain_margin / t.loop_scale,
+                        fixed_loop_number: spec.fixed_loop_number.map(|rho| rho * t.loop_scale),
+                        convergence_ratio: t.convergence_ratio,
+                        ..spec
+                    },
+                    None => spec,
+                };
                 let (g, r) = RobustGains::suited(model, tip, q_ref, &spec)?;
                 (g, Some(r))
+            }
+            Preset::Table1 if tuning.is_some() => {
+                return Err(Error::Spec(
+                    "tuning needs a derived preset, not Table 1's fixed gains".into(),
+                ));
             }
             Preset::Table1 => (RobustGains::paper(), None),
         };

@@ -54,7 +54,8 @@ pub use identification::{
 pub use robot::{PaperSetup, RV4F_SIDECAR, RV4F_URDF, TOOL, rv4f};
 pub use run::{RunResult, run};
 pub use spec::{
-    CYCLE_S, Collision, MonteCarlo, PAYLOAD_KG, RunSpec, T_HIT, Uncertainty, payload_inertia,
+    CYCLE_S, Collision, MonteCarlo, PAYLOAD_KG, RunSpec, T_HIT, Tuning, Uncertainty,
+    payload_inertia,
 };
 pub use summary::{FLOOR, HF_CUTOFF_HZ, RECOVERY_BAND_MM, Summary, WINDOW_BEFORE, summarise};
 

@@ -31,7 +31,14 @@ impl PaperSetup {
     pub fn budget(&self, spec: &RunSpec) -> Result<Budget, Error> {
         let ctl_model = self.controller_model(spec)?;
         let tcp = ctl_model.frame_id(TOOL)?;
-        Budget::new(&ctl_model, tcp, &self.cycle.q0, spec.period, spec.preset)
+        Budget::tuned(
+            &ctl_model,
+            tcp,
+            &self.cycle.q0,
+            spec.period,
+            spec.preset,
+            spec.tuning,
+        )
     }
 
     /// The controller's model of `spec`: the true robot perturbed with its seed.
@@ -53,7 +60,14 @@ impl PaperSetup {
         spec.validate()?;
         let ctl_model = self.controller_model(spec)?;
         let tcp = ctl_model.frame_id(TOOL)?;
-        let budget = Budget::new(&ctl_model, tcp, &self.cycle.q0, spec.period, spec.preset)?;
+        let budget = Budget::tuned(
+            &ctl_model,
+            tcp,
+            &self.cycle.q0,
+            spec.period,
+            spec.preset,
+            spec.tuning,
+        )?;
         let law = budget.law(spec.controller);
         let estimator = match spec.controller.estimator() {
             Estimator::None => EstimatorChoice::None,

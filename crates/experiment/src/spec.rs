@@ -93,6 +93,21 @@ pub struct RunSpec {
     /// Faults injected into the run (none by default).
     #[serde(default)]
     pub faults: Vec<rac_sim::Fault>,
+    /// Gains below the preset's budget, for a gain search (none: the budget itself).
+    #[serde(default)]
+    pub tuning: Option<Tuning>,
+}
+
+/// Gains of a derived preset below its budget: the loop rate a fraction of the budget's and
+/// the convergence ratio `Λ_g/ω` chosen, every other derivation step as the preset's. The
+/// equal-feedback budget stays the upper bound: a gain search (`rac.tune` in Python) explores
+/// `loop_scale ≤ 1` only.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Tuning {
+    /// The loop rate as a fraction of the preset's, in (0, 1].
+    pub loop_scale: f64,
+    /// `Λ_g/ω`, in [0.05, 2].
+    pub convergence_ratio: f64,
 }
 
 impl RunSpec {
@@ -113,6 +128,7 @@ impl RunSpec {
             }),
             duration: CYCLE_S,
             faults: Vec::new(),
+            tuning: None,
         }
     }
 
@@ -150,6 +166,25 @@ impl RunSpec {
         ] {
             if !(v.is_finite() && (0.0..1.0).contains(&v)) {
                 return Err(bad(what, v));
+            }
+        }
+        if let Some(t) = self.tuning {
+            if !(t.loop_scale.is_finite() && t.loop_scale > 0.0 && t.loop_scale <= 1.0) {
+                return Err(bad(
+                    "tuning.loop_scale (in (0, 1]: the budget is the upper bound)",
+                    t.loop_scale,
+                ));
+            }
+            if !(t.convergence_ratio.is_finite() && (0.05..=2.0).contains(&t.convergence_ratio)) {
+                return Err(bad(
+                    "tuning.convergence_ratio (in [0.05, 2])",
+                    t.convergence_ratio,
+                ));
+            }
+            if self.preset == Preset::Table1 {
+                return Err(crate::Error::Spec(
+                    "tuning needs a derived preset, not Table 1's fixed gains".into(),
+                ));
             }
         }
         if let Some(c) = self.collision
@@ -248,6 +283,7 @@ impl MonteCarlo {
                     collision: Some(Collision { overlap, t_hit }),
                     duration: self.duration,
                     faults: Vec::new(),
+                    tuning: None,
                 });
             }
         }

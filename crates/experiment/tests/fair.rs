@@ -283,3 +283,51 @@ fn the_recorded_orientation_does_not_flip_where_the_tool_pitch_crosses_pi() {
         .fold(0.0, f64::max);
     assert!(jump < 20.0, "Eq. 30 series jumps by {jump} % between ticks");
 }
+
+#[test]
+fn tuning_stays_below_the_budget_and_is_refused_where_it_cannot_apply() {
+    let setup = PaperSetup::rv4f().expect("setup");
+    let base = RunSpec::paper_cycle(Controller::PdGravity, 1e-3, 1);
+    let full = setup
+        .budget(&base)
+        .expect("budget")
+        .suited
+        .expect("derived");
+    let half = RunSpec {
+        tuning: Some(rac_experiment::Tuning {
+            loop_scale: 0.5,
+            convergence_ratio: 0.25,
+        }),
+        ..base.clone()
+    };
+    let tuned = PaperSetup::rv4f()
+        .and_then(|s| {
+            let m = s.controller_model(&half)?;
+            let tcp = m.frame_id(rac_experiment::TOOL)?;
+            rac_experiment::Budget::tuned(&m, tcp, &s.cycle.q0, 1e-3, half.preset, half.tuning)
+        })
+        .expect("tuned budget");
+    let d = tuned.suited.expect("derived");
+    // Half the loop rate of the budget at its own (smaller) ratio's limit, and the ratio asked.
+    assert!((d.loop_rate - 0.5 * d.rate_limit / 2.0).abs() < 1e-9 * d.loop_rate);
+    assert!((tuned.robust.lambda_g[0] / d.loop_rate - 0.25).abs() < 1e-12);
+    assert!(d.loop_rate < full.loop_rate);
+    let r = setup.run(&half).expect("a tuned run");
+    assert!(r.summary.rms_mm.is_finite());
+    for (tuning, preset) in [
+        ((1.5, 0.5), rac_experiment::Preset::Suited),
+        ((0.5, 0.0), rac_experiment::Preset::Suited),
+        ((0.5, 0.5), rac_experiment::Preset::Table1),
+    ] {
+        let spec = RunSpec {
+            preset,
+            tuning: Some(rac_experiment::Tuning {
+                loop_scale: tuning.0,
+                convergence_ratio: tuning.1,
+            }),
+            ..base.clone()
+        };
+        assert!(spec.validate().is_err(), "{tuning:?} {preset:?}");
+        assert!(setup.run(&spec).is_err());
+    }
+}

@@ -60,3 +60,36 @@ def test_a_design_with_an_unknown_field_or_controller_is_refused():
         rac.monte_carlo_design(mass=0.1)
     with pytest.raises(ValueError, match="unknown controller"):
         rac.monte_carlo(2, controllers=("pid",))
+
+
+def test_the_gain_search_finds_the_grid_minimum_the_sequential_runs_find(ray_local, tmp_path):
+    grid = dict(loop_scales=(0.5, 1.0), convergence_ratios=(0.25, 0.5))
+    rows = rac.tune(
+        controllers=("pd_gravity", "ra_physical"),
+        period=7.1e-3,
+        seeds=(1,),
+        duration=2.0,
+        storage_path=str(tmp_path),
+        **grid,
+    )
+    assert [r["controller"] for r in rows] == ["pd_gravity", "ra_physical"]
+    for r in rows:
+        assert r["trials"] == 4 and r["feasible"]
+        assert r["loop_scale"] <= 1.0
+        # The same grid, run here one by one: the same minimum, bit for bit.
+        best = None
+        for s in grid["loop_scales"]:
+            for c in grid["convergence_ratios"]:
+                spec = rac.paper_cycle(r["controller"], 7.1e-3, 1)
+                spec["duration"] = 2.0
+                spec["tuning"] = {"loop_scale": s, "convergence_ratio": c}
+                rms = rac.run(spec)["summary"]["rms_mm"]
+                best = rms if best is None else min(best, rms)
+        assert r["rms_mm"] == best
+    table = rac.tune_table(rows)
+    assert "| PD + g |" in table and "| RA (physical est.) |" in table
+    # A tuning above the budget is refused.
+    spec = rac.paper_cycle("pd_gravity", 7.1e-3, 1)
+    spec["tuning"] = {"loop_scale": 1.5, "convergence_ratio": 0.5}
+    with pytest.raises(ValueError, match="loop_scale"):
+        rac.run(spec)

@@ -21,7 +21,16 @@ import json
 from typing import Any, Dict
 
 from ._rac import Model, PayloadEstimator, TaskController, paper_cycle_json, run_json
-from .sweeps import monte_carlo, monte_carlo_design, robustness_table, run_sequential, sweep, write_table
+from .sweeps import (
+    monte_carlo,
+    monte_carlo_design,
+    robustness_table,
+    run_sequential,
+    sweep,
+    tune,
+    tune_table,
+    write_table,
+)
 
 __all__ = [
     "Model",
@@ -37,6 +46,8 @@ __all__ = [
     "monte_carlo_design",
     "robustness_table",
     "write_table",
+    "tune",
+    "tune_table",
 ]
 
 #: The controllers of the comparison, by the names specs use.

@@ -214,3 +214,133 @@ def robustness_table(rows: List[Dict[str, Any]]) -> str:
             f"{_sig(_quantile(mx, 1.0))} | {bounded} of {len(rs)} | {len(rs) - len(ok)} |"
         )
     return "\n".join(lines) + "\n"
+
+
+def _tuned_spec(controller: str, period: float, seed: int, preset: str, duration, loop_scale, ratio):
+    from . import paper_cycle
+
+    spec = paper_cycle(controller, period, seed)
+    spec["preset"] = preset
+    spec["tuning"] = {"loop_scale": float(loop_scale), "convergence_ratio": float(ratio)}
+    if duration is not None:
+        spec["duration"] = float(duration)
+    return spec
+
+
+def _score(specs: List[Dict[str, Any]], saturation_pct: float) -> Dict[str, Any]:
+    """Mean RMS over the seeds' runs; infeasible (saturating, diverging or failing) runs
+    score +inf. Uses the same `run_json` the sweeps use."""
+    rms, mx, sat, status = [], [], [], "ok"
+    for s in specs:
+        try:
+            text, _ = run_json(json.dumps(s))
+        except ValueError as e:
+            status = f"error: {e}"
+            break
+        summary = json.loads(text)["summary"]
+        if summary.get("diverged_s") is not None:
+            status = "diverged"
+        rms.append(summary["rms_mm"])
+        mx.append(summary["max_mm"])
+        sat.append(summary["saturated_pct"])
+    feasible = status == "ok" and len(rms) == len(specs) and max(sat) <= saturation_pct
+    mean = sum(rms) / len(rms) if rms else float("inf")
+    return {
+        "rms_mm": mean,
+        "max_mm": max(mx) if mx else float("inf"),
+        "saturated_pct": max(sat) if sat else float("inf"),
+        "status": status if status != "ok" or feasible else f"saturates more than {saturation_pct} %",
+        "score": mean if feasible else float("inf"),
+    }
+
+
+def tune(
+    controllers: Sequence[str] = ("pd_gravity", "computed_torque", "ra_physical"),
+    period: float = 1e-3,
+    seeds: Sequence[int] = (1,),
+    loop_scales: Sequence[float] = (0.25, 0.5, 0.75, 1.0),
+    convergence_ratios: Sequence[float] = (0.125, 0.25, 0.5, 1.0),
+    preset: str = "suited",
+    duration: Optional[float] = None,
+    saturation_pct: float = 1.0,
+    address: Optional[str] = None,
+    storage_path: Optional[str] = None,
+) -> List[Dict[str, Any]]:
+    """A gain search with Ray Tune: for each controller, the gains (a loop rate up to the
+    equal-feedback budget's, ``loop_scale ≤ 1``, and ``Λ_g/ω``) with the lowest mean RMS tool
+    error over ``seeds`` on the paper cycle, among those where no joint saturates in more
+    than ``saturation_pct`` % of ticks. A grid search (every combination is a trial), so the
+    result is reproducible. Returns one row per controller: ``controller``, ``loop_scale``,
+    ``convergence_ratio``, ``rms_mm``, ``max_mm``, ``saturated_pct``, ``trials``,
+    ``feasible``. See :func:`tune_table`.
+    """
+    import tempfile
+
+    import ray
+    from ray import tune as rt
+
+    if not ray.is_initialized():
+        ray.init(address=address, include_dashboard=False, log_to_driver=False, ignore_reinit_error=True)
+
+    def trial(config):
+        specs = [
+            _tuned_spec(
+                config["controller"], period, seed, preset, duration, config["loop_scale"], config["convergence_ratio"]
+            )
+            for seed in seeds
+        ]
+        return _score(specs, saturation_pct)
+
+    tuner = rt.Tuner(
+        trial,
+        param_space={
+            "controller": rt.grid_search(list(controllers)),
+            "loop_scale": rt.grid_search(list(loop_scales)),
+            "convergence_ratio": rt.grid_search(list(convergence_ratios)),
+        },
+        tune_config=rt.TuneConfig(metric="score", mode="min"),
+        run_config=rt.RunConfig(
+            storage_path=storage_path or tempfile.mkdtemp(prefix="rac-tune-"),
+            verbose=0,
+        ),
+    )
+    grid = tuner.fit()
+    trials = []
+    for r in grid:
+        if r.error is not None:
+            trials.append({**r.config, "score": float("inf"), "status": f"error: {r.error}"})
+        else:
+            trials.append({**r.config, **r.metrics})
+    rows = []
+    for ctl in controllers:
+        mine = [t for t in trials if t["controller"] == ctl]
+        best = min(mine, key=lambda t: (t["score"], -t["loop_scale"], t["convergence_ratio"]))
+        rows.append(
+            {
+                "controller": ctl,
+                "loop_scale": best["loop_scale"],
+                "convergence_ratio": best["convergence_ratio"],
+                "rms_mm": best.get("rms_mm"),
+                "max_mm": best.get("max_mm"),
+                "saturated_pct": best.get("saturated_pct"),
+                "trials": len(mine),
+                "feasible": best["score"] != float("inf"),
+            }
+        )
+    return rows
+
+
+def tune_table(rows: List[Dict[str, Any]]) -> str:
+    """The rows of :func:`tune` as a Markdown table: controller, best gains, RMS, max,
+    saturation."""
+    lines = [
+        "| controller | loop rate / budget | Λ_g/ω | RMS mm | max mm | saturated % | trials |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {NAMES.get(r['controller'], r['controller'])} | {_sig(r['loop_scale'], 3)} | "
+            f"{_sig(r['convergence_ratio'], 3)} | {_sig(r['rms_mm'])} | {_sig(r['max_mm'])} | "
+            f"{_sig(r['saturated_pct'], 3)} | {r['trials']}{'' if r['feasible'] else ' (none feasible)'} |"
+        )
+    return "\n".join(lines) + "\n"

@@ -30,9 +30,18 @@ impl PaperSetup {
     /// The comparison budget of `spec` (its controller model, period and preset).
     pub fn budget(&self, spec: &RunSpec) -> Result<Budget, Error> {
         let ctl_model = self.controller_model(spec)?;
+        self.budget_on(&ctl_model, spec)
+    }
+
+    /// The budget of `spec` on its controller model `ctl_model`.
+    fn budget_on(
+        &self,
+        ctl_model: &rac_kinematics::Model,
+        spec: &RunSpec,
+    ) -> Result<Budget, Error> {
         let tcp = ctl_model.frame_id(TOOL)?;
         Budget::tuned(
-            &ctl_model,
+            ctl_model,
             tcp,
             &self.cycle.q0,
             spec.period,
@@ -60,14 +69,7 @@ impl PaperSetup {
         spec.validate()?;
         let ctl_model = self.controller_model(spec)?;
         let tcp = ctl_model.frame_id(TOOL)?;
-        let budget = Budget::tuned(
-            &ctl_model,
-            tcp,
-            &self.cycle.q0,
-            spec.period,
-            spec.preset,
-            spec.tuning,
-        )?;
+        let budget = self.budget_on(&ctl_model, spec)?;
         let law = budget.law(spec.controller);
         let estimator = match spec.controller.estimator() {
             Estimator::None => EstimatorChoice::None,

@@ -159,15 +159,7 @@ impl PyModel {
         v: PyReadonlyArray1<'py, f64>,
         a: PyReadonlyArray1<'py, f64>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let t = rnea(
-            &self.model,
-            &mut self.data,
-            q.as_slice()?,
-            v.as_slice()?,
-            a.as_slice()?,
-        )
-        .map_err(value_error)?;
-        Ok(vector(py, t.as_slice()))
+        self.vector_of(py, rnea, &q, &v, &a)
     }
 
     /// The joint-space mass matrix `M(q)` (CRBA).
@@ -176,8 +168,7 @@ impl PyModel {
         py: Python<'py>,
         q: PyReadonlyArray1<'py, f64>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let m = crba(&self.model, &mut self.data, q.as_slice()?).map_err(value_error)?;
-        Ok(matrix(py, m))
+        self.matrix_of(py, crba, &q)
     }
 
     /// The Coriolis matrix `C(q, v)` (Pinocchio's convention: `Ṁ − 2C` skew).
@@ -210,15 +201,7 @@ impl PyModel {
         v: PyReadonlyArray1<'py, f64>,
         tau: PyReadonlyArray1<'py, f64>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let a = aba(
-            &self.model,
-            &mut self.data,
-            q.as_slice()?,
-            v.as_slice()?,
-            tau.as_slice()?,
-        )
-        .map_err(value_error)?;
-        Ok(vector(py, a.as_slice()))
+        self.vector_of(py, aba, &q, &v, &tau)
     }
 
     /// The inverse mass matrix `M(q)⁻¹`.
@@ -227,9 +210,7 @@ impl PyModel {
         py: Python<'py>,
         q: PyReadonlyArray1<'py, f64>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let m =
-            mass_matrix_inverse(&self.model, &mut self.data, q.as_slice()?).map_err(value_error)?;
-        Ok(matrix(py, m))
+        self.matrix_of(py, mass_matrix_inverse, &q)
     }
 
     /// The joint-torque regressor `Y(q, v, a)` (nv × 10·nv): `τ = Y π` with π the bodies'
@@ -294,7 +275,48 @@ impl PyModel {
     }
 }
 
+/// A dynamics algorithm of three joint vectors giving a joint vector (RNEA, ABA).
+type VectorOf3 = for<'d> fn(
+    &Model,
+    &'d mut Data,
+    &[f64],
+    &[f64],
+    &[f64],
+) -> Result<&'d nalgebra::DVector<f64>, rac_dynamics::Error>;
+/// A dynamics algorithm of `q` giving a matrix (CRBA, M⁻¹).
+type MatrixOfQ =
+    for<'d> fn(&Model, &'d mut Data, &[f64]) -> Result<&'d DMatrix<f64>, rac_dynamics::Error>;
+
 impl PyModel {
+    fn vector_of<'py>(
+        &mut self,
+        py: Python<'py>,
+        f: VectorOf3,
+        x: &PyReadonlyArray1<'py, f64>,
+        y: &PyReadonlyArray1<'py, f64>,
+        z: &PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let out = f(
+            &self.model,
+            &mut self.data,
+            x.as_slice()?,
+            y.as_slice()?,
+            z.as_slice()?,
+        )
+        .map_err(value_error)?;
+        Ok(vector(py, out.as_slice()))
+    }
+
+    fn matrix_of<'py>(
+        &mut self,
+        py: Python<'py>,
+        f: MatrixOfQ,
+        q: &PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let m = f(&self.model, &mut self.data, q.as_slice()?).map_err(value_error)?;
+        Ok(matrix(py, m))
+    }
+
     fn wrap(model: Model) -> Self {
         let data = Data::new(&model);
         let kin = rac_kinematics::Data::new(&model);

@@ -235,16 +235,13 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
     }
     let d7 = rms(Preset::Discrete, Controller::RaPhysical, 7.1e-3);
     let d35 = rms(Preset::Discrete, Controller::RaPhysical, 3.5e-3);
-    checks.push(Check::below(
-        "7.1 ms, discrete design: RA (physical est.) RMS (mm)",
-        d7,
-        GOAL_7_1_MM,
-    ));
-    checks.push(Check::below(
-        "3.5 ms, discrete design: RA (physical est.) RMS (mm)",
-        d35,
-        GOAL_3_5_MM,
-    ));
+    for (p, value, goal) in [(7.1e-3, d7, GOAL_7_1_MM), (3.5e-3, d35, GOAL_3_5_MM)] {
+        checks.push(Check::below(
+            format!("{}, discrete design: RA (physical est.) RMS (mm)", ms(p)),
+            value,
+            goal,
+        ));
+    }
     let d1 = rms(Preset::Discrete, Controller::RaPhysical, 1e-3);
     let c1 = rms(Preset::Continuous, Controller::RaPhysical, 1e-3);
     checks.push(Check::below(

@@ -523,6 +523,60 @@ impl PyPayloadEstimator {
     }
 }
 
+/// The paper's per-axis estimator (Eqs. 18–26: `F_k = M_k ẍ_k + C_k ẋ_k + G_k` on every task
+/// axis, 18 parameters) with Table 1's cut-off and α (`rac_experiment::estimators::paper`),
+/// starting from the model's task inertia at the design pose `q_ref`.
+#[pyclass(name = "PaperEstimator", module = "rac")]
+struct PyPaperEstimator {
+    est: rac_estimation::PaperEstimator,
+}
+
+#[pymethods]
+impl PyPaperEstimator {
+    /// An estimator for `model`'s frame `tip` around `q_ref`, sampled every `period` s.
+    #[new]
+    #[pyo3(signature = (model, tip, q_ref, period=1e-3))]
+    fn new(
+        model: &PyModel,
+        tip: &str,
+        q_ref: PyReadonlyArray1<'_, f64>,
+        period: f64,
+    ) -> PyResult<Self> {
+        let f = model.frame(tip)?;
+        let cfg = rac_experiment::estimators::paper(&model.model, f, q_ref.as_slice()?, period)
+            .map_err(value_error)?;
+        let est = rac_estimation::PaperEstimator::new(&cfg).map_err(value_error)?;
+        Ok(Self { est })
+    }
+
+    /// One sample of the task velocity `ẋ` and the task force `F` the joints applied (6 each;
+    /// e.g. `J⁻ᵀτ`). Returns a dict: `rejected`, `implausible`, `frozen`, `projected`,
+    /// `excitation`. A rejected sample leaves the estimator as it was.
+    fn update<'py>(
+        &mut self,
+        py: Python<'py>,
+        xdot: PyReadonlyArray1<'py, f64>,
+        force: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let x = vector6(Some(xdot), "xdot")?;
+        let f = vector6(Some(force), "force")?;
+        let s = self.est.update(&x, &f);
+        let d = PyDict::new(py);
+        d.set_item("rejected", s.update.rejected)?;
+        d.set_item("implausible", s.update.implausible)?;
+        d.set_item("frozen", s.update.frozen)?;
+        d.set_item("projected", s.update.projected)?;
+        d.set_item("excitation", s.excitation)?;
+        Ok(d)
+    }
+
+    /// The 18 estimates `[M_1…M_6, C_1…C_6, G_1…G_6]` (axes `[x, y, z, rx, ry, rz]`).
+    #[getter]
+    fn parameters<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        vector(py, self.est.parameters().as_slice())
+    }
+}
+
 /// A task-space controller of one tool frame: the robust adaptive law or a baseline, with the
 /// gains of the equal-feedback budget `rac_experiment` derives for the model (`preset`
 /// `"suited"`, `"discrete"`, `"table1"`, …) at the control period and the design pose.
@@ -569,8 +623,9 @@ impl PyTaskController {
     }
 
     /// One tick from measured `q`, `v` and the reference pose (4×4), twist and acceleration
-    /// (6 each, world-aligned `[linear; angular]`, default zero); with `estimator`, its
-    /// model (bodies and friction) feeds the law's feed-forward. Returns the joint torque.
+    /// (6 each, world-aligned `[linear; angular]`, default zero); with `estimator` (a
+    /// `PayloadEstimator`: its bodies and friction; a `PaperEstimator`: its task model), its
+    /// model feeds the law's feed-forward. Returns the joint torque.
     /// A rejected tick raises `ValueError`, and `torque` then holds the safe torque.
     #[pyo3(signature = (q, v, pose, twist=None, accel=None, estimator=None))]
     // The Python signature: keyword arguments with defaults, one Rust parameter each.
@@ -583,15 +638,31 @@ impl PyTaskController {
         pose: numpy::PyReadonlyArray2<'py, f64>,
         twist: Option<PyReadonlyArray1<'py, f64>>,
         accel: Option<PyReadonlyArray1<'py, f64>>,
-        estimator: Option<PyRef<'py, PyPayloadEstimator>>,
+        estimator: Option<Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let reference = rac_control::TaskReference {
             pose: pose_of(&pose)?,
             twist: vector6(twist, "twist")?,
             accel: vector6(accel, "accel")?,
         };
-        let source = match &estimator {
-            Some(e) => match e.est.friction() {
+        let payload = match &estimator {
+            Some(e) => e.extract::<PyRef<'py, PyPayloadEstimator>>().ok(),
+            None => None,
+        };
+        let paper_model = match &estimator {
+            Some(e) if payload.is_none() => Some(
+                e.extract::<PyRef<'py, PyPaperEstimator>>()
+                    .map_err(|_| {
+                        PyValueError::new_err("estimator: a PayloadEstimator or a PaperEstimator")
+                    })?
+                    .est
+                    .model(),
+            ),
+            _ => None,
+        };
+        let source = match (&payload, &paper_model) {
+            (_, Some(m)) => rac_control::ModelSource::Task(m),
+            (Some(e), None) => match e.est.friction() {
                 Some((damping, coulomb)) => rac_control::ModelSource::Estimated {
                     bodies: e.est.bodies(),
                     damping,
@@ -599,7 +670,7 @@ impl PyTaskController {
                 },
                 None => rac_control::ModelSource::Inertias(e.est.bodies()),
             },
-            None => rac_control::ModelSource::Nominal,
+            (None, None) => rac_control::ModelSource::Nominal,
         };
         let tau = self
             .ctl
@@ -640,6 +711,7 @@ fn _rac(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyModel>()?;
     m.add_class::<PyTaskController>()?;
     m.add_class::<PyPayloadEstimator>()?;
+    m.add_class::<PyPaperEstimator>()?;
     m.add_function(wrap_pyfunction!(paper_cycle_json, m)?)?;
     m.add_function(wrap_pyfunction!(run_json, m)?)?;
     m.add_function(wrap_pyfunction!(monte_carlo_design_json, m)?)?;

@@ -79,3 +79,24 @@ def test_the_payload_estimator_finds_no_payload_where_there_is_none_and_refuses_
     ctl = rac.TaskController(model, "tcp", "ra_physical", period=1e-3, q_ref=Q)
     tau = ctl.step(Q, np.zeros(6), model.forward_kinematics(Q, "tcp"), estimator=est)
     assert np.all(np.isfinite(tau))
+
+
+def test_the_papers_estimator_learns_a_constant_force_and_feeds_the_law(model):
+    est = rac.PaperEstimator(model, "tcp", Q, period=1e-3)
+    g0 = est.parameters[12:].copy()
+    force = np.array([5.0, -3.0, 40.0, 0.5, -0.2, 0.1])
+    for k in range(5000):
+        xdot = 0.05 * np.sin(np.arange(1, 7) * 1e-3 * k) * np.ones(6)
+        status = est.update(xdot, force)
+        assert not status["rejected"]
+    g = est.parameters[12:]
+    # G_k tracks the constant force on every axis (the other terms are excited only weakly).
+    assert np.linalg.norm(g - force) < 0.2 * np.linalg.norm(g0 - force), (g0, g)
+    assert est.update(np.full(6, np.nan), force)["rejected"]
+    with pytest.raises(ValueError, match="xdot"):
+        est.update(np.zeros(5), force)
+    ctl = rac.TaskController(model, "tcp", "ra_paper", period=1e-3, q_ref=Q)
+    tau = ctl.step(Q, np.zeros(6), model.forward_kinematics(Q, "tcp"), estimator=est)
+    assert np.all(np.isfinite(tau))
+    with pytest.raises(ValueError, match="estimator"):
+        ctl.step(Q, np.zeros(6), model.forward_kinematics(Q, "tcp"), estimator=model)

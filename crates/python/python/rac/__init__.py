@@ -20,7 +20,7 @@ from __future__ import annotations
 import json
 from typing import Any, Dict
 
-from ._rac import Model, PayloadEstimator, TaskController, paper_cycle_json, run_json
+from ._rac import Model, PaperEstimator, PayloadEstimator, TaskController, paper_cycle_json, run_json
 from .sweeps import (
     monte_carlo,
     monte_carlo_design,
@@ -36,6 +36,7 @@ __all__ = [
     "Model",
     "TaskController",
     "PayloadEstimator",
+    "PaperEstimator",
     "CONTROLLERS",
     "paper_cycle",
     "run",

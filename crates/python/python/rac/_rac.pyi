@@ -44,6 +44,14 @@ class PayloadEstimator:
     @property
     def payload(self) -> Tuple[float, Tuple[float, float, float]] | None: ...
 
+class PaperEstimator:
+    """The paper's per-axis estimator (18 parameters, Eqs. 18–26)."""
+
+    def __init__(self, model: Model, tip: str, q_ref: Vector, period: float = 1e-3) -> None: ...
+    def update(self, xdot: Vector, force: Vector) -> Dict[str, Any]: ...
+    @property
+    def parameters(self) -> Vector: ...
+
 class TaskController:
     """A task-space controller of one tool frame with the equal-feedback budget's gains."""
 
@@ -63,7 +71,7 @@ class TaskController:
         pose: Matrix,
         twist: Vector | None = None,
         accel: Vector | None = None,
-        estimator: PayloadEstimator | None = None,
+        estimator: PayloadEstimator | PaperEstimator | None = None,
     ) -> Vector: ...
     @property
     def torque(self) -> Vector: ...

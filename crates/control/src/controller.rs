@@ -49,7 +49,10 @@ impl<'a> ModelSource<'a> {
 /// The control law.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Law {
-    /// `F = M̂ ẍ_eq + Ĉ ẋ_eq + Ĝ + K s + β(Δ+η) sat(s/Φ)` (the paper).
+    /// `F = M̂ ẍ_eq + Ĉ ẋ_eq + Ĝ + K s + β(Δ+η) sat(s/Φ)` (the paper), with the model terms'
+    /// feedback parts (`Λ̂ Λ_g ė`, `μ̂ Λ_g e`) and `K` on the nominal model and only the
+    /// feed-forward on an estimate (see `compensation`), plus the joint friction feed-forward
+    /// at the desired joint velocity.
     RobustAdaptive(RobustGains),
     /// The paper's law without its robust term: `F = M̂ ẍ_eq + Ĉ ẋ_eq + Ĝ + K s` (only
     /// `lambda_g` and `k` of the gains are used). With an estimated model this is adaptation

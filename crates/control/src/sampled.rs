@@ -116,11 +116,12 @@ impl SampledLoop {
         } else {
             unit(4 + self.delay - 1)
         };
+        let (x, v) = (unit(0), unit(1));
         let mut m = DMatrix::zeros(n, n);
         for c in 0..n {
-            m[(0, c)] = unit(0)[c] + t * unit(1)[c] + 0.5 * t * t * applied[c];
-            m[(1, c)] = unit(1)[c] + t * applied[c];
-            m[(2, c)] = unit(0)[c];
+            m[(0, c)] = x[c] + t * v[c] + 0.5 * t * t * applied[c];
+            m[(1, c)] = v[c] + t * applied[c];
+            m[(2, c)] = x[c];
             m[(3, c)] = match self.velocity {
                 VelocityEstimate::Exact => 0.0,
                 VelocityEstimate::Filtered { .. } => vhat[c],

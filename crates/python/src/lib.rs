@@ -16,8 +16,9 @@
 //! ```no_run
 //! // Python: `m = rac.Model.from_urdf("models/rv4f.urdf"); tau = m.rnea(q, v, a)`.
 //! let spec = rac_experiment::RunSpec::paper_cycle(rac_experiment::Controller::RaPhysical, 1e-3, 1);
-//! let json = serde_json::to_string(&spec).expect("a spec serialises");
+//! let json = serde_json::to_string(&spec)?;
 //! assert!(json.contains("ra_physical"));
+//! # Ok::<(), serde_json::Error>(())
 //! ```
 
 use nalgebra::{DMatrix, Matrix6xX};

@@ -102,10 +102,14 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
         "## Loop rate and stability limit (1/s)\n\n| period | continuous ω | its limit | suited ω | its limit | discrete ω | its limit |\n|---|---|---|---|---|---|---|"
     )?;
     let mut rate_series: Vec<Vec<(f64, f64)>> = vec![Vec::new(); 4];
+    // A design is unstable at the periods where its ω passes its limit; none does here, but
+    // the check keeps the claim honest if a design changes.
+    let mut unstable = 0usize;
     for &p in &PERIODS {
         let mut row = format!("| {} |", ms(p));
         for (i, &design) in DESIGNS.iter().enumerate() {
             let (w, lim) = loop_rates(&setup, design, p)?;
+            unstable += usize::from(w >= lim);
             write!(row, " {} | {} |", sig(w, 4), sig(lim, 4))?;
             if i > 0 {
                 rate_series[i - 1].push((p * 1e3, lim));
@@ -122,15 +126,6 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
         report,
         "\nThe continuous design's limit is that of its own loop (Λ_g = ω/5, sensor velocity). Its ω stays below the limit over the whole range but far below what the loop allows; the other two run at half their limit (a gain margin of 2).\n"
     )?;
-    // A design is unstable at the periods where its ω passes its limit; none does here, but
-    // the check keeps the claim honest if a design changes.
-    let mut unstable = 0usize;
-    for &p in &PERIODS {
-        for &design in &DESIGNS {
-            let (w, lim) = loop_rates(&setup, design, p)?;
-            unstable += usize::from(w >= lim);
-        }
-    }
     checks.push(Check::below(
         "designs whose loop rate is past their sampled loop's limit, 1–10 ms",
         unstable as f64,

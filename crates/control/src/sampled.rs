@@ -140,12 +140,23 @@ impl SampledLoop {
 
     /// The largest eigenvalue modulus of [`SampledLoop::transition`]: below 1 exactly when
     /// the loop is stable; the error then shrinks by about this factor per tick.
+    /// NaN when a gain or an eigenvalue is not finite (then [`SampledLoop::is_stable`] is
+    /// false): `f64::max` would otherwise drop a NaN and report a stable loop.
     pub fn spectral_radius(&self, kv: f64, kp: f64) -> f64 {
+        if !(kv.is_finite() && kp.is_finite()) {
+            return f64::NAN;
+        }
         let m = self.transition(kv, kp);
         m.complex_eigenvalues()
             .iter()
             .map(|z| z.norm())
-            .fold(0.0, f64::max)
+            .fold(0.0, |a: f64, b| {
+                if a.is_nan() || b.is_nan() {
+                    f64::NAN
+                } else {
+                    a.max(b)
+                }
+            })
     }
 
     /// Whether `u = −k_v v̂ − k_p x` is stable.
@@ -328,6 +339,19 @@ mod tests {
                 .fold(0.0, f64::max);
             assert!(stiffness(0.5) >= 0.9 * best, "T = {t}");
             assert!(stiffness(0.2) < 0.9 * stiffness(0.5), "T = {t}");
+        }
+    }
+
+    #[test]
+    fn a_non_finite_gain_is_never_called_stable() {
+        let l = SampledLoop::new(1e-3, VelocityEstimate::Exact, 0).expect("test input");
+        for (kv, kp) in [
+            (f64::NAN, 1.0),
+            (1.0, f64::INFINITY),
+            (f64::NEG_INFINITY, 0.0),
+        ] {
+            assert!(l.spectral_radius(kv, kp).is_nan());
+            assert!(!l.is_stable(kv, kp));
         }
     }
 

@@ -93,3 +93,31 @@ def test_the_gain_search_finds_the_grid_minimum_the_sequential_runs_find(ray_loc
     spec["tuning"] = {"loop_scale": 1.5, "convergence_ratio": 0.5}
     with pytest.raises(ValueError, match="loop_scale"):
         rac.run(spec)
+
+
+def test_a_dying_worker_is_reported_and_loses_no_other_result(ray_local):
+    # Nested, so that Ray pickles it by value (a worker cannot import the test module).
+    def dies_on_seed_77(spec_text):
+        """Kills its own process for the spec with seed 77 (as a segfault or the OOM killer
+        would) and runs every other spec normally."""
+        import json
+        import os
+
+        from rac._rac import run_json
+
+        if json.loads(spec_text)["seed"] == 77:
+            os._exit(1)
+        return run_json(spec_text)[0]
+
+    specs = twenty_specs()[:4]
+    doomed = dict(specs[1], seed=77)
+    swept = specs[:2] + [doomed] + specs[2:]
+    rows = rac.sweep(swept, progress=False, max_retries=1, task=dies_on_seed_77)
+    assert len(rows) == 5
+    assert rows[2]["status"].startswith("worker died"), rows[2]["status"]
+    assert rows[2]["rms_mm"] is None
+    # The other four are exactly what they are without the fault.
+    others = [r for i, r in enumerate(rows) if i != 2]
+    here = rac.run_sequential(specs)
+    for a, b in zip(others, here):
+        assert {k: v for k, v in a.items() if k != "index"} == {k: v for k, v in b.items() if k != "index"}

@@ -14,7 +14,7 @@ from __future__ import annotations
 import csv
 import json
 import sys
-from typing import Any, Dict, Iterable, List, Optional, Sequence
+from typing import Any, Callable, Dict, Iterable, List, Optional, Sequence
 
 from ._rac import monte_carlo_design_json, monte_carlo_json, run_json
 
@@ -95,6 +95,7 @@ def sweep(
     max_retries: int = 2,
     progress: bool = True,
     num_cpus: Optional[int] = None,
+    task: Optional[Callable[[str], str]] = None,
 ) -> List[Dict[str, Any]]:
     """Runs ``specs`` as Ray tasks and returns one row per spec, in spec order.
 
@@ -103,7 +104,9 @@ def sweep(
     ``status`` (``ok``, ``diverged at … s``, ``error: …`` for a run that raised, ``worker
     died: …`` when Ray gave up on a task after ``max_retries``), and the summary's
     ``rms_mm, max_mm, max_deg, saturated_pct, peak_after_mm, hf_torque_ratio, diverged_s``.
-    With ``progress`` a line per finished run goes to stderr.
+    With ``progress`` a line per finished run goes to stderr. ``task`` replaces the function
+    a worker applies to a spec's JSON text (default: rac's run, returning the result's JSON
+    text), for instrumenting the runs or injecting faults; it must be picklable.
     """
     import ray  # optional dependency: `pip install ray`
 
@@ -118,6 +121,8 @@ def sweep(
 
     @ray.remote(max_retries=max_retries)
     def run_one(spec_text: str) -> str:
+        if task is not None:
+            return task(spec_text)
         from rac._rac import run_json as run_remote
 
         text, _ = run_remote(spec_text)

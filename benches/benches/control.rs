@@ -1,11 +1,13 @@
 //! One full control tick on the RV-4F (FK, Jacobian, task-space bundle, the robust adaptive
 //! law) and the estimator updates that go with it.
 
+mod common;
+
 use std::hint::black_box;
 
+use common::subjects;
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Vector6;
-use rac_benches::subjects;
 use rac_control::{ControllerConfig, Law, ModelSource, RobustGains, TaskController, TaskReference};
 use rac_dynamics::{TaskSpaceConfig, TaskSpaceModel};
 use rac_estimation::{

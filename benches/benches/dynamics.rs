@@ -1,9 +1,11 @@
 //! Joint-space and task-space dynamics: rac, with dynibo where it has the same operation.
 
+mod common;
+
 use std::hint::black_box;
 
+use common::{dynibo_robot, subjects};
 use criterion::{Criterion, criterion_group, criterion_main};
-use rac_benches::{dynibo_robot, subjects};
 use rac_dynamics::{
     Data, TaskSpaceConfig, aba, coriolis_matrix, crba, gravity, joint_torque_regressor,
     mass_matrix_inverse, rnea, task_space,

@@ -1,10 +1,12 @@
 //! Forward kinematics and frame Jacobian: rac vs k vs dynibo on the same URDFs and states.
 
+mod common;
+
 use std::hint::black_box;
 
+use common::{dynibo_robot, subjects};
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Matrix6xX;
-use rac_benches::{dynibo_robot, subjects};
 use rac_kinematics::{Data, forward_kinematics, frame_jacobian};
 
 fn kinematics(c: &mut Criterion) {

@@ -1,5 +1,10 @@
 //! Fixtures shared by the benches: the models (rv4f from `models/`, ur5 and panda from
-//! `tests/reference/urdf/`) and seeded states within joint limits.
+//! `tests/reference/urdf/`) and seeded states within joint limits. A module of the bench
+//! targets rather than a library, so that `cargo test --workspace` never compiles the
+//! baselines (k and dynibo bring two more nalgebra versions).
+
+// Each bench target compiles this module and uses part of it.
+#![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
 

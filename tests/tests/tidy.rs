@@ -151,3 +151,64 @@ fn every_rust_file_starts_with_a_module_doc() {
         );
     }
 }
+
+/// Features of every package in `cargo tree`'s output (`name version [(path)] f1,f2`), host
+/// and target merged.
+fn features(
+    args: &[&str],
+) -> std::collections::BTreeMap<String, std::collections::BTreeSet<String>> {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let out = std::process::Command::new(cargo)
+        .current_dir(repo_root())
+        .args(["tree", "--offline", "--prefix", "none", "-f", "{p} {f}"])
+        .args(args)
+        .output()
+        .expect("cargo tree runs");
+    assert!(
+        out.status.success(),
+        "cargo tree {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mut map: std::collections::BTreeMap<String, std::collections::BTreeSet<String>> =
+        Default::default();
+    for line in String::from_utf8_lossy(&out.stdout).lines() {
+        let mut parts = line.split_whitespace();
+        let (Some(name), Some(version)) = (parts.next(), parts.next()) else {
+            continue;
+        };
+        let feats = parts
+            .find(|p| !p.starts_with('(') && !p.ends_with(')'))
+            .unwrap_or("");
+        map.entry(format!("{name} {version}"))
+            .or_default()
+            .extend(feats.split(',').filter(|f| !f.is_empty()).map(String::from));
+    }
+    map
+}
+
+/// `cargo xtask verify` and `cargo test --workspace` must compile the shared dependencies
+/// once: xtask's own graph enables every feature the whole workspace does (the "feature
+/// unification" lines of xtask/Cargo.toml). A new dependency that enables more features
+/// elsewhere fails here, naming what to add there.
+#[test]
+fn xtask_enables_the_workspace_features_of_its_dependencies() {
+    let xtask = features(&["-p", "xtask", "-e", "normal,build"]);
+    let all = features(&["--workspace", "-e", "normal,build,dev"]);
+    assert!(
+        xtask.contains_key(&"nalgebra v0.35.0".to_string())
+            || xtask.keys().any(|k| k.starts_with("nalgebra ")),
+        "cargo tree output not parsed: {:?}",
+        xtask.keys().take(5).collect::<Vec<_>>()
+    );
+    let missing: Vec<String> = xtask
+        .iter()
+        .filter_map(|(pkg, f)| {
+            let more: Vec<&String> = all.get(pkg)?.difference(f).collect();
+            (!more.is_empty()).then(|| format!("{pkg}: {more:?}"))
+        })
+        .collect();
+    assert!(
+        missing.is_empty(),
+        "features the workspace enables but xtask's graph does not (add them to xtask/Cargo.toml): {missing:?}"
+    );
+}

@@ -195,8 +195,7 @@ fn xtask_enables_the_workspace_features_of_its_dependencies() {
     let xtask = features(&["-p", "xtask", "-e", "normal,build"]);
     let all = features(&["--workspace", "-e", "normal,build,dev"]);
     assert!(
-        xtask.contains_key(&"nalgebra v0.35.0".to_string())
-            || xtask.keys().any(|k| k.starts_with("nalgebra ")),
+        xtask.keys().any(|k| k.starts_with("nalgebra ")),
         "cargo tree output not parsed: {:?}",
         xtask.keys().take(5).collect::<Vec<_>>()
     );

@@ -291,10 +291,22 @@ fn external_forces_enter_rnea_and_aba_as_jacobian_transpose() {
             .clone();
         close(
             "aba with fext inverts rnea with fext",
-            &dm(ddq),
+            &dm(ddq.clone()),
             &dm(dv(&a)),
             1e-9,
         );
+        // On placements computed beforehand (the plant's path): the same accelerations,
+        // bit for bit.
+        rac_kinematics::forward_kinematics(&model, &mut d.kin, &q).expect("fk");
+        let again = rac_dynamics::aba_with_external_forces_from_placements(
+            &model,
+            &mut d,
+            &v,
+            tau1.as_slice(),
+            &fext,
+        )
+        .expect("aba");
+        assert_eq!(again.as_slice(), ddq.as_slice());
     }
 }
 

@@ -109,3 +109,24 @@ pub fn aba_with_external_forces<'d>(
     crate::error::finite_result("aba", data.ddq.as_slice())?;
     Ok(&data.ddq)
 }
+
+/// [`aba_with_external_forces`] on the placements already in `data.kin`: for a caller that
+/// has just run [`rac_kinematics::forward_kinematics_unchecked`] (or a checked variant) at the
+/// same `q` — the plant, which needs the placements for its contact forces first — so the
+/// kinematics is not computed twice. Placements from another `q` give another robot's
+/// accelerations: the caller guarantees they match.
+pub fn aba_with_external_forces_from_placements<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    v: &[f64],
+    tau: &[f64],
+    fext: &[Force],
+) -> Result<&'d DVector<f64>, Error> {
+    data.check(model)?;
+    check_vector("v", v, model.nv())?;
+    check_vector("tau", tau, model.nv())?;
+    crate::rnea::check_fext(model, fext)?;
+    aba_impl(model, data, v, tau, Some(fext))?;
+    crate::error::finite_result("aba", data.ddq.as_slice())?;
+    Ok(&data.ddq)
+}

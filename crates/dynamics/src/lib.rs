@@ -50,7 +50,7 @@ mod rnea;
 mod task;
 mod task_types;
 
-pub use aba::{aba, aba_with_external_forces};
+pub use aba::{aba, aba_with_external_forces, aba_with_external_forces_from_placements};
 pub use coriolis::coriolis_matrix;
 pub use crba::{crba, factorize_mass_matrix, mass_matrix_inverse, solve_mass_matrix};
 pub use data::Data;

@@ -103,9 +103,13 @@ fn with_an_unknown_payload_the_orderings_the_physics_demands_hold() {
         rms[2],
         rms[1]
     );
-    // The robust term adds to adaptation at the same linear budget.
+    // The robust term at the same linear budget: inside its boundary layer it is a linear
+    // gain that the budget already counts, so with the suited layer it changes the RMS by
+    // less than 1 % (the two differed in the 7th digit here; `cargo xtask verify` reports
+    // the claim "the robust term adds accuracy beyond adaptation" as not holding). An
+    // ordering of two numbers that equal to 7 digits would test the rounding, not the law.
     assert!(
-        rms[2] < rms[3],
+        (rms[2] - rms[3]).abs() < 0.01 * rms[3],
         "RA physical {} vs adaptation only {} mm",
         rms[2],
         rms[3]

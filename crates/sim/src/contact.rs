@@ -159,6 +159,97 @@ pub struct ContactReport {
     pub tool_force: Vector3<f64>,
 }
 
+/// A body's shapes placed in the world: their poses and one sphere around all of them, for
+/// a robot that does not move during a plant step (the kinematic second robot). Computed
+/// once per step by [`CollisionBody::place_into`], it makes the broad phase cheap: while
+/// the robots are apart, each of the controlled robot's shapes costs one distance to this
+/// sphere and nothing else.
+#[derive(Clone, Debug, Default)]
+pub struct PlacedShapes {
+    /// World pose of each shape, in [`CollisionBody::shapes`] order.
+    pub poses: Vec<Se3>,
+    /// Centre of a sphere containing every shape (world).
+    pub centre: Vector3<f64>,
+    /// Its radius (m).
+    pub radius: f64,
+}
+
+impl CollisionBody {
+    /// The shapes placed at the kinematics `kin` (placements in the robot's base frame) with
+    /// the base at `world_from_base`, written into `out` (no allocation once `out` holds as
+    /// many poses).
+    pub fn place_into(
+        &self,
+        kin: &rac_kinematics::Data,
+        world_from_base: &Se3,
+        out: &mut PlacedShapes,
+    ) {
+        out.poses.clear();
+        for s in &self.shapes {
+            out.poses.push(
+                world_from_base
+                    .compose(&kin.world_from_frame(s.frame).compose(&s.frame_from_shape)),
+            );
+        }
+        let n = out.poses.len().max(1) as f64;
+        out.centre = out
+            .poses
+            .iter()
+            .map(|p| p.translation)
+            .sum::<Vector3<f64>>()
+            / n;
+        out.radius = self
+            .shapes
+            .iter()
+            .zip(&out.poses)
+            .map(|(s, p)| (p.translation - out.centre).norm() + s.bound)
+            .fold(0.0, f64::max);
+    }
+
+    /// [`CollisionBody::place_into`] into a new value.
+    pub fn placed(&self, kin: &rac_kinematics::Data, world_from_base: &Se3) -> PlacedShapes {
+        let mut out = PlacedShapes::default();
+        self.place_into(kin, world_from_base, &mut out);
+        out
+    }
+}
+
+/// How far apart (m) the two robots' bounding spheres may be at the start of a plant step for
+/// the simulator to skip their contact queries for the whole step: far more than either
+/// robot moves in a step (2 m/s for 1 ms is 2 mm).
+pub const NEAR_MARGIN: f64 = 0.05;
+
+/// While the robots are near each other (within [`NEAR_MARGIN`]), each plant step is taken
+/// as this many shorter RK4 steps: the penalty force jumps when a contact begins (`c δ̇` at
+/// `δ = 0`), and RK4 across a jump is first-order accurate only.
+pub const CONTACT_REFINEMENT: usize = 4;
+
+/// Whether any shape of `body` (at the placements `kin` of `model`) is within `margin` of a
+/// shape of the other robot (`other`, placed as `placed`), by bounding spheres: a
+/// conservative test, false only when no pair can be closer than `margin`.
+pub fn may_touch(
+    model: &Model,
+    kin: &rac_kinematics::Data,
+    body: &CollisionBody,
+    other: &CollisionBody,
+    placed: &PlacedShapes,
+    margin: f64,
+) -> bool {
+    body.shapes.iter().any(|sa| {
+        if model.frame(sa.frame).parent.is_none() {
+            return false;
+        }
+        let wf = kin.world_from_frame(sa.frame);
+        let ca = wf.rotation * sa.frame_from_shape.translation + wf.translation;
+        (ca - placed.centre).norm() <= sa.bound + placed.radius + margin
+            && other
+                .shapes
+                .iter()
+                .zip(&placed.poses)
+                .any(|(sb, xb)| (ca - xb.translation).norm() <= sa.bound + sb.bound + margin)
+    })
+}
+
 /// The kinematic state of the other robot: its world frame placements and point velocities.
 pub struct OtherRobot<'a> {
     /// Its model.
@@ -169,6 +260,8 @@ pub struct OtherRobot<'a> {
     pub world_from_base: &'a Se3,
     /// Its shapes.
     pub body: &'a CollisionBody,
+    /// Its shapes placed at `kin` and `world_from_base` ([`CollisionBody::place_into`]).
+    pub placed: &'a PlacedShapes,
 }
 
 fn point_velocity(
@@ -201,25 +294,27 @@ pub fn contact_forces(
 ) -> ContactReport {
     let mut report = ContactReport::default();
     let r_base = &other.world_from_base.rotation;
+    let placed = other.placed;
     for sa in &body.shapes {
         let Some(ja) = model.frame(sa.frame).parent else {
             continue;
         };
-        let xa = kin.world_from_frame(sa.frame).compose(&sa.frame_from_shape);
-        for sb in &other.body.shapes {
-            let xb = other.world_from_base.compose(
-                &other
-                    .kin
-                    .world_from_frame(sb.frame)
-                    .compose(&sb.frame_from_shape),
-            );
+        // Broad phase: this shape's bounding sphere against the whole other robot's, then
+        // against each of its shapes'; the narrow phase (parry) only for pairs that pass.
+        let wf = kin.world_from_frame(sa.frame);
+        let ca = wf.rotation * sa.frame_from_shape.translation + wf.translation;
+        if (ca - placed.centre).norm() > sa.bound + placed.radius {
+            continue;
+        }
+        let xa = wf.compose(&sa.frame_from_shape);
+        for (sb, xb) in other.body.shapes.iter().zip(&placed.poses) {
             if (xa.translation - xb.translation).norm() > sa.bound + sb.bound {
                 continue;
             }
             let Ok(Some(c)) = parry3d_f64::query::contact(
                 &to_pose(&xa),
                 sa.shape.as_ref(),
-                &to_pose(&xb),
+                &to_pose(xb),
                 sb.shape.as_ref(),
                 0.0,
             ) else {

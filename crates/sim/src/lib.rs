@@ -28,7 +28,8 @@ mod sensors;
 mod trajectory;
 
 pub use contact::{
-    CollisionBody, ContactConfig, ContactReport, LinkShape, OtherRobot, contact_forces,
+    CollisionBody, ContactConfig, ContactReport, LinkShape, OtherRobot, PlacedShapes,
+    contact_forces,
 };
 pub use faults::Fault;
 pub use paper::{PaperCycle, RV4F_START, paper_cycle, paper_intruder};

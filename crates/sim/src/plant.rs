@@ -8,16 +8,16 @@
 //! d_l = 200 N·m·s/rad) pushes back — the state is never clamped.
 
 use nalgebra::DVector;
-use rac_dynamics::{Data, aba_with_external_forces, energy};
+use rac_dynamics::{Data, aba_with_external_forces_from_placements, energy};
 use rac_kinematics::{Force, Model};
 
 use crate::Error;
 
 /// External forces on the bodies, evaluated at every integrator stage from the model, its
-/// kinematics (placements and velocities at the stage state), `q`, `q̇`; written into the
-/// per-joint spatial forces (joint frames, pre-zeroed).
-pub type ExternalForces<'a> =
-    dyn FnMut(&Model, &rac_kinematics::Data, &[f64], &[f64], &mut [Force]) + 'a;
+/// kinematics (placements and velocities at the stage state) and the stage's time since the
+/// start of the step (s: 0, dt/2, dt/2, dt for RK4; 0 for Euler, always 0 first); written
+/// into the per-joint spatial forces (joint frames, pre-zeroed).
+pub type ExternalForces<'a> = dyn FnMut(&Model, &rac_kinematics::Data, f64, &mut [Force]) + 'a;
 
 /// Integration scheme of the plant.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -160,7 +160,20 @@ impl Plant {
     /// Advances one step with actuator torque `tau` held and external forces from
     /// `fext(model, data, q, v, out)` evaluated at every stage (joint-frame forces).
     pub fn step(&mut self, tau: &DVector<f64>, fext: &mut ExternalForces<'_>) -> Result<(), Error> {
-        let dt = self.cfg.dt;
+        self.step_by(self.cfg.dt, tau, fext)
+    }
+
+    /// [`Plant::step`] over `dt` instead of the configured step (the simulator refines the
+    /// step while the robots are in contact); `dt` must be positive and finite.
+    pub fn step_by(
+        &mut self,
+        dt: f64,
+        tau: &DVector<f64>,
+        fext: &mut ExternalForces<'_>,
+    ) -> Result<(), Error> {
+        if !(dt > 0.0 && dt.is_finite()) {
+            return Err(Error::Config(format!("plant step {dt} must be positive")));
+        }
         let model = if self.carrying {
             &self.loaded
         } else {
@@ -168,6 +181,7 @@ impl Plant {
         };
         let forces = &mut self.forces;
         let mut accel = |data: &mut Data,
+                         stage_time: f64,
                          q: &DVector<f64>,
                          v: &DVector<f64>,
                          tau_total: &mut DVector<f64>,
@@ -180,11 +194,11 @@ impl Plant {
             for f in forces.iter_mut() {
                 *f = Force::zero();
             }
-            fext(model, &data.kin, q.as_slice(), v.as_slice(), forces);
-            let a = aba_with_external_forces(
+            fext(model, &data.kin, stage_time, forces);
+            // The placements just computed for the contact forces serve ABA too.
+            let a = aba_with_external_forces_from_placements(
                 model,
                 data,
-                q.as_slice(),
                 v.as_slice(),
                 tau_total.as_slice(),
                 forces,
@@ -195,31 +209,59 @@ impl Plant {
         match self.cfg.integrator {
             Integrator::SemiImplicitEuler => {
                 let [a, ..] = &mut self.k;
-                accel(&mut self.data, &self.q, &self.v, &mut self.tau_total, a)?;
+                accel(
+                    &mut self.data,
+                    0.0,
+                    &self.q,
+                    &self.v,
+                    &mut self.tau_total,
+                    a,
+                )?;
                 self.v.axpy(dt, a, 1.0);
                 self.q.axpy(dt, &self.v, 1.0);
             }
             Integrator::Rk4 => {
                 let [a1, a2, a3, a4, v2, v3, v4, _] = &mut self.k;
-                accel(&mut self.data, &self.q, &self.v, &mut self.tau_total, a1)?;
+                accel(
+                    &mut self.data,
+                    0.0,
+                    &self.q,
+                    &self.v,
+                    &mut self.tau_total,
+                    a1,
+                )?;
                 // stage 2
                 self.tmp_q.copy_from(&self.q);
                 self.tmp_q.axpy(dt / 2.0, &self.v, 1.0);
                 v2.copy_from(&self.v);
                 v2.axpy(dt / 2.0, a1, 1.0);
-                accel(&mut self.data, &self.tmp_q, v2, &mut self.tau_total, a2)?;
+                accel(
+                    &mut self.data,
+                    dt / 2.0,
+                    &self.tmp_q,
+                    v2,
+                    &mut self.tau_total,
+                    a2,
+                )?;
                 // stage 3
                 self.tmp_q.copy_from(&self.q);
                 self.tmp_q.axpy(dt / 2.0, v2, 1.0);
                 v3.copy_from(&self.v);
                 v3.axpy(dt / 2.0, a2, 1.0);
-                accel(&mut self.data, &self.tmp_q, v3, &mut self.tau_total, a3)?;
+                accel(
+                    &mut self.data,
+                    dt / 2.0,
+                    &self.tmp_q,
+                    v3,
+                    &mut self.tau_total,
+                    a3,
+                )?;
                 // stage 4
                 self.tmp_q.copy_from(&self.q);
                 self.tmp_q.axpy(dt, v3, 1.0);
                 v4.copy_from(&self.v);
                 v4.axpy(dt, a3, 1.0);
-                accel(&mut self.data, &self.tmp_q, v4, &mut self.tau_total, a4)?;
+                accel(&mut self.data, dt, &self.tmp_q, v4, &mut self.tau_total, a4)?;
                 // q += dt/6 (v + 2 v2 + 2 v3 + v4), v += dt/6 (a1 + 2 a2 + 2 a3 + a4)
                 self.tmp_v.copy_from(&self.v);
                 self.tmp_v.axpy(2.0, v2, 1.0);

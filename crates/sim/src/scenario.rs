@@ -16,7 +16,10 @@ use rac_estimation::{
 use rac_kinematics::{Data, FrameId, Inertia, Model, Se3, forward_kinematics_with_velocity};
 
 use crate::Error;
-use crate::contact::{CollisionBody, ContactConfig, OtherRobot, contact_forces};
+use crate::contact::{
+    CONTACT_REFINEMENT, CollisionBody, ContactConfig, NEAR_MARGIN, OtherRobot, PlacedShapes,
+    contact_forces, may_touch,
+};
 use crate::faults::Fault;
 use crate::plant::{Plant, PlantConfig};
 use crate::sensors::{SensorConfig, Sensors};
@@ -356,7 +359,7 @@ pub struct Simulation {
     /// Controller-model workspace for the paper estimator under joint tracking.
     ctl_data: rac_dynamics::Data,
     body: CollisionBody,
-    other: Option<(CollisionBody, Data)>,
+    other: Option<(CollisionBody, Data, PlacedShapes)>,
     kin: Data,
     qb: Vec<f64>,
     vb: Vec<f64>,
@@ -368,6 +371,8 @@ pub struct Simulation {
     tau: DVector<f64>,
     /// The last recorded reference rotation vector (continuity of the record's orientation).
     rv_ref: Vector3<f64>,
+    /// The robots were near each other at the last plant step (its steps are refined).
+    near: bool,
     /// Fault injection: the encoder reading with a glitch, the torque of the previous tick
     /// (held under jitter), the jitter's draws.
     q_glitch: Vec<f64>,
@@ -510,10 +515,12 @@ impl Simulation {
             sc.intruder.as_ref().map_or(0.05, |i| i.capsule_radius),
         );
         let other = sc.intruder.as_ref().map(|i| {
-            (
-                CollisionBody::from_model(&i.model, i.capsule_radius),
-                Data::new(&i.model),
-            )
+            let body = CollisionBody::from_model(&i.model, i.capsule_radius);
+            let placed = PlacedShapes {
+                poses: Vec::with_capacity(body.shapes.len()),
+                ..Default::default()
+            };
+            (body, Data::new(&i.model), placed)
         });
         Ok(Self {
             tip,
@@ -539,6 +546,7 @@ impl Simulation {
             tau_pred: DVector::zeros(n),
             tau: DVector::zeros(n),
             rv_ref: Vector3::zeros(),
+            near: false,
             q_glitch: vec![0.0; n],
             tau_prev: DVector::zeros(n),
             fault_rng: rand::SeedableRng::seed_from_u64(sc.seed ^ 0xFA17),
@@ -800,39 +808,76 @@ impl Simulation {
             };
             let ts = t + sub as f64 * self.plant.config().dt;
             match (&mut self.other, &sc.intruder) {
-                (Some((obody, okin)), Some(intr)) => {
-                    if let Some(m) = intr
-                        .moves
-                        .iter()
-                        .rev()
-                        .find(|m| ts >= m.t0)
-                        .or(intr.moves.first())
-                    {
-                        m.sample(ts, &mut self.qb, &mut self.vb, &mut self.ab);
-                    }
-                    forward_kinematics_with_velocity(&intr.model, okin, &self.qb, &self.vb)?;
-                    let o = OtherRobot {
-                        model: &intr.model,
-                        kin: okin,
-                        world_from_base: &intr.world_from_base,
-                        body: obody,
+                (Some((obody, okin, placed)), Some(intr)) => {
+                    let (qb, vb, ab) = (&mut self.qb, &mut self.vb, &mut self.ab);
+                    // The second robot at time `at`: its placements and shapes.
+                    let mut place = |at: f64, okin: &mut Data, placed: &mut PlacedShapes| {
+                        if let Some(m) = intr
+                            .moves
+                            .iter()
+                            .rev()
+                            .find(|m| at >= m.t0)
+                            .or(intr.moves.first())
+                        {
+                            m.sample(at, qb, vb, ab);
+                        }
+                        rac_kinematics::forward_kinematics_unchecked(&intr.model, okin, qb);
+                        rac_kinematics::velocities_unchecked(&intr.model, okin, vb);
+                        obody.place_into(okin, &intr.world_from_base, placed);
                     };
                     let cfg = intr.contact;
                     let body = &self.body;
                     let mut last = crate::contact::ContactReport::default();
-                    let stepped = self.plant.step(applied, &mut |model, kin, _q, _v, out| {
-                        last = contact_forces(model, kin, body, &o, &cfg, out);
-                    });
+                    // Near (at the previous step): CONTACT_REFINEMENT shorter steps, because
+                    // the penalty force jumps at the instant of contact (k·0 + c·δ̇) and RK4
+                    // across a jump is only first-order accurate.
+                    let pieces = if self.near { CONTACT_REFINEMENT } else { 1 };
+                    let h = self.plant.config().dt / pieces as f64;
+                    let mut stepped = Ok(());
+                    let mut near = false;
+                    for piece in 0..pieces {
+                        let t0 = ts + piece as f64 * h;
+                        place(t0, okin, placed);
+                        stepped = self
+                            .plant
+                            .step_by(h, applied, &mut |model, kin, stage, out| {
+                                if stage == 0.0 {
+                                    // Apart by more than NEAR_MARGIN at the start of the step: no
+                                    // contact can begin within it; no stage needs the other robot.
+                                    near = may_touch(model, kin, body, obody, placed, NEAR_MARGIN);
+                                } else if near {
+                                    // The other robot where it is at this stage's time, not held
+                                    // at the step's start.
+                                    place(t0 + stage, okin, placed);
+                                }
+                                if !near {
+                                    last = crate::contact::ContactReport::default();
+                                    return;
+                                }
+                                let o = OtherRobot {
+                                    model: &intr.model,
+                                    kin: okin,
+                                    world_from_base: &intr.world_from_base,
+                                    body: obody,
+                                    placed,
+                                };
+                                last = contact_forces(model, kin, body, &o, &cfg, out);
+                            });
+                        if stepped.is_err() {
+                            break;
+                        }
+                        if last.force > report.force {
+                            report = last;
+                        }
+                    }
+                    self.near = near;
                     if let Err(e) = stepped {
                         blew_up = Some(e.to_string());
                         break;
                     }
-                    if last.force > report.force {
-                        report = last;
-                    }
                 }
                 _ => {
-                    if let Err(e) = self.plant.step(applied, &mut |_, _, _, _, _| {}) {
+                    if let Err(e) = self.plant.step(applied, &mut |_, _, _, _| {}) {
                         blew_up = Some(e.to_string());
                         break;
                     }

@@ -39,7 +39,7 @@ fn energy_drift_with_rk4_is_below_1e_6_joule_per_second() {
         let e0 = p.energy().expect("energy");
         let mut worst = 0.0f64;
         for _ in 0..4000 {
-            p.step(&zero, &mut |_, _, _, _, _| {}).expect("step");
+            p.step(&zero, &mut |_, _, _, _| {}).expect("step");
             worst = worst.max((p.energy().expect("energy") - e0).abs());
         }
         // 2 s of free fall at 0.5 ms steps: RK4's local error is O(dt⁵).
@@ -60,7 +60,7 @@ fn friction_never_increases_energy() {
         let mut e = p.energy().expect("energy");
         let e0 = e;
         for _ in 0..4000 {
-            p.step(&zero, &mut |_, _, _, _, _| {}).expect("step");
+            p.step(&zero, &mut |_, _, _, _| {}).expect("step");
             let e1 = p.energy().expect("energy");
             // Allow the integrator's own error (measured < 1e-6 J per step above).
             assert!(e1 <= e + 1e-6, "{integ:?}: energy rose from {e} to {e1}");
@@ -105,11 +105,13 @@ fn contact_force_grows_with_penetration_along_the_normal() {
             nalgebra::Matrix3::identity(),
             centre + Vector3::new(0.0, 0.03 + 0.02 - depth, 0.0),
         );
+        let placed = ball_body.placed(&ball_kin, &at);
         let other = OtherRobot {
             model: &ball,
             kin: &ball_kin,
             world_from_base: &at,
             body: &ball_body,
+            placed: &placed,
         };
         let mut out = vec![Force::zero(); 6];
         let r = contact_forces(&m, &kin, &body, &other, &cfg, &mut out);
@@ -544,7 +546,7 @@ fn the_discrete_designs_reconstruction_recovers_the_velocity_at_the_sample() {
             q_prev = q;
             let v0 = plant.v.clone();
             for _ in 0..substeps {
-                plant.step(&tau, &mut |_, _, _, _, _| {}).expect("step");
+                plant.step(&tau, &mut |_, _, _, _| {}).expect("step");
             }
             worst_acc = worst_acc.max(((&plant.v - &v0) / t).amax());
         }

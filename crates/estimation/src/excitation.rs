@@ -11,7 +11,9 @@
 //!
 //! Cost per update: the decay is a scalar (`W = scale · W_stored`, renormalised when the
 //! scale gets small), the outer products touch only the regressor's non-zero rows (three per
-//! output for the paper's per-axis model).
+//! output for the paper's per-axis model), and the power iteration and the Gershgorin bound
+//! visit only the entries of `W` that were ever non-zero (54 of 324 for the paper's model:
+//! six 3×3 blocks).
 
 use nalgebra::{DMatrix, DVector};
 
@@ -28,6 +30,10 @@ pub struct ExcitationMonitor {
     x: DVector<f64>,
     y: DVector<f64>,
     nz: Vec<usize>,
+    /// Per row of `info`, the columns ever written (capacity p each: no allocation later).
+    pattern: Vec<Vec<usize>>,
+    /// `touched[a·p + b]`: entry (a, b) is in `pattern`.
+    touched: Vec<bool>,
     level: f64,
 }
 
@@ -45,6 +51,8 @@ impl ExcitationMonitor {
             x,
             y: DVector::zeros(p),
             nz: Vec::with_capacity(p),
+            pattern: (0..p).map(|_| Vec::with_capacity(p)).collect(),
+            touched: vec![false; p * p],
             level: 0.0,
         })
     }
@@ -64,19 +72,27 @@ impl ExcitationMonitor {
             let g = gamma_t.column(j);
             self.nz.clear();
             self.nz.extend((0..g.len()).filter(|&i| g[i] != 0.0));
+            let p = g.len();
             for &a in &self.nz {
                 let ga = w * g[a];
                 for &b in &self.nz {
                     self.info[(a, b)] += ga * g[b];
+                    if !self.touched[a * p + b] {
+                        self.touched[a * p + b] = true;
+                        self.pattern[a].push(b);
+                    }
                 }
             }
         }
         // Power iteration on σ·1 − W (σ ≥ λ_max by Gershgorin) converges to W's smallest
-        // eigenvector.
-        let sigma = (0..self.info.nrows())
-            .map(|i| self.info.row(i).iter().map(|v| v.abs()).sum::<f64>())
+        // eigenvector. Entries outside the pattern are exact zeros.
+        let sigma = self
+            .pattern
+            .iter()
+            .enumerate()
+            .map(|(a, cols)| cols.iter().map(|&b| self.info[(a, b)].abs()).sum::<f64>())
             .fold(0.0, f64::max);
-        self.info.mul_to(&self.x, &mut self.y);
+        self.sparse_product();
         // y ← σx − Wx
         self.y.axpy(sigma, &self.x, -1.0);
         let norm = self.y.norm();
@@ -84,8 +100,15 @@ impl ExcitationMonitor {
             self.x.copy_from(&self.y);
             self.x /= norm;
         }
-        self.info.mul_to(&self.x, &mut self.y);
+        self.sparse_product();
         self.level = (self.scale * self.x.dot(&self.y)).max(0.0);
+    }
+
+    /// `y = info · x` over the pattern.
+    fn sparse_product(&mut self) {
+        for (a, cols) in self.pattern.iter().enumerate() {
+            self.y[a] = cols.iter().map(|&b| self.info[(a, b)] * self.x[b]).sum();
+        }
     }
 
     /// The tracked `λ_min(W)` (an upper bound converging to it).

@@ -81,6 +81,9 @@ pub struct LeastSquares {
     /// ϑ before the current update (restored when the update overflows).
     theta_prev: DVector<f64>,
     gamma: DMatrix<f64>,
+    /// Gershgorin's bound on λ_max(Γ) for the current Γ (kept with Γ: one row-sum pass per
+    /// update instead of one per use).
+    bound: f64,
     gg: DVector<f64>,
     nz: Vec<usize>,
     updates: u64,
@@ -172,6 +175,7 @@ impl LeastSquares {
         Ok(Self {
             theta_prev: theta.clone(),
             theta,
+            bound: gershgorin(&gamma),
             gamma,
             gg: DVector::zeros(p),
             nz: Vec::with_capacity(p),
@@ -236,7 +240,7 @@ impl LeastSquares {
         let mut status = UpdateStatus::default();
         if !gamma_t.iter().chain(f.iter()).all(|x| x.is_finite()) {
             status.rejected = true;
-            status.gamma_bound = gershgorin(&self.gamma);
+            status.gamma_bound = self.bound;
             return Ok(status);
         }
         self.theta_prev.copy_from(&self.theta);
@@ -255,7 +259,7 @@ impl LeastSquares {
         if !(tr.is_finite() && err2.is_finite()) {
             // The sample's numbers square past f64: nothing it says can be used.
             status.rejected = true;
-            status.gamma_bound = gershgorin(&self.gamma);
+            status.gamma_bound = self.bound;
             tracing::warn!("least-squares sample overflows: rejected");
             return Ok(status);
         }
@@ -268,7 +272,7 @@ impl LeastSquares {
         };
         // Forgetting, unless it would break the ρ_m bound (Eq. 24's freeze).
         if grow > 1.0 {
-            if gershgorin(&self.gamma) * grow <= cfg.rho_max {
+            if self.bound * grow <= cfg.rho_max {
                 self.gamma *= grow;
             } else {
                 status.frozen = true;
@@ -319,15 +323,19 @@ impl LeastSquares {
             self.theta.copy_from(&self.theta_prev);
             self.gamma.fill(0.0);
             self.gamma.fill_diagonal(cfg.gamma0);
+            self.bound = cfg.gamma0;
             status.rejected = true;
             status.reset = true;
             status.gamma_bound = cfg.gamma0;
             tracing::warn!("least-squares update overflowed: estimate kept, covariance reset");
             return Ok(status);
         }
+        self.bound = bound;
         if cfg.reset_below.is_some_and(|r| bound < r) {
             self.gamma.fill(0.0);
             self.gamma.fill_diagonal(cfg.gamma0);
+            // Gershgorin of γ₀·1 is γ₀.
+            self.bound = cfg.gamma0;
             status.reset = true;
         }
         for i in 0..p {
@@ -343,7 +351,7 @@ impl LeastSquares {
                 status.projected += 1;
             }
         }
-        status.gamma_bound = gershgorin(&self.gamma);
+        status.gamma_bound = self.bound;
         self.updates += 1;
         Ok(status)
     }

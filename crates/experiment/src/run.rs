@@ -107,7 +107,7 @@ impl PaperSetup {
                 state: spec.preset.state(spec.period),
             },
             task: TaskSpaceConfig::default(),
-            torque_limits: true,
+            torque_limits: spec.torque_limits,
             estimator,
             q0: self.cycle.q0.clone(),
             payload: (spec.payload > 0.0).then(|| {

@@ -96,6 +96,15 @@ pub struct RunSpec {
     /// Gains below the preset's budget, for a gain search (none: the budget itself).
     #[serde(default)]
     pub tuning: Option<Tuning>,
+    /// Clip the commanded torques at the joints' effort limits (the default, as a real drive
+    /// does). Off: the plant gets whatever the law commands — a study of a law's sampled-loop
+    /// stability without saturation, where an unstable design diverges (and the run says so).
+    #[serde(default = "limits_on")]
+    pub torque_limits: bool,
+}
+
+fn limits_on() -> bool {
+    true
 }
 
 /// Gains of a derived preset below its budget: the loop rate a fraction of the budget's and
@@ -129,6 +138,7 @@ impl RunSpec {
             duration: CYCLE_S,
             faults: Vec::new(),
             tuning: None,
+            torque_limits: true,
         }
     }
 
@@ -284,6 +294,7 @@ impl MonteCarlo {
                     duration: self.duration,
                     faults: Vec::new(),
                     tuning: None,
+                    torque_limits: true,
                 });
             }
         }

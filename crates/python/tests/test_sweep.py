@@ -55,6 +55,21 @@ def test_a_failed_run_is_a_row_and_the_others_survive(ray_local, tmp_path):
     assert back[2]["rms_mm"] is None or math.isnan(back[2]["rms_mm"])
 
 
+def test_a_diverging_run_is_a_row_that_says_so_and_the_others_survive(ray_local):
+    specs = twenty_specs()[:2]
+    # Table 1's gains at 7.1 ms without actuator limits: the wrist loops are unstable.
+    unstable = dict(rac.paper_cycle("ra_paper", 7.1e-3, 1), preset="table1", torque_limits=False, duration=3.0)
+    rows = rac.sweep([specs[0], unstable, specs[1]], progress=False)
+    assert rows[1]["status"].startswith("diverged at"), rows[1]["status"]
+    assert rows[1]["diverged_s"] is not None and rows[1]["diverged_s"] < 3.0
+    assert [r["status"] for r in (rows[0], rows[2])] == ["ok", "ok"]
+    here = rac.run_sequential(specs)
+    assert [rows[0]["rms_mm"], rows[2]["rms_mm"]] == [r["rms_mm"] for r in here]
+    table = rac.robustness_table(rows)
+    ra_row = next(line for line in table.splitlines() if line.startswith("| RA (paper est.)"))
+    assert "| 0 of 1 |" in ra_row, ra_row  # diverged: not bounded
+
+
 def test_a_design_with_an_unknown_field_or_controller_is_refused():
     with pytest.raises(ValueError, match="unknown design field"):
         rac.monte_carlo_design(mass=0.1)

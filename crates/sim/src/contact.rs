@@ -216,12 +216,14 @@ impl CollisionBody {
 
 /// How far apart (m) the two robots' bounding spheres may be at the start of a plant step for
 /// the simulator to skip their contact queries for the whole step: far more than either
-/// robot moves in a step (2 m/s for 1 ms is 2 mm).
+/// robot moves in a step (2 m/s for 1 ms is 2 mm). With 1 cm the tool path's deviation from
+/// a 10× finer plant step rose from 0.55 to 1.28 µm at 7.1 ms (more steps near a contact
+/// taken unrefined).
 pub const NEAR_MARGIN: f64 = 0.05;
 
 /// While the robots are near each other (within [`NEAR_MARGIN`]), each plant step is taken
 /// as this many shorter RK4 steps: the penalty force jumps when a contact begins (`c δ̇` at
-/// `δ = 0`), and RK4 across a jump is first-order accurate only.
+/// `δ = 0`) and has kinks while in contact, and RK4 across those is first-order accurate.
 pub const CONTACT_REFINEMENT: usize = 4;
 
 /// Whether any shape of `body` (at the placements `kin` of `model`) is within `margin` of a

@@ -829,8 +829,9 @@ impl Simulation {
                     let body = &self.body;
                     let mut last = crate::contact::ContactReport::default();
                     // Near (at the previous step): CONTACT_REFINEMENT shorter steps, because
-                    // the penalty force jumps at the instant of contact (k·0 + c·δ̇) and RK4
-                    // across a jump is only first-order accurate.
+                    // the penalty force jumps at the instant a contact begins (k·0 + c·δ̇),
+                    // and in contact it has kinks (the clip at zero, parry's contact feature
+                    // switching along a cylinder's edge): RK4 across those is first-order.
                     let pieces = if self.near { CONTACT_REFINEMENT } else { 1 };
                     let h = self.plant.config().dt / pieces as f64;
                     let mut stepped = Ok(());

@@ -48,6 +48,12 @@ pub struct Summary {
     pub eq31: f64,
     /// Peak tool error in the collision window (mm); 0 without a collision.
     pub peak_after_mm: f64,
+    /// RMS tool error (mm) over the ticks without contact: how well the law tracks when no
+    /// one pushes the tool (the recovery after a contact included). Without contacts it is
+    /// `rms_mm`. (During a contact the tool deflects by force over the loop's stiffness,
+    /// which the equal-feedback budget fixes for every controller.)
+    #[serde(default)]
+    pub rms_free_mm: f64,
     /// Time from the start of the collision window until the error is back inside
     /// [`RECOVERY_BAND_MM`] for good (s); `Some(0)`: never left; `None`: never came back.
     pub recovery_s: Option<f64>,
@@ -95,6 +101,14 @@ pub fn summarise(rec: &Record, efforts: &[f64], t_hit: Option<f64>) -> Summary {
         hf_torque_ratio: metrics::high_frequency_ratio(&rec.tau, n, dt, HF_CUTOFF_HZ),
         torque_tv: metrics::total_variation_per_second(&rec.tau, n, duration),
         rms_mm: metrics::rms(&rec.pos_err_mm),
+        rms_free_mm: metrics::rms(
+            &rec.pos_err_mm
+                .iter()
+                .zip(&rec.contact_force)
+                .filter(|(_, f)| **f <= 0.0)
+                .map(|(e, _)| *e)
+                .collect::<Vec<f64>>(),
+        ),
         max_mm: metrics::max(&rec.pos_err_mm),
         rms_deg: metrics::rms(&rec.rot_err_deg),
         max_deg: metrics::max(&rec.rot_err_deg),

@@ -123,6 +123,23 @@ fn with_an_unknown_payload_the_orderings_the_physics_demands_hold() {
     );
     // The collision is in the window and every run saw it.
     assert!(r.iter().all(|x| x.summary.contact_n > 1.0));
+    // The contact deflects every controller the most (force over the budget's stiffness):
+    // without the contact ticks the RMS is lower, and there the paper's law leads PD by far.
+    for x in &r {
+        assert!(
+            x.summary.rms_free_mm < x.summary.rms_mm,
+            "{:?}: {} vs {} mm",
+            x.spec.controller,
+            x.summary.rms_free_mm,
+            x.summary.rms_mm
+        );
+    }
+    assert!(
+        r[2].summary.rms_free_mm < 0.75 * r[0].summary.rms_free_mm,
+        "RA physical {} vs PD {} mm without contact",
+        r[2].summary.rms_free_mm,
+        r[0].summary.rms_free_mm
+    );
 }
 
 #[test]

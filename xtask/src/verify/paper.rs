@@ -123,7 +123,7 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
             )?;
             writeln!(
                 report,
-                "| controller | RMS mm | max mm | max deg | Eq. 30 % | peak at collision mm | recovery s | saturated % | s sign changes/s | torque power > 50 Hz % | torque TV N·m/s | diverged |\n|---|---|---|---|---|---|---|---|---|---|---|---|"
+                "| controller | RMS mm | RMS without contact mm | max mm | max deg | Eq. 30 % | peak at collision mm | recovery s | saturated % | s sign changes/s | torque power > 50 Hz % | torque TV N·m/s | diverged |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|"
             )?;
             for ctl in Controller::ALL {
                 let v = |f: &dyn Fn(&RunResult) -> f64| {
@@ -146,9 +146,10 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
                     .count();
                 writeln!(
                     report,
-                    "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                    "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
                     ctl.name(),
                     v(&|r| r.summary.rms_mm),
+                    v(&|r| r.summary.rms_free_mm),
                     v(&|r| r.summary.max_mm),
                     v(&|r| r.summary.max_deg),
                     v(&|r| r.summary.eq30.unwrap_or(f64::NAN)),
@@ -169,6 +170,29 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
         }
     }
 
+    {
+        // Where the error is: the contact's deflection against the tracking without it.
+        let (p1, pl) = (1e-3, PAYLOADS[0]);
+        let m = |c, f: &dyn Fn(&RunResult) -> f64| rows.mean(c, p1, pl, f);
+        let (ra, ra_free) = (
+            m(Controller::RaPhysical, &|r| r.summary.rms_mm),
+            m(Controller::RaPhysical, &|r| r.summary.rms_free_mm),
+        );
+        let (pd, pd_free) = (
+            m(Controller::PdGravity, &|r| r.summary.rms_mm),
+            m(Controller::PdGravity, &|r| r.summary.rms_free_mm),
+        );
+        writeln!(
+            report,
+            "Where the error is (1 ms, payload): without the ticks in contact RA (physical est.) tracks to {} mm RMS against PD's {} mm (ratio {}); with them {} against {} mm (ratio {}). During the contact the tool deflects by the contact force over the loop's stiffness, which the equal-feedback budget gives every controller alike; the paper's law has no term that does better there.\n",
+            sig(ra_free, 4),
+            sig(pd_free, 4),
+            sig(ra_free / pd_free, 3),
+            sig(ra, 4),
+            sig(pd, 4),
+            sig(ra / pd, 3),
+        )?;
+    }
     let headline = report[ablation_start..].to_string();
     // Equal feedback: ρ and Λ_g of every row against the PD row of the same run.
     let mut worst_rho: f64 = 0.0;

@@ -3,6 +3,7 @@
 use nalgebra::{DVector, Vector3};
 use rac_kinematics::{
     Force, Joint, JointType, Model, Motion, Se3, check_vector, forward_kinematics_unchecked,
+    local_placements_unchecked,
 };
 
 use crate::data::Data;
@@ -113,6 +114,8 @@ pub(crate) fn check_fext(model: &Model, fext: &[Force]) -> Result<(), Error> {
 
 /// Inverse dynamics `τ = M(q) q̈ + C(q, q̇) q̇ + g(q)` (armature included) by the recursive
 /// Newton–Euler algorithm. `q`, `v`, `a` have length nv; the result is in [`Data::tau`].
+/// Like Pinocchio's, it works in the joint frames: it leaves only the local placements in
+/// `data.kin` (run [`rac_kinematics::forward_kinematics`] before reading world placements).
 pub fn rnea<'d>(
     model: &Model,
     data: &'d mut Data,
@@ -121,7 +124,8 @@ pub fn rnea<'d>(
     a: &[f64],
 ) -> Result<&'d DVector<f64>, Error> {
     check3(model, data, q, v, a)?;
-    forward_kinematics_unchecked(model, &mut data.kin, q);
+    // RNEA runs in the joint frames: the local placements are all it needs.
+    local_placements_unchecked(model, &mut data.kin, q);
     rnea_passes(model, data, v, a, None);
     rnea_backward(model, data, a, Out::Tau);
     crate::error::finite_result("rnea", data.tau.as_slice())?;
@@ -141,7 +145,8 @@ pub fn rnea_with_external_forces<'d>(
 ) -> Result<&'d DVector<f64>, Error> {
     check3(model, data, q, v, a)?;
     check_fext(model, fext)?;
-    forward_kinematics_unchecked(model, &mut data.kin, q);
+    // RNEA runs in the joint frames: the local placements are all it needs.
+    local_placements_unchecked(model, &mut data.kin, q);
     rnea_passes(model, data, v, a, Some(fext));
     rnea_backward(model, data, a, Out::Tau);
     crate::error::finite_result("rnea", data.tau.as_slice())?;
@@ -193,7 +198,8 @@ pub fn nonlinear_effects<'d>(
     check_vector("q", q, model.nq())?;
     data.check(model)?;
     check_vector("v", v, model.nv())?;
-    forward_kinematics_unchecked(model, &mut data.kin, q);
+    // RNEA runs in the joint frames: the local placements are all it needs.
+    local_placements_unchecked(model, &mut data.kin, q);
     let zeros = std::mem::take(&mut data.zeros);
     rnea_passes(model, data, v, zeros.as_slice(), None);
     rnea_backward(model, data, zeros.as_slice(), Out::Nle);

@@ -20,6 +20,9 @@ pub struct Data {
     omega: Vec<Vector3<f64>>,
     origin_velocity: Vec<Vector3<f64>>,
     has_velocity: bool,
+    /// The world placements, frames and axes belong to the last `q` (false after
+    /// [`local_placements_unchecked`]).
+    world_valid: bool,
 }
 
 impl Data {
@@ -34,6 +37,7 @@ impl Data {
             omega: vec![Vector3::zeros(); n],
             origin_velocity: vec![Vector3::zeros(); n],
             has_velocity: false,
+            world_valid: true,
         }
     }
 
@@ -46,18 +50,30 @@ impl Data {
     /// World placement of joint `j`'s frame, at the last `q`.
     #[inline]
     pub fn world_from_joint(&self, j: usize) -> &Se3 {
+        debug_assert!(
+            self.world_valid,
+            "world placements read after local_placements_unchecked"
+        );
         &self.world[j]
     }
 
     /// World placement of frame `f`, at the last `q`.
     #[inline]
     pub fn world_from_frame(&self, f: FrameId) -> &Se3 {
+        debug_assert!(
+            self.world_valid,
+            "world placements read after local_placements_unchecked"
+        );
         &self.frames[f.0]
     }
 
     /// Joint `j`'s unit axis in world coordinates, at the last `q`.
     #[inline]
     pub fn world_axis(&self, j: usize) -> &Vector3<f64> {
+        debug_assert!(
+            self.world_valid,
+            "world placements read after local_placements_unchecked"
+        );
         &self.axes[j]
     }
 
@@ -149,6 +165,31 @@ pub fn forward_kinematics_unchecked(model: &Model, data: &mut Data, q: &[f64]) {
         };
     }
     data.has_velocity = false;
+    data.world_valid = true;
+}
+
+/// The joints' placements in their parents' frames only ([`Data::parent_from_joint`]), for
+/// an algorithm that needs nothing else (RNEA runs in the joint frames): no world
+/// placements, frames or axes — those keep their old values and must not be read until the
+/// next [`forward_kinematics`] (debug builds assert it). Same precondition as
+/// [`forward_kinematics_unchecked`].
+#[inline]
+pub fn local_placements_unchecked(model: &Model, data: &mut Data, q: &[f64]) {
+    for (i, joint) in model.joints().iter().enumerate() {
+        data.local[i] = match joint.kind {
+            JointType::Prismatic => joint_placement(joint, q[i]),
+            _ => {
+                let (s, c) = q[i].sin_cos();
+                let origin = &joint.parent_from_joint;
+                Se3 {
+                    rotation: rotate_columns(&origin.rotation, &joint.axis, s, c),
+                    translation: origin.translation,
+                }
+            }
+        };
+    }
+    data.has_velocity = false;
+    data.world_valid = false;
 }
 
 /// Computes every joint and frame placement for configuration `q` (length `model.nq()`).
@@ -163,6 +204,10 @@ pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) -> Result<(
 /// [`forward_kinematics_unchecked`] for the same `q`. Precondition: `v.len() == model.nv()`.
 #[inline]
 pub fn velocities_unchecked(model: &Model, data: &mut Data, v: &[f64]) {
+    debug_assert!(
+        data.world_valid,
+        "world placements read after local_placements_unchecked"
+    );
     for (i, joint) in model.joints().iter().enumerate() {
         let (w_p, v_p) = match joint.parent {
             Some(p) => {
@@ -253,6 +298,10 @@ pub fn frame_jacobian(
 /// [`frame_jacobian`] without the shape check (`out` must be 6 × nv).
 #[inline]
 pub fn frame_jacobian_unchecked(model: &Model, data: &Data, f: FrameId, out: &mut Matrix6xX<f64>) {
+    debug_assert!(
+        data.world_valid,
+        "world placements read after local_placements_unchecked"
+    );
     out.fill(0.0);
     let Some(jf) = model.frame(f).parent else {
         return;

@@ -186,28 +186,34 @@ fn features(
     map
 }
 
-/// `cargo xtask verify` and `cargo test --workspace` must compile the shared dependencies
-/// once: xtask's own graph enables every feature the whole workspace does (the "feature
-/// unification" lines of xtask/Cargo.toml). A new dependency that enables more features
-/// elsewhere fails here, naming what to add there.
+/// `cargo xtask verify`, `cargo test --workspace` and the Python package's build
+/// (`maturin develop`, which builds rac-python's graph alone) must compile the shared
+/// dependencies once: the graphs of xtask and of rac-python enable every feature the whole
+/// workspace does (the "feature unification" lines of their Cargo.toml). A new dependency
+/// that enables more features elsewhere fails here, naming what to add where.
 #[test]
-fn xtask_enables_the_workspace_features_of_its_dependencies() {
-    let xtask = features(&["-p", "xtask", "-e", "normal,build"]);
+fn xtask_and_the_python_crate_enable_the_workspace_features_of_their_dependencies() {
     let all = features(&["--workspace", "-e", "normal,build,dev"]);
-    assert!(
-        xtask.keys().any(|k| k.starts_with("nalgebra ")),
-        "cargo tree output not parsed: {:?}",
-        xtask.keys().take(5).collect::<Vec<_>>()
-    );
-    let missing: Vec<String> = xtask
-        .iter()
-        .filter_map(|(pkg, f)| {
-            let more: Vec<&String> = all.get(pkg)?.difference(f).collect();
-            (!more.is_empty()).then(|| format!("{pkg}: {more:?}"))
-        })
-        .collect();
-    assert!(
-        missing.is_empty(),
-        "features the workspace enables but xtask's graph does not (add them to xtask/Cargo.toml): {missing:?}"
-    );
+    for (package, manifest) in [
+        ("xtask", "xtask/Cargo.toml"),
+        ("rac-python", "crates/python/Cargo.toml"),
+    ] {
+        let own = features(&["-p", package, "-e", "normal,build"]);
+        assert!(
+            own.keys().any(|k| k.starts_with("nalgebra ")),
+            "cargo tree output not parsed: {:?}",
+            own.keys().take(5).collect::<Vec<_>>()
+        );
+        let missing: Vec<String> = own
+            .iter()
+            .filter_map(|(pkg, f)| {
+                let more: Vec<&String> = all.get(pkg)?.difference(f).collect();
+                (!more.is_empty()).then(|| format!("{pkg}: {more:?}"))
+            })
+            .collect();
+        assert!(
+            missing.is_empty(),
+            "features the workspace enables but {package}'s graph does not (add them to {manifest}): {missing:?}"
+        );
+    }
 }

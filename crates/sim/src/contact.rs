@@ -27,6 +27,16 @@ pub struct LinkShape {
     pub bound: f64,
 }
 
+impl LinkShape {
+    /// The world position of the shape's origin (the centre of its bounding sphere) at the
+    /// placements `kin`: the broad phase's one number per shape.
+    #[inline]
+    fn centre(&self, kin: &rac_kinematics::Data) -> Vector3<f64> {
+        let wf = kin.world_from_frame(self.frame);
+        wf.rotation * self.frame_from_shape.translation + wf.translation
+    }
+}
+
 impl std::fmt::Debug for LinkShape {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("LinkShape")
@@ -241,8 +251,7 @@ pub fn may_touch(
         if model.frame(sa.frame).parent.is_none() {
             return false;
         }
-        let wf = kin.world_from_frame(sa.frame);
-        let ca = wf.rotation * sa.frame_from_shape.translation + wf.translation;
+        let ca = sa.centre(kin);
         (ca - placed.centre).norm() <= sa.bound + placed.radius + margin
             && other
                 .shapes
@@ -303,12 +312,10 @@ pub fn contact_forces(
         };
         // Broad phase: this shape's bounding sphere against the whole other robot's, then
         // against each of its shapes'; the narrow phase (parry) only for pairs that pass.
-        let wf = kin.world_from_frame(sa.frame);
-        let ca = wf.rotation * sa.frame_from_shape.translation + wf.translation;
-        if (ca - placed.centre).norm() > sa.bound + placed.radius {
+        if (sa.centre(kin) - placed.centre).norm() > sa.bound + placed.radius {
             continue;
         }
-        let xa = wf.compose(&sa.frame_from_shape);
+        let xa = kin.world_from_frame(sa.frame).compose(&sa.frame_from_shape);
         for (sb, xb) in other.body.shapes.iter().zip(&placed.poses) {
             if (xa.translation - xb.translation).norm() > sa.bound + sb.bound {
                 continue;

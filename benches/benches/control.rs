@@ -70,6 +70,7 @@ fn control(c: &mut Criterion) {
                     bodies: payload.bodies(),
                     damping,
                     coulomb,
+                    wrench: payload.wrench(),
                 },
                 None => ModelSource::Inertias(payload.bodies()),
             };

@@ -108,6 +108,11 @@ fn estimator_updates_do_not_allocate() {
         },
     )
     .expect("full");
+    let mut wrench = PhysicalEstimator::new(
+        &model,
+        &rac_experiment::estimators::payload_with_wrench(tcp, 1e-3),
+    )
+    .expect("payload with wrench");
     let q = [0.1, 0.2, 1.3, -0.2, 0.7, 0.1];
     let tau = [1.0, 20.0, 5.0, 0.1, 0.5, 0.01];
     let mut k = 0.0;
@@ -119,6 +124,7 @@ fn estimator_updates_do_not_allocate() {
             let v = [k.sin(), k.cos(), 0.1, 0.2, -0.1, 0.3];
             std::hint::black_box(payload.update(&q, &v, &tau).expect("payload"));
             std::hint::black_box(full.update(&q, &v, &tau).expect("full"));
+            std::hint::black_box(wrench.update(&q, &v, &tau).expect("wrench"));
         }
     });
     assert_eq!(n, 0, "estimators allocated {n} times");
@@ -201,23 +207,26 @@ fn a_simulation_step_does_not_allocate() {
     // ours — plant, sensors, controller, estimator, record — does not.
     use rac_experiment::{Controller, PaperSetup, RunSpec, Simulation};
     let setup = PaperSetup::rv4f().expect("setup");
-    let spec = RunSpec {
-        duration: 5.0,
-        collision: None,
-        ..RunSpec::paper_cycle(Controller::RaPhysical, 1e-3, 1)
-    };
-    let mut sim = Simulation::new(&setup.scenario(&spec).expect("scenario")).expect("sim");
-    while sim.time() < 3.5 {
-        sim.step().expect("warm-up");
-    }
-    let n = allocations_in(|| {
-        while !sim.is_done() {
-            sim.step().expect("step");
+    // The physical estimator alone and with its wrench estimate.
+    for ctl in [Controller::RaPhysical, Controller::RaWrench] {
+        let spec = RunSpec {
+            duration: 5.0,
+            collision: None,
+            ..RunSpec::paper_cycle(ctl, 1e-3, 1)
+        };
+        let mut sim = Simulation::new(&setup.scenario(&spec).expect("scenario")).expect("sim");
+        while sim.time() < 3.5 {
+            sim.step().expect("warm-up");
         }
-    });
-    assert!(
-        sim.record().carrying.iter().any(|c| *c),
-        "the payload phase is counted"
-    );
-    assert_eq!(n, 0, "1500 simulation ticks allocated {n} times");
+        let n = allocations_in(|| {
+            while !sim.is_done() {
+                sim.step().expect("step");
+            }
+        });
+        assert!(
+            sim.record().carrying.iter().any(|c| *c),
+            "the payload phase is counted"
+        );
+        assert_eq!(n, 0, "{ctl:?}: 1500 simulation ticks allocated {n} times");
+    }
 }

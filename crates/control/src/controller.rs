@@ -31,6 +31,11 @@ pub enum ModelSource<'a> {
         damping: &'a [f64],
         /// Coulomb friction per joint.
         coulomb: &'a [f64],
+        /// An estimated external wrench at the controlled frame (world-aligned
+        /// `[force; moment]`, the wrench the drives must supply against the environment),
+        /// fed forward by the model-based laws (`rac_estimation`'s `WrenchEstimate`); `None`:
+        /// none.
+        wrench: Option<&'a Vector6<f64>>,
     },
     /// Task-space terms given directly (e.g. the paper's per-axis estimates). They are the
     /// whole model: no joint friction is added to them.
@@ -461,6 +466,13 @@ impl TaskController {
         {
             return Err(self.safe_output(q, "model friction (6 finite values >= 0 each)"));
         }
+        if let ModelSource::Estimated {
+            wrench: Some(w), ..
+        } = source
+            && !w.iter().all(|x| x.is_finite())
+        {
+            return Err(self.safe_output(q, "model wrench (6 finite values)"));
+        }
         if let Some(b) = source.bodies()
             && !b.iter().all(|i| {
                 i.mass.is_finite()
@@ -552,6 +564,16 @@ impl TaskController {
                 (f, e_dot, Vector6::zeros(), 0)
             }
         };
+        // The estimated external wrench, fed forward like the model's `Ĝ` (the paper's
+        // law has it inside `Ĝ`: its per-axis `G_k` absorbs a constant task force).
+        let mut force = force;
+        if let ModelSource::Estimated {
+            wrench: Some(w), ..
+        } = source
+            && matches!(self.cfg.law, Law::RobustAdaptive(_) | Law::Adaptive(_))
+        {
+            force += w;
+        }
         let (sigma, damped) = (t.sigma_min, t.damped);
         let lyapunov = 0.5 * s.dot(&(m.lambda * s));
         // Gravity in joint space: `τ = Jᵀ(F − p̂) + ĝ(q)`. Equal to `Jᵀ F` wherever `J` is

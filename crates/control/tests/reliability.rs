@@ -2,6 +2,7 @@
 //! every rejected tick leaves the safe torque in `torque()`, and a resting arm at a
 //! singularity gets pure gravity compensation.
 
+use nalgebra::Vector6;
 use rac_control::{
     ControllerConfig, Error, Law, ModelSource, RobustGains, SuitedSpec, TaskController,
     TaskReference,
@@ -245,6 +246,60 @@ fn an_estimated_model_changes_the_feedforward_never_the_feedback() {
 }
 
 #[test]
+fn an_estimated_wrench_is_fed_forward_through_the_jacobian_and_a_bad_one_is_refused() {
+    // At rest on the reference: the model-based laws add Jᵀ ŵ; PD + g ignores it.
+    let m = rv4f();
+    let reference = hold_at(&m, &Q);
+    let bodies = m.body_inertias().to_vec();
+    let (damping, coulomb): (Vec<f64>, Vec<f64>) =
+        m.joints().iter().map(|j| (j.damping, j.friction)).unzip();
+    let w = Vector6::new(30.0, -20.0, 50.0, 1.0, -2.0, 0.5);
+    let bad = Vector6::new(f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0);
+    let source = |wrench| ModelSource::Estimated {
+        bodies: &bodies,
+        damping: &damping,
+        coulomb: &coulomb,
+        wrench,
+    };
+    for law in [
+        Law::RobustAdaptive(suited(&m)),
+        Law::Adaptive(suited(&m)),
+        Law::TaskPd {
+            gains: suited(&m),
+            gravity_compensation: true,
+        },
+    ] {
+        let fed = !matches!(law, Law::TaskPd { .. });
+        let mut c = controller(&m, law, TaskSpaceConfig::default()).expect("ctl");
+        let without = c
+            .step(&Q, &[0.0; 6], &reference, source(None))
+            .expect("no wrench")
+            .clone();
+        let with = c
+            .step(&Q, &[0.0; 6], &reference, source(Some(&w)))
+            .expect("wrench")
+            .clone();
+        let expected = if fed {
+            Vector6::from_column_slice((c.task_space().jacobian.transpose() * w).as_slice())
+        } else {
+            Vector6::zeros()
+        };
+        let change = Vector6::from_column_slice((&with - &without).as_slice());
+        assert!(
+            (change - expected).norm() < 1e-9 * (1.0 + expected.norm()),
+            "fed {fed}: {change} vs {expected}"
+        );
+        // A wrench that is not finite: a rejected tick with the gravity hold.
+        assert!(
+            c.step(&Q, &[0.0; 6], &reference, source(Some(&bad)))
+                .is_err()
+        );
+        assert!(c.diagnostics().safe_output);
+        assert!((c.torque() - g_of(&m, &Q)).norm() < 1e-9);
+    }
+}
+
+#[test]
 fn friction_is_fed_forward_at_the_desired_velocity_from_the_source_given() {
     // A reference moving at 0.1 m/s along x with the arm on it: the law adds
     // b q̇_d + F tanh(q̇_d / v_s); with an estimate's friction, that friction.
@@ -274,6 +329,7 @@ fn friction_is_fed_forward_at_the_desired_velocity_from_the_source_given() {
                 bodies: &bodies,
                 damping: &zero,
                 coulomb: &zero,
+                wrench: None,
             },
         )
         .expect("no friction")
@@ -287,6 +343,7 @@ fn friction_is_fed_forward_at_the_desired_velocity_from_the_source_given() {
                 bodies: &bodies,
                 damping: &double_b,
                 coulomb: &coulomb,
+                wrench: None,
             },
         )
         .expect("doubled viscous")
@@ -311,6 +368,7 @@ fn friction_is_fed_forward_at_the_desired_velocity_from_the_source_given() {
             bodies: &bodies,
             damping: &bad,
             coulomb: &zero,
+            wrench: None,
         },
     );
     assert!(err.is_err());

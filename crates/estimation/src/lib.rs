@@ -47,6 +47,6 @@ pub use paper::{
     EstimatorStatus, MAX_TASK_FORCE, MAX_TASK_SPEED, PaperEstimator, PaperEstimatorConfig,
 };
 pub use physical::{
-    PhysicalEstimator, PhysicalEstimatorConfig, PhysicalMode, physical_inertia,
+    PhysicalEstimator, PhysicalEstimatorConfig, PhysicalMode, WrenchEstimate, physical_inertia,
     relative_absolute_error,
 };

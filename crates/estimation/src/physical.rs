@@ -13,11 +13,11 @@
 //! rotational inertia about the COM positive semi-definite and satisfying the triangle
 //! inequality).
 
-use nalgebra::{DMatrix, DVector, Matrix3, SymmetricEigen, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Matrix6xX, SymmetricEigen, Vector3, Vector6};
 use rac_dynamics::{Data, inertial_parameters, joint_torque_regressor, rnea};
 use rac_kinematics::{FrameId, Inertia, Model};
 
-use crate::error::Error;
+use crate::error::{Error, non_negative};
 use crate::excitation::ExcitationMonitor;
 use crate::filter::PreFilter;
 use crate::least_squares::{LeastSquares, LeastSquaresConfig, UpdateStatus};
@@ -74,6 +74,35 @@ pub struct PhysicalEstimatorConfig {
     /// `q` and `τ` then pass through the same low-pass before the pre-filter, so that every
     /// signal of the regression carries the same delay. `None`: velocities are unfiltered.
     pub velocity_filter_hz: Option<f64>,
+    /// Also estimate an external wrench at a frame (a contact, a push): see
+    /// [`WrenchEstimate`]. `None`: every torque the model does not explain is read as
+    /// payload (or friction).
+    pub wrench: Option<WrenchEstimate>,
+}
+
+/// An external wrench `w` at `frame` (world-aligned `[force; moment]`, the frame Jacobian's
+/// convention), estimated beside the parameters: the paper's per-axis constant force `G_k`
+/// (Eq. 32) on the physical model, on its own time scale.
+///
+/// With `τ = Y π + Jᵀ(q) w` (`w` is the wrench the drives must supply, minus the one acting
+/// on the robot), each sample's residual `r = τ_f − Y π̂` — the a-priori prediction error on
+/// the pre-filtered signals — is read as a wrench, `w_r = (J Jᵀ + ε I)⁻¹ J r` (`ε` = 1e-9
+/// of `tr(J Jᵀ)`: the least-squares wrench, defined at singular poses too), and
+/// `ŵ ← ŵ + T/(τ_w + T)·(w_r − ŵ)`, each component clamped to ± its bound. The
+/// least squares then regress on `τ_f − Jᵀ ŵ`, so that a contact is not learnt as payload.
+/// Since the residual is already low-passed by the pre-filter, `ŵ` follows a step in the
+/// external force with the pre-filter's lag plus `τ_w`: a disturbance observer on the
+/// motor torques and the measured motion (no force sensor).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WrenchEstimate {
+    /// The frame the wrench acts at.
+    pub frame: FrameId,
+    /// Time constant τ_w (s) of the estimate's smoothing; 0: the residual itself.
+    pub time_constant: f64,
+    /// Bound on each force component (N).
+    pub max_force: f64,
+    /// Bound on each moment component (N·m).
+    pub max_moment: f64,
 }
 
 /// Joint-space least squares on the inertial parameters.
@@ -102,6 +131,20 @@ pub struct PhysicalEstimator {
     prior: DVector<f64>,
     /// Whether updates change the parameters (`false`: prediction only).
     adapting: bool,
+    /// The external wrench estimate, when configured.
+    wrench: Option<WrenchState>,
+}
+
+/// The state of a [`WrenchEstimate`].
+#[derive(Clone, Debug)]
+struct WrenchState {
+    cfg: WrenchEstimate,
+    /// `T/(τ_w + T)`.
+    gain: f64,
+    /// `J(q_f)` at the frame, 6 × nv.
+    jacobian: Matrix6xX<f64>,
+    /// `ŵ`.
+    estimate: Vector6<f64>,
 }
 
 /// Projects ten parameters onto a physical rigid body whose COM lies within `com_limit` of
@@ -125,6 +168,47 @@ pub fn physical_inertia(p: &[f64], com_limit: f64) -> Inertia {
     }
     let v = eig.eigenvectors;
     Inertia::new(mass, com, v * Matrix3::from_diagonal(&d) * v.transpose())
+}
+
+impl WrenchState {
+    /// Moves `ŵ` towards the wrench that explains the a-priori error `τ_f − prior`; returns
+    /// the change of `ŵ`.
+    fn absorb(&mut self, tau_f: &[f64], prior: &DVector<f64>) -> Vector6<f64> {
+        let j = &self.jacobian;
+        let mut jjt = Matrix6::<f64>::zeros();
+        let mut je = Vector6::<f64>::zeros();
+        for c in 0..j.ncols() {
+            let col = j.column(c);
+            let e = tau_f[c] - prior[c];
+            je += col * e;
+            for a in 0..6 {
+                for b in 0..6 {
+                    jjt[(a, b)] += col[a] * col[b];
+                }
+            }
+        }
+        let eps = 1e-9 * jjt.trace().max(f64::MIN_POSITIVE);
+        for a in 0..6 {
+            jjt[(a, a)] += eps;
+        }
+        let Some(chol) = jjt.cholesky() else {
+            return Vector6::zeros();
+        };
+        let innovation = chol.solve(&je);
+        if !innovation.iter().all(|x| x.is_finite()) {
+            return Vector6::zeros();
+        }
+        let before = self.estimate;
+        for (i, x) in self.estimate.iter_mut().enumerate() {
+            let bound = if i < 3 {
+                self.cfg.max_force
+            } else {
+                self.cfg.max_moment
+            };
+            *x = (*x + self.gain * innovation[i]).clamp(-bound, bound);
+        }
+        self.estimate - before
+    }
 }
 
 impl PhysicalEstimator {
@@ -223,7 +307,27 @@ impl PhysicalEstimator {
             )),
             None => None,
         };
+        let wrench = match cfg.wrench {
+            None => None,
+            Some(w) => {
+                nominal
+                    .frames()
+                    .get(w.frame.0)
+                    .ok_or_else(|| rac_kinematics::Error::UnknownFrame(format!("#{}", w.frame.0)))
+                    .map_err(rac_dynamics::Error::from)?;
+                non_negative("wrench.time_constant", w.time_constant)?;
+                non_negative("wrench.max_force", w.max_force)?;
+                non_negative("wrench.max_moment", w.max_moment)?;
+                Some(WrenchState {
+                    cfg: w,
+                    gain: cfg.dt / (w.time_constant + cfg.dt),
+                    jacobian: Matrix6xX::zeros(n),
+                    estimate: Vector6::zeros(),
+                })
+            }
+        };
         Ok(Self {
+            wrench,
             lag,
             n_inertial,
             com_limit,
@@ -334,13 +438,39 @@ impl PhysicalEstimator {
             }
         }
         self.monitor.update(&self.gamma_t);
-        // A-priori: the parameters estimated up to the previous sample predict this one.
+        if let Some(w) = &mut self.wrench {
+            // The regressor's kinematics are at q_f, but the payload branch's RNEA may have
+            // left the world placements stale: place the frame again.
+            rac_kinematics::forward_kinematics_unchecked(
+                &self.nominal,
+                &mut self.data.kin,
+                &self.q_f,
+            );
+            rac_kinematics::frame_jacobian_unchecked(
+                &self.nominal,
+                &self.data.kin,
+                w.cfg.frame,
+                &mut w.jacobian,
+            );
+            // The parameters regress on what the wrench estimate does not explain.
+            for r in 0..n {
+                self.target[r] -= w.jacobian.column(r).dot(&w.estimate);
+            }
+        }
+        // A-priori: the parameters (and wrench) estimated up to the previous sample predict
+        // this one.
         self.predict_into_prior();
         if !self.adapting {
             return Ok(EstimatorStatus {
                 update: UpdateStatus::default(),
                 excitation: self.monitor.level(),
             });
+        }
+        if let Some(w) = &mut self.wrench {
+            let change = w.absorb(self.tau_filter.value(), &self.prior);
+            for r in 0..n {
+                self.target[r] -= w.jacobian.column(r).dot(&change);
+            }
         }
         let update = self.ls.update(&self.gamma_t, &self.target)?;
         self.refresh_bodies();
@@ -433,6 +563,13 @@ impl PhysicalEstimator {
         let th = self.ls.estimate().as_slice();
         let k0 = self.n_inertial;
         (th.len() == k0 + 2 * n).then(|| (&th[k0..k0 + n], &th[k0 + n..]))
+    }
+
+    /// The external wrench estimate `ŵ` (world-aligned `[force; moment]` at the
+    /// [`WrenchEstimate`]'s frame: the wrench the drives supply against the environment),
+    /// when the estimator has one.
+    pub fn wrench(&self) -> Option<&Vector6<f64>> {
+        self.wrench.as_ref().map(|w| &w.estimate)
     }
 
     /// The raw parameter estimates.

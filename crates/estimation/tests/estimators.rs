@@ -5,7 +5,7 @@ use nalgebra::{DMatrix, Vector3, Vector6};
 use rac_dynamics::{Data, TaskSpaceModel, rnea};
 use rac_estimation::{
     LeastSquares, LeastSquaresConfig, PaperEstimator, PaperEstimatorConfig, PhysicalEstimator,
-    PhysicalEstimatorConfig, PhysicalMode, PreFilter, relative_absolute_error,
+    PhysicalEstimatorConfig, PhysicalMode, PreFilter, WrenchEstimate, relative_absolute_error,
 };
 use rac_kinematics::{Inertia, Model};
 use rand::SeedableRng;
@@ -296,6 +296,7 @@ fn physical_estimator_identifies_a_payload_on_the_rv4f() {
         },
         friction: false,
         velocity_filter_hz: None,
+        wrench: None,
     };
     let mut est = PhysicalEstimator::new(&nominal, &cfg).expect("estimator");
     let mut d = Data::new(&truth);
@@ -336,6 +337,148 @@ fn physical_estimator_identifies_a_payload_on_the_rv4f() {
         "payload COM {:?}",
         p.com
     );
+}
+
+#[test]
+fn the_wrench_estimate_finds_a_constant_push_and_follows_a_step() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/rv4f.urdf");
+    let model = Model::from_urdf_path(root).expect("rv4f");
+    let tcp = model.frame_id("tcp").expect("tcp");
+    let dt = 1e-3;
+    let cfg = PhysicalEstimatorConfig {
+        dt,
+        cutoff_hz: 20.0,
+        alpha: 0.4,
+        forgetting: 0.2,
+        gamma0: 100.0,
+        rho_max: 1e4,
+        excitation_window: 1.0,
+        mode: PhysicalMode::Payload {
+            frame: tcp,
+            mass_max: 4.0,
+            com_max: 0.15,
+        },
+        friction: false,
+        velocity_filter_hz: None,
+        wrench: Some(WrenchEstimate {
+            frame: tcp,
+            time_constant: 0.0,
+            max_force: 300.0,
+            max_moment: 30.0,
+        }),
+    };
+    let mut est = PhysicalEstimator::new(&model, &cfg).expect("estimator");
+    let mut d = Data::new(&model);
+    let mut kin = rac_kinematics::Data::new(&model);
+    let mut jac = nalgebra::Matrix6xX::zeros(6);
+    // The environment pushes on the tool; the drives hold against it: τ = rnea − Jᵀ F.
+    let first = Vector6::new(40.0, -25.0, 60.0, 2.0, -3.0, 1.5);
+    let second = Vector6::new(-80.0, 10.0, 0.0, 0.0, 4.0, -2.0);
+    let centre = [0.0, 0.3, 1.4, 0.0, 0.8, 0.0];
+    let w = [0.5, 0.7, 0.6, 0.9, 1.1, 1.3];
+    let (mut prior, mut target) = (Vec::new(), Vec::new());
+    for k in 0..4000 {
+        let t = k as f64 * dt;
+        let push = if t < 2.0 { first } else { second };
+        let q: Vec<f64> = (0..6).map(|i| centre[i] + 0.2 * (w[i] * t).sin()).collect();
+        let v: Vec<f64> = (0..6).map(|i| 0.2 * w[i] * (w[i] * t).cos()).collect();
+        let a: Vec<f64> = (0..6)
+            .map(|i| -0.2 * w[i] * w[i] * (w[i] * t).sin())
+            .collect();
+        let mut tau = rnea(&model, &mut d, &q, &v, &a).expect("rnea").clone();
+        rac_kinematics::forward_kinematics(&model, &mut kin, &q).expect("fk");
+        rac_kinematics::frame_jacobian(&model, &kin, tcp, &mut jac).expect("jacobian");
+        tau -= jac.transpose() * push;
+        est.update(&q, &v, tau.as_slice()).expect("update");
+        let w_hat = *est.wrench().expect("wrench mode");
+        let err = (w_hat + push).norm() / push.norm();
+        // Settled before the step, and 0.2 s after it (the 20 Hz pre-filter's time
+        // constant is 8 ms): the estimate is the wrench the drives supply, −F.
+        if (1.5..2.0).contains(&t) || t >= 2.2 {
+            assert!(
+                err < 0.01,
+                "t = {t}: relative error {err}, estimate {w_hat:?}"
+            );
+        }
+        if t >= 3.0 {
+            prior.extend_from_slice(est.a_priori_torque().as_slice());
+            target.extend_from_slice(est.filtered_torque());
+        }
+    }
+    // With the push read as a wrench, the a-priori torque prediction is exact but for
+    // the filter's alignment, and nothing of it was learnt as payload.
+    let rae = relative_absolute_error(&prior, &target).expect("rae");
+    assert!(rae < 5e-3, "a-priori RAE {rae}");
+    let p = est.payload().expect("payload mode");
+    assert!(p.mass < 0.05, "a push read as payload: {} kg", p.mass);
+}
+
+#[test]
+fn a_wrench_estimate_with_a_bad_setting_or_frame_is_refused() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/rv4f.urdf");
+    let model = Model::from_urdf_path(root).expect("rv4f");
+    let tcp = model.frame_id("tcp").expect("tcp");
+    let base = PhysicalEstimatorConfig {
+        dt: 1e-3,
+        cutoff_hz: 20.0,
+        alpha: 0.4,
+        forgetting: 0.2,
+        gamma0: 100.0,
+        rho_max: 1e4,
+        excitation_window: 1.0,
+        mode: PhysicalMode::Payload {
+            frame: tcp,
+            mass_max: 4.0,
+            com_max: 0.15,
+        },
+        friction: false,
+        velocity_filter_hz: None,
+        wrench: None,
+    };
+    let good = WrenchEstimate {
+        frame: tcp,
+        time_constant: 0.0,
+        max_force: 300.0,
+        max_moment: 30.0,
+    };
+    for (bad, what) in [
+        (
+            WrenchEstimate {
+                time_constant: -1.0,
+                ..good
+            },
+            "time_constant",
+        ),
+        (
+            WrenchEstimate {
+                max_force: f64::NAN,
+                ..good
+            },
+            "max_force",
+        ),
+        (
+            WrenchEstimate {
+                max_moment: -0.5,
+                ..good
+            },
+            "max_moment",
+        ),
+    ] {
+        let cfg = PhysicalEstimatorConfig {
+            wrench: Some(bad),
+            ..base.clone()
+        };
+        let err = PhysicalEstimator::new(&model, &cfg).expect_err("refused");
+        assert!(err.to_string().contains(what), "{err}");
+    }
+    let cfg = PhysicalEstimatorConfig {
+        wrench: Some(WrenchEstimate {
+            frame: rac_kinematics::FrameId(10_000),
+            ..good
+        }),
+        ..base
+    };
+    assert!(PhysicalEstimator::new(&model, &cfg).is_err());
 }
 
 #[test]
@@ -394,6 +537,7 @@ fn rv4f_estimators() -> (Model, PhysicalEstimator, PaperEstimator) {
         mode: PhysicalMode::Full { spread: 1.0 },
         friction: true,
         velocity_filter_hz: Some(100.0),
+        wrench: None,
     };
     let full = PhysicalEstimator::new(&model, &cfg).expect("full");
     let nominal = TaskSpaceModel {

@@ -42,17 +42,23 @@ pub enum Controller {
     RaPaper,
     /// The robust adaptive law with the physical (payload) estimator.
     RaPhysical,
+    /// As [`Controller::RaPhysical`], the estimator also tracking an external wrench at the
+    /// tool that the law feeds forward (rac's extension: the paper's per-axis `G_k` on the
+    /// physical model, on the pre-filter's time scale; `docs/paper.md`, "The wrench
+    /// estimate").
+    RaWrench,
 }
 
 impl Controller {
     /// Every controller, in report order.
-    pub const ALL: [Controller; 6] = [
+    pub const ALL: [Controller; 7] = [
         Controller::PdGravity,
         Controller::ComputedTorque,
         Controller::RaNominal,
         Controller::AdaptiveOnly,
         Controller::RaPaper,
         Controller::RaPhysical,
+        Controller::RaWrench,
     ];
 
     /// Short name for tables.
@@ -64,6 +70,7 @@ impl Controller {
             Controller::AdaptiveOnly => "adaptation, no robust term",
             Controller::RaPaper => "RA (paper est.)",
             Controller::RaPhysical => "RA (physical est.)",
+            Controller::RaWrench => "RA (physical est. + wrench)",
         }
     }
 
@@ -76,6 +83,7 @@ impl Controller {
             Controller::AdaptiveOnly => "adaptive_only",
             Controller::RaPaper => "ra_paper",
             Controller::RaPhysical => "ra_physical",
+            Controller::RaWrench => "ra_wrench",
         }
     }
 
@@ -87,6 +95,7 @@ impl Controller {
             }
             Controller::RaPaper => Estimator::Paper,
             Controller::AdaptiveOnly | Controller::RaPhysical => Estimator::PhysicalPayload,
+            Controller::RaWrench => Estimator::PhysicalWrench,
         }
     }
 }
@@ -101,6 +110,8 @@ pub enum Estimator {
     Paper,
     /// The physical estimator, payload mode.
     PhysicalPayload,
+    /// The physical estimator, payload mode, with the external wrench at the tool.
+    PhysicalWrench,
 }
 
 /// Which gains the robust adaptive law starts from; the baselines get the same budget.
@@ -298,9 +309,10 @@ impl Budget {
         let mut whole = self.robust.clone();
         whole.k = self.whole_k();
         match controller {
-            Controller::RaNominal | Controller::RaPaper | Controller::RaPhysical => {
-                Law::RobustAdaptive(self.robust.clone())
-            }
+            Controller::RaNominal
+            | Controller::RaPaper
+            | Controller::RaPhysical
+            | Controller::RaWrench => Law::RobustAdaptive(self.robust.clone()),
             Controller::AdaptiveOnly => Law::Adaptive(whole),
             Controller::PdGravity => Law::TaskPd {
                 gains: whole,

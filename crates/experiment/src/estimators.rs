@@ -1,7 +1,7 @@
 //! Estimator settings with documented defaults, one constructor per use, so that benches,
 //! tests, xtask and users build the same estimator the same way.
 
-use rac_estimation::{PaperEstimatorConfig, PhysicalEstimatorConfig, PhysicalMode};
+use rac_estimation::{PaperEstimatorConfig, PhysicalEstimatorConfig, PhysicalMode, WrenchEstimate};
 use rac_kinematics::{FrameId, Model};
 
 use crate::Error;
@@ -56,6 +56,31 @@ pub fn payload(tip: FrameId, period: f64) -> PhysicalEstimatorConfig {
         },
         friction: true,
         velocity_filter_hz: Some(VELOCITY_FILTER_HZ),
+        wrench: None,
+    }
+}
+
+/// Largest force (N) of the wrench estimate, per component: three times the paper cycle's
+/// ~100 N contact, and about what the RV-4F's shoulder and elbow drives (244 and 92 N·m)
+/// hold at the flange — a bound on what an estimate gone astray can feed forward.
+pub const WRENCH_FORCE_MAX: f64 = 300.0;
+/// Largest moment (N·m) of the wrench estimate, per component: within the RV-4F's wrist
+/// drives (19–51 N·m), by the same reasoning.
+pub const WRENCH_MOMENT_MAX: f64 = 30.0;
+
+/// [`payload`] with the external wrench at `tip` estimated beside the payload
+/// ([`WrenchEstimate`]): no smoothing of its own (`time_constant` 0), so the estimate is the
+/// residual through Table 1's 20 Hz pre-filter — a second filter would only add lag — and
+/// bounded by [`WRENCH_FORCE_MAX`] and [`WRENCH_MOMENT_MAX`].
+pub fn payload_with_wrench(tip: FrameId, period: f64) -> PhysicalEstimatorConfig {
+    PhysicalEstimatorConfig {
+        wrench: Some(WrenchEstimate {
+            frame: tip,
+            time_constant: 0.0,
+            max_force: WRENCH_FORCE_MAX,
+            max_moment: WRENCH_MOMENT_MAX,
+        }),
+        ..payload(tip, period)
     }
 }
 

@@ -82,6 +82,9 @@ impl PaperSetup {
             Estimator::PhysicalPayload => {
                 EstimatorChoice::Physical(Box::new(estimators::payload(tcp, spec.period)))
             }
+            Estimator::PhysicalWrench => EstimatorChoice::Physical(Box::new(
+                estimators::payload_with_wrench(tcp, spec.period),
+            )),
         };
         let intruder: Option<Intruder> = match spec.collision {
             Some(c) => {

@@ -84,6 +84,7 @@ fn with_an_unknown_payload_the_orderings_the_physics_demands_hold() {
         Controller::RaNominal,
         Controller::RaPhysical,
         Controller::AdaptiveOnly,
+        Controller::RaWrench,
     ];
     let r = run_all(&setup, &ctls);
     let rms: Vec<f64> = r.iter().map(|x| x.summary.rms_mm).collect();
@@ -139,6 +140,20 @@ fn with_an_unknown_payload_the_orderings_the_physics_demands_hold() {
         "RA physical {} vs PD {} mm without contact",
         r[2].summary.rms_free_mm,
         r[0].summary.rms_free_mm
+    );
+    // The wrench estimate takes over the contact force the budget's stiffness would
+    // otherwise answer by deflection: the peak in the collision window falls to a fraction.
+    assert!(
+        r[4].summary.peak_after_mm < 0.5 * r[2].summary.peak_after_mm,
+        "RA + wrench {} vs RA physical {} mm peak after the hit",
+        r[4].summary.peak_after_mm,
+        r[2].summary.peak_after_mm
+    );
+    assert!(
+        r[4].summary.rms_mm < r[2].summary.rms_mm,
+        "RA + wrench {} vs RA physical {} mm",
+        r[4].summary.rms_mm,
+        r[2].summary.rms_mm
     );
 }
 

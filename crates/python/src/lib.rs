@@ -668,6 +668,7 @@ impl PyTaskController {
                     bodies: e.est.bodies(),
                     damping,
                     coulomb,
+                    wrench: e.est.wrench(),
                 },
                 None => rac_control::ModelSource::Inertias(e.est.bodies()),
             },

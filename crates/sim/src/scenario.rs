@@ -710,6 +710,7 @@ impl Simulation {
                             bodies: p.bodies(),
                             damping,
                             coulomb,
+                            wrench: p.wrench(),
                         },
                         None => ModelSource::Inertias(p.bodies()),
                     },

@@ -195,6 +195,7 @@ fn payload_estimator(tcp: rac_kinematics::FrameId) -> EstimatorChoice {
         },
         friction: true,
         velocity_filter_hz: Some(100.0),
+        wrench: None,
     }))
 }
 

@@ -13,11 +13,18 @@ use rayon::prelude::*;
 use super::common::sig;
 use super::{Args, Check, Outcome};
 
-const CONTROLLERS: [Controller; 3] = [
+/// The controllers the fault suite runs; the first [`GATED`] are gated (every fault
+/// survived).
+const CONTROLLERS: [Controller; 4] = [
     Controller::RaPhysical,
+    Controller::RaWrench,
     Controller::RaPaper,
     Controller::PdGravity,
 ];
+
+/// How many of [`CONTROLLERS`] (from the first) are gated: RA with the physical estimator,
+/// with and without its wrench estimate.
+const GATED: usize = 2;
 
 /// Runs the scenario.
 pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
@@ -70,11 +77,12 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
         let cases = suite(p);
         writeln!(
             report,
-            "## {} ms\n\n| fault | {} |\n|---|---|---|---|",
+            "## {} ms\n\n| fault | {} |\n|---|{}",
             sig(p * 1e3, 2),
-            CONTROLLERS.map(|c| c.name()).join(" | ")
+            CONTROLLERS.map(|c| c.name()).join(" | "),
+            "---|".repeat(CONTROLLERS.len())
         )?;
-        let mut survived = [0usize; 3];
+        let mut survived = [0usize; CONTROLLERS.len()];
         for (i, case) in cases.iter().enumerate() {
             let mut cells = Vec::new();
             for (ci, c) in CONTROLLERS.iter().enumerate() {
@@ -108,14 +116,17 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
                 .collect::<Vec<_>>()
                 .join(" | ")
         )?;
-        checks.push(Check::below(
-            format!(
-                "{} ms: faults not survived by RA (physical est.)",
-                sig(p * 1e3, 2)
-            ),
-            (cases.len() - survived[0]) as f64,
-            0.5,
-        ));
+        for (c, s) in CONTROLLERS.iter().zip(survived).take(GATED) {
+            checks.push(Check::below(
+                format!(
+                    "{} ms: faults not survived by {}",
+                    sig(p * 1e3, 2),
+                    c.name()
+                ),
+                (cases.len() - s) as f64,
+                0.5,
+            ));
+        }
         if p != 1e-3 {
             writeln!(
                 report,

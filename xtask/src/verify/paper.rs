@@ -15,6 +15,8 @@ use super::{Args, Check, Outcome, Verdict};
 
 const PERIODS: [f64; 2] = [1e-3, rac_sim::RV4F_CYCLE];
 const PAYLOADS: [f64; 2] = [rac_experiment::PAYLOAD_KG, 0.0];
+/// rac's tracking goal at 1 ms with the payload (mm RMS; not the paper's).
+const RMS_GOAL_MM: f64 = 0.15;
 
 fn period_name(p: f64) -> String {
     format!("{} ms", sig(p * 1e3, 2))
@@ -182,15 +184,21 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
             m(Controller::PdGravity, &|r| r.summary.rms_mm),
             m(Controller::PdGravity, &|r| r.summary.rms_free_mm),
         );
+        let (rw, rw_free) = (
+            m(Controller::RaWrench, &|r| r.summary.rms_mm),
+            m(Controller::RaWrench, &|r| r.summary.rms_free_mm),
+        );
         writeln!(
             report,
-            "Where the error is (1 ms, payload): without the ticks in contact RA (physical est.) tracks to {} mm RMS against PD's {} mm (ratio {}); with them {} against {} mm (ratio {}). During the contact the tool deflects by the contact force over the loop's stiffness, which the equal-feedback budget gives every controller alike; the paper's law has no term that does better there.\n",
+            "Where the error is (1 ms, payload): without the ticks in contact RA (physical est.) tracks to {} mm RMS against PD's {} mm (ratio {}); with them {} against {} mm (ratio {}). During the contact the tool deflects by the contact force over the loop's stiffness, which the equal-feedback budget gives every controller alike; the paper's law has no term that does better there. rac's wrench estimate is such a term (the paper's per-axis `G_k` on the physical model, on the pre-filter's time scale): with it RA tracks to {} mm RMS, {} mm without the contact ticks.\n",
             sig(ra_free, 4),
             sig(pd_free, 4),
             sig(ra_free / pd_free, 3),
             sig(ra, 4),
             sig(pd, 4),
             sig(ra / pd, 3),
+            sig(rw, 4),
+            sig(rw_free, 4),
         )?;
     }
     let headline = report[ablation_start..].to_string();
@@ -313,6 +321,38 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
     c.threshold = "≤ 1".into();
     c.pass = c.measured.is_finite() && c.measured <= 1.0;
     checks.push(c);
+    // rac's design: the wrench estimate takes over the contact force.
+    let rw = rows.mean(Controller::RaWrench, p1, pl, &|r| r.summary.rms_mm);
+    let mut c = Check::below(
+        "1 ms: RA (physical est. + wrench) RMS (mm)",
+        rw,
+        RMS_GOAL_MM,
+    );
+    c.threshold = format!("≤ {RMS_GOAL_MM}");
+    c.pass = rw.is_finite() && rw <= RMS_GOAL_MM;
+    checks.push(c);
+    checks.push(Check::below(
+        "1 ms: RA (physical est. + wrench) torque power above 50 Hz (%; a relay limit cycle: tens of %)",
+        hf(Controller::RaWrench),
+        1.0,
+    ));
+    let rw_peak = rows.mean(Controller::RaWrench, p1, pl, &|r| r.summary.peak_after_mm);
+    let ra_peak = rows.mean(Controller::RaPhysical, p1, pl, &|r| r.summary.peak_after_mm);
+    let rac_goal = Verdict {
+        claim: format!("rac: with its wrench estimate RA tracks the paper cycle within {RMS_GOAL_MM} mm RMS at 1 ms"),
+        paper: "(rac's goal; the paper's law has no such term)".into(),
+        measured: format!(
+            "{} mm RMS (without the wrench estimate {} mm, PD {} mm); peak at the collision {} mm against {} mm without; {} % of the torque power above 50 Hz (PD {} %)",
+            sig(rw, 4),
+            sig(ra_rms, 4),
+            sig(pd_rms, 4),
+            sig(rw_peak, 4),
+            sig(ra_peak, 4),
+            sig(hf(Controller::RaWrench), 3),
+            sig(hf(Controller::PdGravity), 3),
+        ),
+        holds: rw <= RMS_GOAL_MM,
+    };
     let ra30 = rows.mean(Controller::RaPhysical, p1, pl, &|r| {
         r.summary.eq30.unwrap_or(f64::NAN)
     });
@@ -408,6 +448,7 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
     });
 
     chatter(&setup, &seeds, &rows, &mut report, &mut verdicts)?;
+    verdicts.push(rac_goal);
     table1(&setup, &seeds, &mut report)?;
     figures(out, &setup, &specs, &records, seeds[0], &mut report)?;
     std::fs::write(

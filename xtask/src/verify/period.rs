@@ -19,14 +19,19 @@ const PERIODS: [f64; 6] = [1e-3, 2e-3, 3.5e-3, 5e-3, 7.1e-3, 10e-3];
 /// The periods `--quick` runs: the gated ones.
 const QUICK_PERIODS: [f64; 3] = [1e-3, 3.5e-3, 7.1e-3];
 const DESIGNS: [Preset; 3] = [Preset::Continuous, Preset::Suited, Preset::Discrete];
-const CONTROLLERS: [Controller; 5] = [
+const CONTROLLERS: [Controller; 6] = [
     Controller::PdGravity,
     Controller::ComputedTorque,
     Controller::RaNominal,
     Controller::RaPaper,
     Controller::RaPhysical,
+    Controller::RaWrench,
 ];
-/// The goals of the real cycles for RA with the physical estimator under the discrete design.
+/// The controller the real cycles' goals are for: RA with the physical estimator and its
+/// wrench estimate (rac's best design; RA with the plain physical estimator is reported
+/// beside it).
+const GOAL: Controller = Controller::RaWrench;
+/// The goals of the real cycles under the discrete design.
 const GOAL_7_1_MM: f64 = 5.0;
 const GOAL_7_1_DEG: f64 = 1.0;
 const GOAL_3_5_MM: f64 = 2.0;
@@ -228,45 +233,57 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
             SATURATION_PCT,
         ));
     }
-    let d7 = rms(Preset::Discrete, Controller::RaPhysical, 7.1e-3);
-    let d35 = rms(Preset::Discrete, Controller::RaPhysical, 3.5e-3);
+    let d7 = rms(Preset::Discrete, GOAL, 7.1e-3);
+    let d35 = rms(Preset::Discrete, GOAL, 3.5e-3);
     for (p, value, goal) in [(7.1e-3, d7, GOAL_7_1_MM), (3.5e-3, d35, GOAL_3_5_MM)] {
         checks.push(Check::below(
-            format!("{}, discrete design: RA (physical est.) RMS (mm)", ms(p)),
+            format!("{}, discrete design: {} RMS (mm)", ms(p), GOAL.name()),
             value,
             goal,
         ));
     }
-    let d1 = rms(Preset::Discrete, Controller::RaPhysical, 1e-3);
-    let c1 = rms(Preset::Continuous, Controller::RaPhysical, 1e-3);
+    let d1 = rms(Preset::Discrete, GOAL, 1e-3);
+    let c1 = rms(Preset::Continuous, GOAL, 1e-3);
     checks.push(Check::below(
-        "1 ms: RA (physical est.) RMS, discrete design / continuous design",
+        format!(
+            "1 ms: {} RMS, discrete design / continuous design",
+            GOAL.name()
+        ),
         d1 / c1,
         1.0,
     ));
-    let deg7 = mean(&values(
+    let deg7 = mean(&values(Preset::Discrete, GOAL, 7.1e-3, &|r| {
+        r.summary.max_deg
+    }));
+    let pd7 = rms(Preset::Discrete, Controller::PdGravity, 7.1e-3);
+    let cont7 = rms(Preset::Continuous, GOAL, 7.1e-3);
+    let plain7 = rms(Preset::Discrete, Controller::RaPhysical, 7.1e-3);
+    let plain_deg7 = mean(&values(
         Preset::Discrete,
         Controller::RaPhysical,
         7.1e-3,
         &|r| r.summary.max_deg,
     ));
-    let pd7 = rms(Preset::Discrete, Controller::PdGravity, 7.1e-3);
-    let cont7 = rms(Preset::Continuous, Controller::RaPhysical, 7.1e-3);
+    let plain35 = rms(Preset::Discrete, Controller::RaPhysical, 3.5e-3);
     writeln!(
         report,
-        "\n## Goals at the real cycles (RA with the physical estimator, discrete design)\n\n| goal | measured | met |\n|---|---|---|\n| 7.1 ms: RMS ≤ {GOAL_7_1_MM} mm | {} mm (PD at equal feedback: {} mm; continuous design: {} mm) | {} |\n| 7.1 ms: peak orientation error ≤ {GOAL_7_1_DEG}° | {}° | {} |\n| 7.1 ms: no joint saturated in more than {SATURATION_PCT} % of ticks | see the checks | — |\n| 3.5 ms: RMS ≤ {GOAL_3_5_MM} mm | {} mm | {} |\n| 1 ms: no worse than the continuous design | {} mm against {} mm | {} |\n\nThe peak orientation error at 7.1 ms is the collision's: the second robot hits the gripper and the moment it makes is answered by the same feedback budget every controller has; outside the collision the orientation error stays well below 1° (`docs/paper.md`).",
+        "\n## Goals at the real cycles ({}, discrete design)\n\n| goal | measured | met | RA (physical est.), no wrench estimate |\n|---|---|---|---|\n| 7.1 ms: RMS ≤ {GOAL_7_1_MM} mm | {} mm (PD at equal feedback: {} mm; continuous design: {} mm) | {} | {} mm |\n| 7.1 ms: peak orientation error ≤ {GOAL_7_1_DEG}° | {}° | {} | {}° |\n| 7.1 ms: no joint saturated in more than {SATURATION_PCT} % of ticks | see the checks | — | see the checks |\n| 3.5 ms: RMS ≤ {GOAL_3_5_MM} mm | {} mm | {} | {} mm |\n| 1 ms: no worse than the continuous design | {} mm against {} mm | {} | — |\n\nThe peak orientation error at 7.1 ms is the collision's: the second robot hits the gripper, and the moment it makes is answered by the feedback budget every controller has until the wrench estimate (20 Hz pre-filter, one period late) takes it over; outside the collision the orientation error stays well below 1° (`docs/paper.md`).",
+        GOAL.name(),
         sig(d7, 4),
         sig(pd7, 4),
         sig(cont7, 4),
         if d7 <= GOAL_7_1_MM { "yes" } else { "**no**" },
+        sig(plain7, 4),
         sig(deg7, 4),
         if deg7 <= GOAL_7_1_DEG {
             "yes"
         } else {
             "**no**"
         },
+        sig(plain_deg7, 4),
         sig(d35, 4),
         if d35 <= GOAL_3_5_MM { "yes" } else { "**no**" },
+        sig(plain35, 4),
         sig(d1, 4),
         sig(c1, 4),
         if d1 <= c1 { "yes" } else { "**no**" },
@@ -275,11 +292,14 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
         claim: "rac: the discrete design tracks within 5 mm and 1° at the RV-4F's 7.1 ms cycle".into(),
         paper: "(rac's goal; the paper runs at 1 ms)".into(),
         measured: format!(
-            "RA (physical est.) {} mm RMS, {}° peak (the collision; PD at equal feedback {} mm; the continuous design {} mm)",
+            "{} {} mm RMS, {}° peak (the collision; PD at equal feedback {} mm; the continuous design {} mm; without the wrench estimate {} mm, {}°)",
+            GOAL.name(),
             sig(d7, 4),
             sig(deg7, 4),
             sig(pd7, 4),
-            sig(cont7, 4)
+            sig(cont7, 4),
+            sig(plain7, 4),
+            sig(plain_deg7, 4)
         ),
         holds: d7 <= GOAL_7_1_MM && deg7 <= GOAL_7_1_DEG,
     });
@@ -292,6 +312,7 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
         "suited: RA (physical est.)",
         "discrete: PD + g",
         "discrete: RA (physical est.)",
+        "discrete: RA (physical est. + wrench)",
     ];
     let mut series = Vec::new();
     for (i, &design) in DESIGNS.iter().enumerate() {
@@ -309,6 +330,14 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
             });
         }
     }
+    series.push(Series {
+        name: names[6],
+        points: periods
+            .iter()
+            .map(|&p| (p * 1e3, rms(Preset::Discrete, GOAL, p)))
+            .collect(),
+        color: 6,
+    });
     save(
         &out.join("rms_vs_period"),
         &Chart {

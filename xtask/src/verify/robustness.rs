@@ -13,8 +13,9 @@ use super::{Args, Check, Outcome, Verdict};
 /// "Bounded": the tool error stays within this (mm) over the whole run, and no divergence.
 pub const BOUND_MM: f64 = 5.0;
 
-const CONTROLLERS: [Controller; 3] = [
+const CONTROLLERS: [Controller; 4] = [
     Controller::RaPhysical,
+    Controller::RaWrench,
     Controller::PdGravity,
     Controller::ComputedTorque,
 ];
@@ -104,10 +105,18 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
         0.1 + 1e-12,
     );
     c2.paper = "RA better than PD".into();
+    let rw = of(Controller::RaWrench);
+    let rw_bounded = rw.iter().filter(|r| bounded(r)).count();
+    let c3 = Check::below(
+        format!("share of draws where RA (physical est. + wrench) is not bounded ({BOUND_MM} mm)"),
+        1.0 - rw_bounded as f64 / draws as f64,
+        0.01 + 1e-12,
+    );
+    let rw_worst = rw.iter().map(|r| r.summary.max_mm).fold(0.0, f64::max);
     let worst = ra.iter().map(|r| r.summary.max_mm).fold(0.0, f64::max);
     Ok(Outcome {
         name: "robustness",
-        checks: vec![c1, c2],
+        checks: vec![c1, c2, c3],
         report,
         verdicts: vec![Verdict {
             claim: format!(
@@ -115,8 +124,9 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
             ),
             paper: "bounded (Lyapunov, Eq. 17)".into(),
             measured: format!(
-                "RA (physical est.) bounded in {ra_bounded} of {draws} Monte Carlo draws, worst tool error {} mm",
-                sig(worst, 4)
+                "RA (physical est.) bounded in {ra_bounded} of {draws} Monte Carlo draws, worst tool error {} mm; with the wrench estimate {rw_bounded} of {draws}, worst {} mm",
+                sig(worst, 4),
+                sig(rw_worst, 4)
             ),
             holds: ra_bounded == draws,
         }],

@@ -59,6 +59,7 @@ CONTROLLERS = (
     "adaptive_only",
     "ra_paper",
     "ra_physical",
+    "ra_wrench",
 )
 
 

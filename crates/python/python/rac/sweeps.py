@@ -195,6 +195,7 @@ NAMES = {
     "adaptive_only": "adaptation, no robust term",
     "ra_paper": "RA (paper est.)",
     "ra_physical": "RA (physical est.)",
+    "ra_wrench": "RA (physical est. + wrench)",
 }
 
 

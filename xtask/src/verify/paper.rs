@@ -339,7 +339,9 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
     let rw_peak = rows.mean(Controller::RaWrench, p1, pl, &|r| r.summary.peak_after_mm);
     let ra_peak = rows.mean(Controller::RaPhysical, p1, pl, &|r| r.summary.peak_after_mm);
     let rac_goal = Verdict {
-        claim: format!("rac: with its wrench estimate RA tracks the paper cycle within {RMS_GOAL_MM} mm RMS at 1 ms"),
+        claim: format!(
+            "rac: with its wrench estimate RA tracks the paper cycle within {RMS_GOAL_MM} mm RMS at 1 ms"
+        ),
         paper: "(rac's goal; the paper's law has no such term)".into(),
         measured: format!(
             "{} mm RMS (without the wrench estimate {} mm, PD {} mm); peak at the collision {} mm against {} mm without; {} % of the torque power above 50 Hz (PD {} %)",

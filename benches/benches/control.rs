@@ -62,23 +62,33 @@ fn control(c: &mut Criterion) {
     let pcfg = rac_experiment::estimators::payload(tcp, 1e-3);
     let mut payload = PhysicalEstimator::new(model, &pcfg).expect("payload");
     let tau = [1.0, 20.0, 5.0, 0.1, 0.5, 0.01];
-    g.bench_function("law_plus_payload_estimator", |b| {
-        b.iter(|| {
-            // As rac-sim feeds it: the estimate's bodies and friction.
-            let source = match payload.friction() {
-                Some((damping, coulomb)) => ModelSource::Estimated {
-                    bodies: payload.bodies(),
-                    damping,
-                    coulomb,
-                    wrench: payload.wrench(),
-                },
-                None => ModelSource::Inertias(payload.bodies()),
-            };
-            ctl.step(black_box(&q), &v, &reference, source)
-                .expect("step");
-            black_box(payload.update(&q, &v, &tau).expect("update"));
-        })
-    });
+    let mut wrench = PhysicalEstimator::new(
+        model,
+        &rac_experiment::estimators::payload_with_wrench(tcp, 1e-3),
+    )
+    .expect("payload with wrench");
+    for (name, est) in [
+        ("law_plus_payload_estimator", &mut payload),
+        ("law_plus_payload_and_wrench_estimator", &mut wrench),
+    ] {
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                // As rac-sim feeds it: the estimate's bodies, friction and wrench.
+                let source = match est.friction() {
+                    Some((damping, coulomb)) => ModelSource::Estimated {
+                        bodies: est.bodies(),
+                        damping,
+                        coulomb,
+                        wrench: est.wrench(),
+                    },
+                    None => ModelSource::Inertias(est.bodies()),
+                };
+                ctl.step(black_box(&q), &v, &reference, source)
+                    .expect("step");
+                black_box(est.update(&q, &v, &tau).expect("update"));
+            })
+        });
+    }
     // The discrete design's observer (the model integrated over the period, RK4 steps of at
     // most 0.5 ms): at 1 ms and at the RV-4F's 7.1 ms.
     for (name, period) in [

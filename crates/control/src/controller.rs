@@ -92,7 +92,9 @@ pub enum StateEstimate {
     /// torque in flight, to the instant the new torque takes effect. With the exact model the
     /// estimate is the true velocity to integration accuracy; a force error ΔF on the model
     /// puts it off by about `(T/2) M̂⁻¹ ΔF`, from the last period only (the correction
-    /// forgets older errors). The measured `q̇` is used on the first tick, after a rejected
+    /// forgets older errors); an estimated environment wrench
+    /// (`ModelSource::Estimated { wrench: Some(ŵ), .. }`) is part of the model, as `−Jᵀ ŵ` at
+    /// the last tick's pose, held over the period. The measured `q̇` is used on the first tick, after a rejected
     /// one and when the result is not finite or not plausible (`docs/paper.md`, "The discrete
     /// design").
     Reconstructed {
@@ -170,6 +172,10 @@ pub struct TaskController {
     rec_v: [f64; 6],
     /// The observer's velocity at the previous accepted tick.
     obs_v: [f64; 6],
+    /// The joint torque the estimated environment wrench exerts over the last period,
+    /// `−Jᵀ ŵ` at the last tick's pose (zero without a wrench estimate): part of the
+    /// observer's model.
+    obs_ext: [f64; 6],
 }
 
 fn check_len(what: &'static str, x: &[f64], n: usize) -> Result<(), Error> {
@@ -241,6 +247,7 @@ impl TaskController {
             rec_q: [0.0; 6],
             rec_v: [0.0; 6],
             obs_v: [0.0; 6],
+            obs_ext: [0.0; 6],
         })
     }
 
@@ -407,7 +414,7 @@ impl TaskController {
     fn model_accel(&mut self, q: &[f64; 6], v: &[f64; 6]) -> Option<[f64; 6]> {
         let mut tau = [0.0; 6];
         for (i, j) in self.model.joints().iter().enumerate() {
-            tau[i] = self.tau[i] - friction_torque(j.damping, j.friction, v[i]);
+            tau[i] = self.tau[i] + self.obs_ext[i] - friction_torque(j.damping, j.friction, v[i]);
         }
         let a = rac_dynamics::aba(&self.model, &mut self.pred_data, q, v, &tau).ok()?;
         let mut out = [0.0; 6];
@@ -485,6 +492,21 @@ impl TaskController {
         }
         let mut measured_q = [0.0; 6];
         measured_q.copy_from_slice(q);
+        // The observer's model includes the environment's wrench when there is an estimate
+        // of it: the drives push against a contact (`ŵ` is fed forward), and a model
+        // without the contact would read that push as acceleration.
+        self.obs_ext = [0.0; 6];
+        if let (
+            ModelSource::Estimated {
+                wrench: Some(w), ..
+            },
+            StateEstimate::Reconstructed { .. },
+            Some(_),
+        ) = (source, self.cfg.state, self.prev_q)
+        {
+            let ext = -(self.data.task_space().jacobian.transpose() * w);
+            self.obs_ext.copy_from_slice(ext.as_slice());
+        }
         let (q_use, v_use) = self.state_for_law(&measured_q, v);
         let (q, v) = (&q_use[..], &v_use[..]);
         // The nominal bundle always: its J, pose and twist, and the nominal Λ̂, μ̂ that

@@ -567,3 +567,104 @@ fn the_discrete_designs_reconstruction_recovers_the_velocity_at_the_sample() {
         );
     }
 }
+
+#[test]
+fn with_a_push_on_the_tool_the_observer_needs_the_wrench_estimate() {
+    // The exact model, no noise; the environment pushes the tool with a constant wrench.
+    // Told the wrench (as the drives' counter-wrench ŵ = −F, which the law also feeds
+    // forward), the discrete design's observer reconstructs the velocity to integration
+    // accuracy; without it, its model reads the unbalanced drive torque as acceleration and
+    // is off by about (T/2) M⁻¹ Jᵀ F.
+    let m = model("rv4f.urdf");
+    let tcp = m.frame_id("tcp").expect("tcp");
+    let t = 7.1e-3;
+    let gains = RobustGains::suited(&m, tcp, &RV4F_START, &SuitedSpec::default())
+        .expect("gains")
+        .0;
+    let push = nalgebra::Vector6::new(60.0, -40.0, 30.0, 1.0, -1.5, 0.5);
+    let counter = -push;
+    let bodies = m.body_inertias().to_vec();
+    let (damping, coulomb): (Vec<f64>, Vec<f64>) =
+        m.joints().iter().map(|j| (j.damping, j.friction)).unzip();
+    let joint = m.frame(tcp).parent.expect("tcp on a joint").0;
+    let mut worst = [0.0f64; 2];
+    for (case, told) in [false, true].into_iter().enumerate() {
+        let mut ctl = rac_control::TaskController::new(
+            &m,
+            tcp,
+            rac_control::ControllerConfig {
+                law: Law::RobustAdaptive(gains.clone()),
+                task: TaskSpaceConfig::default(),
+                torque_limits: true,
+                state: StateEstimate::Reconstructed {
+                    period: t,
+                    delay_ticks: 0,
+                },
+            },
+        )
+        .expect("controller");
+        let substeps = 71;
+        let mut plant = Plant::new(
+            &m,
+            &m,
+            &RV4F_START,
+            PlantConfig {
+                dt: t / substeps as f64,
+                ..Default::default()
+            },
+        )
+        .expect("plant");
+        plant.v = DVector::from_vec(vec![0.1, -0.05, 0.08, 0.1, -0.1, 0.15]);
+        let mut kin = Data::new(&m);
+        forward_kinematics_with_velocity(&m, &mut kin, &RV4F_START, &[0.0; 6]).expect("fk");
+        let reference = rac_control::TaskReference::hold(*kin.world_from_frame(tcp));
+        // The push at the tool point, in the tool joint's frame.
+        let mut fext = |_: &Model, k: &Data, _: f64, out: &mut [Force]| {
+            let x = k.world_from_joint(joint);
+            let p = k.world_from_frame(tcp).translation;
+            let r = x.rotation.transpose();
+            let f = r * push.fixed_rows::<3>(0);
+            let arm = r * (p - x.translation);
+            let n = r * push.fixed_rows::<3>(3) + arm.cross(&f);
+            out[joint] += Force::new(f, n);
+        };
+        for tick in 0..6 {
+            let q = plant.q.clone();
+            let v = plant.v.clone();
+            let measured = if tick == 0 {
+                v.clone()
+            } else {
+                DVector::zeros(6)
+            };
+            let source = rac_control::ModelSource::Estimated {
+                bodies: &bodies,
+                damping: &damping,
+                coulomb: &coulomb,
+                wrench: told.then_some(&counter),
+            };
+            let tau = ctl
+                .step(q.as_slice(), measured.as_slice(), &reference, source)
+                .expect("tick")
+                .clone();
+            if tick > 0 {
+                let rec = ctl.diagnostics().velocity;
+                for i in 0..6 {
+                    worst[case] = worst[case].max((rec[i] - v[i]).abs());
+                }
+            }
+            for _ in 0..substeps {
+                plant.step(&tau, &mut fext).expect("step");
+            }
+        }
+    }
+    let [without, with] = worst;
+    // Told, what is left is the Jacobian held at the last tick's pose over the period (the
+    // joints move by ~1e-3 rad in it, and the light wrist joints feel that part of Jᵀ F):
+    // a few 1e-3 rad/s, against the better part of 1 rad/s when not told (measured: 2.3e-3
+    // and 0.87).
+    assert!(with < 5e-3, "told the wrench: {with} rad/s off");
+    assert!(
+        without > 100.0 * with,
+        "not told: {without} rad/s off (told: {with})"
+    );
+}

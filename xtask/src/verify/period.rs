@@ -255,6 +255,17 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
     let deg7 = mean(&values(Preset::Discrete, GOAL, 7.1e-3, &|r| {
         r.summary.max_deg
     }));
+    let mut c = Check::below(
+        format!(
+            "7.1 ms, discrete design: {} peak orientation error (deg)",
+            GOAL.name()
+        ),
+        deg7,
+        GOAL_7_1_DEG,
+    );
+    c.threshold = format!("≤ {GOAL_7_1_DEG}");
+    c.pass = deg7.is_finite() && deg7 <= GOAL_7_1_DEG;
+    checks.push(c);
     let pd7 = rms(Preset::Discrete, Controller::PdGravity, 7.1e-3);
     let cont7 = rms(Preset::Continuous, GOAL, 7.1e-3);
     let plain7 = rms(Preset::Discrete, Controller::RaPhysical, 7.1e-3);
@@ -267,7 +278,7 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
     let plain35 = rms(Preset::Discrete, Controller::RaPhysical, 3.5e-3);
     writeln!(
         report,
-        "\n## Goals at the real cycles ({}, discrete design)\n\n| goal | measured | met | RA (physical est.), no wrench estimate |\n|---|---|---|---|\n| 7.1 ms: RMS ≤ {GOAL_7_1_MM} mm | {} mm (PD at equal feedback: {} mm; continuous design: {} mm) | {} | {} mm |\n| 7.1 ms: peak orientation error ≤ {GOAL_7_1_DEG}° | {}° | {} | {}° |\n| 7.1 ms: no joint saturated in more than {SATURATION_PCT} % of ticks | see the checks | — | see the checks |\n| 3.5 ms: RMS ≤ {GOAL_3_5_MM} mm | {} mm | {} | {} mm |\n| 1 ms: no worse than the continuous design | {} mm against {} mm | {} | — |\n\nThe peak orientation error at 7.1 ms is the collision's: the second robot hits the gripper, and the moment it makes is answered by the feedback budget every controller has until the wrench estimate (20 Hz pre-filter, one period late) takes it over; outside the collision the orientation error stays well below 1° (`docs/paper.md`).",
+        "\n## Goals at the real cycles ({}, discrete design)\n\n| goal | measured | met | RA (physical est.), no wrench estimate |\n|---|---|---|---|\n| 7.1 ms: RMS ≤ {GOAL_7_1_MM} mm | {} mm (PD at equal feedback: {} mm; continuous design: {} mm) | {} | {} mm |\n| 7.1 ms: peak orientation error ≤ {GOAL_7_1_DEG}° | {}° | {} | {}° |\n| 7.1 ms: no joint saturated in more than {SATURATION_PCT} % of ticks | see the checks | — | see the checks |\n| 3.5 ms: RMS ≤ {GOAL_3_5_MM} mm | {} mm | {} | {} mm |\n| 1 ms: no worse than the continuous design | {} mm against {} mm | {} | — |\n\nThe peak orientation error at 7.1 ms is the collision's: the second robot hits the gripper, and the moment it makes is answered by the feedback budget every controller has until the wrench estimate (20 Hz pre-filter, one period late) takes it over (the observer's model includes the estimate); outside the collision the orientation error stays well below 1° (`docs/paper.md`).",
         GOAL.name(),
         sig(d7, 4),
         sig(pd7, 4),

@@ -1,7 +1,9 @@
 //! Composite-rigid-body mass matrix, its tree-sparse `LᵀDL` factorisation, solves and `M⁻¹`.
 
 use nalgebra::{DMatrix, DVector, Vector3, Vector6};
-use rac_kinematics::{JointType, Model, Motion, check_vector, forward_kinematics_unchecked};
+use rac_kinematics::{
+    JointId, JointType, Model, Motion, check_vector, forward_kinematics_unchecked,
+};
 
 use crate::data::Data;
 use crate::error::Error;
@@ -81,16 +83,15 @@ pub fn factorize_mass_matrix(model: &Model, data: &mut Data) -> Result<(), Error
                 pivot: hkk,
             });
         }
-        let mut i = model.joints()[k].parent;
-        while let Some(ip) = i {
-            let a = h[(k, ip.0)] / hkk;
-            let mut j = Some(ip);
-            while let Some(jp) = j {
-                h[(ip.0, jp.0)] -= a * h[(k, jp.0)];
-                j = model.joints()[jp.0].parent;
+        // The ancestors of k, root first; each one's own ancestors are a prefix of them.
+        let s = model.support(JointId(k));
+        for idx in (0..s.len() - 1).rev() {
+            let i = s[idx];
+            let a = h[(k, i)] / hkk;
+            for &j in &s[..=idx] {
+                h[(i, j)] -= a * h[(k, j)];
             }
-            h[(k, ip.0)] = a;
-            i = model.joints()[ip.0].parent;
+            h[(k, i)] = a;
         }
     }
     data.factorized = true;
@@ -118,10 +119,10 @@ pub(crate) fn solve_column(model: &Model, h: &DMatrix<f64>, x: &mut [f64]) {
     let n = model.nv();
     // Lᵀ y = b
     for i in (0..n).rev() {
-        let mut j = model.joints()[i].parent;
-        while let Some(jp) = j {
-            x[jp.0] -= h[(i, jp.0)] * x[i];
-            j = model.joints()[jp.0].parent;
+        let s = model.support(JointId(i));
+        let xi = x[i];
+        for &p in &s[..s.len() - 1] {
+            x[p] -= h[(i, p)] * xi;
         }
     }
     for (i, xi) in x.iter_mut().enumerate() {
@@ -129,15 +130,23 @@ pub(crate) fn solve_column(model: &Model, h: &DMatrix<f64>, x: &mut [f64]) {
     }
     // L x = z
     for i in 0..n {
-        let mut j = model.joints()[i].parent;
-        while let Some(jp) = j {
-            x[i] -= h[(i, jp.0)] * x[jp.0];
-            j = model.joints()[jp.0].parent;
+        let s = model.support(JointId(i));
+        let mut acc = x[i];
+        for &p in &s[..s.len() - 1] {
+            acc -= h[(i, p)] * x[p];
         }
+        x[i] = acc;
     }
 }
 
-/// `M(q)⁻¹` (CRBA, factorisation, nv solves), in [`Data::mass_matrix_inverse`].
+/// `M(q)⁻¹` (CRBA, factorisation, then `M⁻¹ = L⁻¹ D⁻¹ L⁻ᵀ` on the tree's sparsity), in
+/// [`Data::mass_matrix_inverse`].
+///
+/// `U = L⁻¹` is unit lower triangular with `L`'s sparsity (row i non-zero only at i's
+/// ancestors), row by row from the root: `U_ij = −Σ_k L_ik U_kj` over the ancestors k of i
+/// at or below j. Then `(M⁻¹)_ab = Σ_k U_ak U_bk / D_k` over the common ancestors k of a
+/// and b — the support of the deeper one's ancestor at b's depth, so for `b ≤ a` the
+/// ancestors of b when b is an ancestor of a, fewer otherwise.
 pub fn mass_matrix_inverse<'d>(
     model: &Model,
     data: &'d mut Data,
@@ -146,13 +155,47 @@ pub fn mass_matrix_inverse<'d>(
     crba(model, data, q)?;
     factorize_mass_matrix(model, data)?;
     let n = model.nv();
-    data.minv.fill(0.0);
-    for k in 0..n {
-        data.minv[(k, k)] = 1.0;
-        let col = data.minv.column_mut(k);
-        // Columns are contiguous in nalgebra's column-major storage.
-        let slice = col.data.into_slice_mut();
-        solve_column(model, &data.ltdl, slice);
+    let h = &data.ltdl;
+    // U = L⁻¹ into `minv`'s strict lower triangle first (columns j < i), then M⁻¹ over it
+    // from the last row up: row a of M⁻¹ needs rows ≤ a of U only.
+    let u = &mut data.minv;
+    u.fill(0.0);
+    for i in 0..n {
+        let s = model.support(JointId(i));
+        let anc = &s[..s.len() - 1];
+        for (jdx, &j) in anc.iter().enumerate() {
+            // U_ij = −L_ij − Σ_{k ∈ anc, j < k} L_ik U_kj (U_jj = 1).
+            let mut acc = -h[(i, j)];
+            for &k in &anc[jdx + 1..] {
+                acc -= h[(i, k)] * u[(k, j)];
+            }
+            u[(i, j)] = acc;
+        }
+    }
+    // (M⁻¹)_ab for b ≤ a, written into the upper triangle (a, b) → (b, a) first so that the
+    // lower triangle keeps U until every entry is done, then mirrored.
+    for a in (0..n).rev() {
+        let sa = model.support(JointId(a));
+        for b in (0..=a).rev() {
+            let sb = model.support(JointId(b));
+            // Common ancestors: the longest common prefix of the two supports.
+            let mut acc = 0.0;
+            for (&ka, &kb) in sa.iter().zip(sb) {
+                if ka != kb {
+                    break;
+                }
+                let k = ka;
+                let uak = if k == a { 1.0 } else { u[(a, k)] };
+                let ubk = if k == b { 1.0 } else { u[(b, k)] };
+                acc += uak * ubk / h[(k, k)];
+            }
+            u[(b, a)] = acc;
+        }
+    }
+    for a in 0..n {
+        for b in 0..a {
+            u[(a, b)] = u[(b, a)];
+        }
     }
     Ok(&data.minv)
 }

@@ -145,8 +145,7 @@ pub(crate) fn solve_column(model: &Model, h: &DMatrix<f64>, x: &mut [f64]) {
 /// `U = L⁻¹` is unit lower triangular with `L`'s sparsity (row i non-zero only at i's
 /// ancestors), row by row from the root: `U_ij = −Σ_k L_ik U_kj` over the ancestors k of i
 /// at or below j. Then `(M⁻¹)_ab = Σ_k U_ak U_bk / D_k` over the common ancestors k of a
-/// and b — the support of the deeper one's ancestor at b's depth, so for `b ≤ a` the
-/// ancestors of b when b is an ancestor of a, fewer otherwise.
+/// and b (each joint counted as its own ancestor): the common prefix of their supports.
 pub fn mass_matrix_inverse<'d>(
     model: &Model,
     data: &'d mut Data,

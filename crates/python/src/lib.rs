@@ -466,7 +466,9 @@ fn vector6(x: Option<PyReadonlyArray1<'_, f64>>, what: &str) -> PyResult<nalgebr
 
 /// The physical estimator of an unknown payload at a tool frame (`rac_estimation`, with the
 /// settings of `rac_experiment::estimators::payload`: Table 1's cut-off, α and forgetting,
-/// joint friction estimated).
+/// joint friction estimated); with `wrench=True`, also the external wrench at the tool
+/// (`rac_experiment::estimators::payload_with_wrench`), which a `TaskController` fed by it
+/// feeds forward.
 #[pyclass(name = "PayloadEstimator", module = "rac")]
 struct PyPayloadEstimator {
     est: rac_estimation::PhysicalEstimator,
@@ -474,12 +476,17 @@ struct PyPayloadEstimator {
 
 #[pymethods]
 impl PyPayloadEstimator {
-    /// An estimator for `model`'s frame `tip`, sampled every `period` seconds.
+    /// An estimator for `model`'s frame `tip`, sampled every `period` seconds; `wrench`:
+    /// estimate the external wrench at `tip` too.
     #[new]
-    #[pyo3(signature = (model, tip, period=1e-3))]
-    fn new(model: &PyModel, tip: &str, period: f64) -> PyResult<Self> {
+    #[pyo3(signature = (model, tip, period=1e-3, wrench=false))]
+    fn new(model: &PyModel, tip: &str, period: f64, wrench: bool) -> PyResult<Self> {
         let f = model.frame(tip)?;
-        let cfg = rac_experiment::estimators::payload(f, period);
+        let cfg = if wrench {
+            rac_experiment::estimators::payload_with_wrench(f, period)
+        } else {
+            rac_experiment::estimators::payload(f, period)
+        };
         let est =
             rac_estimation::PhysicalEstimator::new(&model.model, &cfg).map_err(value_error)?;
         Ok(Self { est })
@@ -513,6 +520,13 @@ impl PyPayloadEstimator {
     #[getter]
     fn parameters<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         vector(py, self.est.parameters().as_slice())
+    }
+
+    /// The external wrench estimate at the tool (world-aligned `[force; moment]`, N and
+    /// N·m: what the drives supply against the environment), or `None` without `wrench=True`.
+    #[getter]
+    fn wrench<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
+        self.est.wrench().map(|w| vector(py, w.as_slice()))
     }
 
     /// The payload estimate: `(mass kg, COM in the tool frame m)`.

@@ -81,6 +81,29 @@ def test_the_payload_estimator_finds_no_payload_where_there_is_none_and_refuses_
     assert np.all(np.isfinite(tau))
 
 
+def test_the_wrench_estimate_finds_a_push_on_the_tool_and_the_law_feeds_it_forward(model):
+    # The drives hold against a push F on the tool: tau = rnea - J^T F. The estimate is the
+    # wrench the drives supply, -F, and the law adds J^T of it to its torque.
+    push = np.array([40.0, -25.0, 60.0, 2.0, -3.0, 1.5])
+    est = rac.PayloadEstimator(model, "tcp", period=1e-3, wrench=True)
+    assert rac.PayloadEstimator(model, "tcp").wrench is None
+    # At rest (the preset aligns q and tau with a 100 Hz velocity filter and estimates
+    # friction, both of which a moving test without the sensors' filter would confound).
+    tau = model.rnea(Q, np.zeros(6), np.zeros(6)) - model.frame_jacobian(Q, "tcp").T @ push
+    for _ in range(1000):
+        assert not est.update(Q, np.zeros(6), tau)["rejected"]
+    np.testing.assert_allclose(est.wrench, -push, rtol=0.0, atol=0.01 * np.linalg.norm(push))
+    pose = model.forward_kinematics(Q, "tcp")
+    ctl = rac.TaskController(model, "tcp", "ra_wrench", period=1e-3, q_ref=Q)
+    plain = rac.PayloadEstimator(model, "tcp", period=1e-3)
+    for e in (est, plain):  # the same bodies and friction: both start from the nominal model
+        e.update(Q, np.zeros(6), model.rnea(Q, np.zeros(6), np.zeros(6)))
+    with_w = ctl.step(Q, np.zeros(6), pose, estimator=est)
+    without = ctl.step(Q, np.zeros(6), pose, estimator=plain)
+    jt_w = model.frame_jacobian(Q, "tcp").T @ est.wrench
+    assert np.linalg.norm(with_w - without - jt_w) < 0.05 * np.linalg.norm(jt_w)
+
+
 def test_the_papers_estimator_learns_a_constant_force_and_feeds_the_law(model):
     est = rac.PaperEstimator(model, "tcp", Q, period=1e-3)
     g0 = est.parameters[12:].copy()

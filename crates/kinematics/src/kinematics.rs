@@ -23,6 +23,27 @@ pub struct Data {
     /// The world placements, frames and axes belong to the last `q` (false after
     /// [`local_placements_unchecked`]).
     world_valid: bool,
+    /// `sin q_i`, `cos q_i` of the last `q`, padded to a multiple of [`LANES`].
+    sin: Vec<f64>,
+    cos: Vec<f64>,
+}
+
+/// How many sines and cosines [`sin_cos_all`] computes at once.
+const LANES: usize = 8;
+
+/// `sin` and `cos` of every entry of `q` into `sin`, `cos` (padded to a multiple of
+/// [`LANES`]), eight at a time: `wide`'s vectorised sin_cos (Agner Fog's vector class
+/// library's reduction and polynomials; within 2 ulp of libm for |q| ≤ 1e3 rad, the
+/// plausible range, as the test below checks), a fraction of the cost of eight libm calls.
+#[inline]
+fn sin_cos_all(q: &[f64], sin: &mut [f64], cos: &mut [f64]) {
+    for (k, chunk) in q.chunks(LANES).enumerate() {
+        let mut x = [0.0; LANES];
+        x[..chunk.len()].copy_from_slice(chunk);
+        let (s, c) = wide::f64x8::from(x).sin_cos();
+        sin[k * LANES..(k + 1) * LANES].copy_from_slice(&s.to_array());
+        cos[k * LANES..(k + 1) * LANES].copy_from_slice(&c.to_array());
+    }
 }
 
 impl Data {
@@ -38,6 +59,8 @@ impl Data {
             origin_velocity: vec![Vector3::zeros(); n],
             has_velocity: false,
             world_valid: true,
+            sin: vec![0.0; model.nq().div_ceil(LANES) * LANES],
+            cos: vec![0.0; model.nq().div_ceil(LANES) * LANES],
         }
     }
 
@@ -118,6 +141,7 @@ impl Data {
 /// numbers or a panic on indexing, never undefined behaviour).
 #[inline]
 pub fn forward_kinematics_unchecked(model: &Model, data: &mut Data, q: &[f64]) {
+    sin_cos_all(q, &mut data.sin, &mut data.cos);
     for (i, joint) in model.joints().iter().enumerate() {
         let origin = &joint.parent_from_joint;
         let (local, world) = match joint.kind {
@@ -130,7 +154,7 @@ pub fn forward_kinematics_unchecked(model: &Model, data: &mut Data, q: &[f64]) {
                 (local, world)
             }
             _ => {
-                let (s, c) = q[i].sin_cos();
+                let (s, c) = (data.sin[i], data.cos[i]);
                 let local = Se3 {
                     rotation: rotate_columns(&origin.rotation, &joint.axis, s, c),
                     translation: origin.translation,
@@ -175,11 +199,12 @@ pub fn forward_kinematics_unchecked(model: &Model, data: &mut Data, q: &[f64]) {
 /// [`forward_kinematics_unchecked`].
 #[inline]
 pub fn local_placements_unchecked(model: &Model, data: &mut Data, q: &[f64]) {
+    sin_cos_all(q, &mut data.sin, &mut data.cos);
     for (i, joint) in model.joints().iter().enumerate() {
         data.local[i] = match joint.kind {
             JointType::Prismatic => joint_placement(joint, q[i]),
             _ => {
-                let (s, c) = q[i].sin_cos();
+                let (s, c) = (data.sin[i], data.cos[i]);
                 let origin = &joint.parent_from_joint;
                 Se3 {
                     rotation: rotate_columns(&origin.rotation, &joint.axis, s, c),
@@ -438,4 +463,45 @@ pub fn frame_acceleration_bias_unchecked(
         }
     }
     Vector6::new(lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Distance in units in the last place, with a floor of one ulp of 1 near zero (where
+    /// relative ulps mean nothing for a sine).
+    fn ulps(a: f64, b: f64) -> f64 {
+        (a - b).abs() / (b.abs().max(1.0) * f64::EPSILON)
+    }
+
+    #[test]
+    fn batched_sines_and_cosines_agree_with_libm_over_the_plausible_range() {
+        let mut worst: f64 = 0.0;
+        let mut q = vec![0.0; 13];
+        let (mut s, mut c) = (vec![0.0; 16], vec![0.0; 16]);
+        // Every scale from 1e-9 rad to 1e3 rad, both signs, and the quadrant boundaries.
+        let mut x = 1e-9_f64;
+        let mut angles = Vec::new();
+        while x <= 1e3 {
+            angles.extend([x, -x, x * 1.000_000_1]);
+            x *= 1.013;
+        }
+        for k in -400..=400 {
+            let b = k as f64 * std::f64::consts::FRAC_PI_2;
+            angles.extend([b, b + 1e-12, b - 1e-12]);
+        }
+        for chunk in angles.chunks(13) {
+            q[..chunk.len()].copy_from_slice(chunk);
+            sin_cos_all(&q, &mut s, &mut c);
+            for (i, &a) in q.iter().enumerate() {
+                let (ls, lc) = a.sin_cos();
+                worst = worst.max(ulps(s[i], ls)).max(ulps(c[i], lc));
+            }
+        }
+        assert!(worst <= 2.0, "worst {worst} ulp");
+        // Not finite in, not finite out (the checked entry points reject it earlier).
+        sin_cos_all(&[f64::NAN, f64::INFINITY], &mut s, &mut c);
+        assert!(s[0].is_nan() && c[0].is_nan() && s[1].is_nan() && c[1].is_nan());
+    }
 }

@@ -1,7 +1,7 @@
 //! Forward dynamics by the articulated-body algorithm (world-frame form).
 
 use nalgebra::{DVector, Vector3, Vector6};
-use rac_kinematics::{Force, Model, Motion, check_vector, forward_kinematics_unchecked};
+use rac_kinematics::{Force, Model, Motion, check_vector, joint_placements_unchecked};
 
 use crate::crba::{motion, world_axes_and_inertias};
 use crate::data::Data;
@@ -83,7 +83,7 @@ pub fn aba<'d>(
     data.check(model)?;
     check_vector("v", v, model.nv())?;
     check_vector("tau", tau, model.nv())?;
-    forward_kinematics_unchecked(model, &mut data.kin, q);
+    joint_placements_unchecked(model, &mut data.kin, q);
     aba_impl(model, data, v, tau, None)?;
     crate::error::finite_result("aba", data.ddq.as_slice())?;
     Ok(&data.ddq)
@@ -104,14 +104,14 @@ pub fn aba_with_external_forces<'d>(
     check_vector("v", v, model.nv())?;
     check_vector("tau", tau, model.nv())?;
     crate::rnea::check_fext(model, fext)?;
-    forward_kinematics_unchecked(model, &mut data.kin, q);
+    joint_placements_unchecked(model, &mut data.kin, q);
     aba_impl(model, data, v, tau, Some(fext))?;
     crate::error::finite_result("aba", data.ddq.as_slice())?;
     Ok(&data.ddq)
 }
 
 /// [`aba_with_external_forces`] on the placements already in `data.kin`: for a caller that
-/// has just run [`rac_kinematics::forward_kinematics_unchecked`] (or a checked variant) at the
+/// has just run [`rac_kinematics::forward_kinematics_unchecked`] (or [`rac_kinematics::joint_placements_unchecked`], or a checked variant) at the
 /// same `q` — the plant, which needs the placements for its contact forces first — so the
 /// kinematics is not computed twice. Placements from another `q` give another robot's
 /// accelerations: the caller guarantees they match.

@@ -3,7 +3,7 @@
 //! (Echeandia & Wensing 2021, as in Pinocchio's `computeCoriolisMatrix`).
 
 use nalgebra::{DMatrix, Vector3};
-use rac_kinematics::{JointId, Model, Motion, check_vector, forward_kinematics_unchecked};
+use rac_kinematics::{JointId, Model, Motion, check_vector, joint_placements_unchecked};
 
 use crate::crba::{motion, world_axes_and_inertias};
 use crate::data::Data;
@@ -71,7 +71,7 @@ pub fn coriolis_matrix<'d>(
     check_vector("q", q, model.nq())?;
     data.check(model)?;
     check_vector("v", v, model.nv())?;
-    forward_kinematics_unchecked(model, &mut data.kin, q);
+    joint_placements_unchecked(model, &mut data.kin, q);
     data.c.fill(0.0);
     data.m.fill(0.0);
     mass_coriolis_gravity_passes(model, model.body_inertias(), data, v);

@@ -1,9 +1,7 @@
 //! Composite-rigid-body mass matrix, its tree-sparse `LᵀDL` factorisation, solves and `M⁻¹`.
 
 use nalgebra::{DMatrix, DVector, Vector3, Vector6};
-use rac_kinematics::{
-    JointId, JointType, Model, Motion, check_vector, forward_kinematics_unchecked,
-};
+use rac_kinematics::{JointId, JointType, Model, Motion, check_vector, joint_placements_unchecked};
 
 use crate::data::Data;
 use crate::error::Error;
@@ -63,7 +61,7 @@ pub(crate) fn crba_passes(model: &Model, data: &mut Data) {
 pub fn crba<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> Result<&'d DMatrix<f64>, Error> {
     check_vector("q", q, model.nq())?;
     data.check(model)?;
-    forward_kinematics_unchecked(model, &mut data.kin, q);
+    joint_placements_unchecked(model, &mut data.kin, q);
     crba_passes(model, data);
     Ok(&data.m)
 }

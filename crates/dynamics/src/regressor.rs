@@ -1,7 +1,7 @@
 //! Inertial parameters `π` and the joint torque regressor `Y(q, q̇, q̈)` with `τ = Y π`.
 
 use nalgebra::{DMatrix, DVector, SMatrix, Vector3};
-use rac_kinematics::{Inertia, JointId, Model, Motion, check_vector, forward_kinematics_unchecked};
+use rac_kinematics::{Inertia, JointId, Model, Motion, check_vector, joint_placements_unchecked};
 
 use crate::crba::world_axes_and_inertias;
 use crate::data::Data;
@@ -89,7 +89,7 @@ pub fn joint_torque_regressor<'d>(
     data.check(model)?;
     check_vector("v", v, model.nv())?;
     check_vector("a", a, model.nv())?;
-    forward_kinematics_unchecked(model, &mut data.kin, q);
+    joint_placements_unchecked(model, &mut data.kin, q);
     rnea_passes(model, data, v, a, None);
     world_axes_and_inertias(model, model.body_inertias(), data);
     data.regressor.fill(0.0);

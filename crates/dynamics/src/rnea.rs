@@ -2,7 +2,7 @@
 
 use nalgebra::{DVector, Vector3};
 use rac_kinematics::{
-    Force, Joint, JointType, Model, Motion, Se3, check_vector, forward_kinematics_unchecked,
+    Force, Joint, JointType, Model, Motion, Se3, check_vector, joint_placements_unchecked,
     local_placements_unchecked,
 };
 
@@ -163,7 +163,7 @@ pub fn gravity<'d>(
 ) -> Result<&'d DVector<f64>, Error> {
     check_vector("q", q, model.nq())?;
     data.check(model)?;
-    forward_kinematics_unchecked(model, &mut data.kin, q);
+    joint_placements_unchecked(model, &mut data.kin, q);
     let minus_g = -model.gravity();
     for (i, b) in model.body_inertias().iter().enumerate() {
         data.mass_c[i] = b.mass;
@@ -227,7 +227,7 @@ pub fn energy(model: &Model, data: &mut Data, q: &[f64], v: &[f64]) -> Result<(f
     check_vector("q", q, model.nq())?;
     data.check(model)?;
     check_vector("v", v, model.nv())?;
-    forward_kinematics_unchecked(model, &mut data.kin, q);
+    joint_placements_unchecked(model, &mut data.kin, q);
     let mut t = 0.0;
     let mut pot = 0.0;
     for (i, joint) in model.joints().iter().enumerate() {

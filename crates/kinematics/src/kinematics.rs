@@ -23,6 +23,9 @@ pub struct Data {
     /// The world placements, frames and axes belong to the last `q` (false after
     /// [`local_placements_unchecked`]).
     world_valid: bool,
+    /// The frame placements belong to the last `q` (false after
+    /// [`joint_placements_unchecked`] and [`local_placements_unchecked`]).
+    frames_valid: bool,
     /// `sin q_i`, `cos q_i` of the last `q`, padded to a multiple of [`LANES`].
     sin: Vec<f64>,
     cos: Vec<f64>,
@@ -59,6 +62,7 @@ impl Data {
             origin_velocity: vec![Vector3::zeros(); n],
             has_velocity: false,
             world_valid: true,
+            frames_valid: true,
             sin: vec![0.0; model.nq().div_ceil(LANES) * LANES],
             cos: vec![0.0; model.nq().div_ceil(LANES) * LANES],
         }
@@ -84,8 +88,8 @@ impl Data {
     #[inline]
     pub fn world_from_frame(&self, f: FrameId) -> &Se3 {
         debug_assert!(
-            self.world_valid,
-            "world placements read after local_placements_unchecked"
+            self.frames_valid,
+            "frame placements read after joint_placements_unchecked or local_placements_unchecked"
         );
         &self.frames[f.0]
     }
@@ -141,6 +145,25 @@ impl Data {
 /// numbers or a panic on indexing, never undefined behaviour).
 #[inline]
 pub fn forward_kinematics_unchecked(model: &Model, data: &mut Data, q: &[f64]) {
+    joint_placements_unchecked(model, data, q);
+    for (k, f) in model.frames().iter().enumerate() {
+        data.frames[k] = match f.parent {
+            Some(j) if model.frame_is_joint[k] => data.world[j.0],
+            Some(j) => data.world[j.0].compose(&f.joint_from_frame),
+            None => f.joint_from_frame,
+        };
+    }
+    data.frames_valid = true;
+}
+
+/// [`forward_kinematics_unchecked`] without the frames: the joints' local and world
+/// placements and world axes only, for an algorithm that reads no frame (CRBA, ABA, the
+/// Coriolis matrix, the regressor — as Pinocchio's `forwardKinematics`, which leaves the
+/// frames to `updateFramePlacements`). The frame placements keep their old values and must
+/// not be read until the next [`forward_kinematics`] (debug builds assert it). Same
+/// precondition.
+#[inline]
+pub fn joint_placements_unchecked(model: &Model, data: &mut Data, q: &[f64]) {
     sin_cos_all(q, &mut data.sin, &mut data.cos);
     for (i, joint) in model.joints().iter().enumerate() {
         let origin = &joint.parent_from_joint;
@@ -181,15 +204,9 @@ pub fn forward_kinematics_unchecked(model: &Model, data: &mut Data, q: &[f64]) {
         data.local[i] = local;
         data.world[i] = world;
     }
-    for (k, f) in model.frames().iter().enumerate() {
-        data.frames[k] = match f.parent {
-            Some(j) if model.frame_is_joint[k] => data.world[j.0],
-            Some(j) => data.world[j.0].compose(&f.joint_from_frame),
-            None => f.joint_from_frame,
-        };
-    }
     data.has_velocity = false;
     data.world_valid = true;
+    data.frames_valid = false;
 }
 
 /// The joints' placements in their parents' frames only ([`Data::parent_from_joint`]), for
@@ -215,6 +232,7 @@ pub fn local_placements_unchecked(model: &Model, data: &mut Data, q: &[f64]) {
     }
     data.has_velocity = false;
     data.world_valid = false;
+    data.frames_valid = false;
 }
 
 /// Computes every joint and frame placement for configuration `q` (length `model.nq()`).
@@ -324,8 +342,8 @@ pub fn frame_jacobian(
 #[inline]
 pub fn frame_jacobian_unchecked(model: &Model, data: &Data, f: FrameId, out: &mut Matrix6xX<f64>) {
     debug_assert!(
-        data.world_valid,
-        "world placements read after local_placements_unchecked"
+        data.world_valid && data.frames_valid,
+        "frame placements read after joint_placements_unchecked or local_placements_unchecked"
     );
     out.fill(0.0);
     let Some(jf) = model.frame(f).parent else {
@@ -362,6 +380,10 @@ fn frame_point_velocity(model: &Model, data: &Data, f: FrameId) -> (Vector3<f64>
     match model.frame(f).parent {
         Some(jf) => {
             let jf = jf.0;
+            debug_assert!(
+                data.frames_valid,
+                "frame placements read after joint_placements_unchecked"
+            );
             let lever = data.frames[f.0].translation - data.world[jf].translation;
             (
                 data.omega[jf],
@@ -402,6 +424,10 @@ pub fn frame_jacobian_time_variation_unchecked(
     let Some(jf) = model.frame(f).parent else {
         return;
     };
+    debug_assert!(
+        data.frames_valid,
+        "frame placements read after joint_placements_unchecked"
+    );
     let p = data.frames[f.0].translation;
     let (_, pdot) = frame_point_velocity(model, data, f);
     for &j in model.support(jf) {
@@ -447,6 +473,10 @@ pub fn frame_acceleration_bias_unchecked(
     let Some(jf) = model.frame(f).parent else {
         return Vector6::zeros();
     };
+    debug_assert!(
+        data.frames_valid,
+        "frame placements read after joint_placements_unchecked"
+    );
     let p = data.frames[f.0].translation;
     let (_, pdot) = frame_point_velocity(model, data, f);
     let mut lin = Vector3::zeros();

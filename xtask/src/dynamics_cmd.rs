@@ -59,7 +59,7 @@ struct Ctx<'w> {
     model: Model,
     tip: FrameId,
     tip_name: String,
-    /// perm[k] = model index of the file's k-th joint.
+    /// `perm[k]` = model index of the file's k-th joint.
     perm: Vec<usize>,
     names: Vec<String>,
     data: Data,

@@ -33,8 +33,8 @@ mod pose;
 pub mod sampled;
 
 pub use controller::{
-    ControllerConfig, Diagnostics, JointComputedTorque, JointPd, Law, ModelSource, StateEstimate,
-    TaskController,
+    ControllerConfig, Diagnostics, JointComputedTorque, JointPd, Law, ModelSource, OBSERVER_STEP,
+    StateEstimate, TaskController,
 };
 pub use error::Error;
 pub use gains::{BoundaryLayer, FeedbackGain, RobustGains, SuitedReport, SuitedSpec};

@@ -50,7 +50,7 @@ pub struct TaskSpace {
     pub p: Vector6<f64>,
     /// `J⁻¹` (nv = 6 only; the damped inverse when [`TaskSpace::damped`]).
     pub j_inv: Matrix6<f64>,
-    /// Smallest singular value of `J` (exact or lower bound, see [`TaskSpaceConfig`]).
+    /// Smallest singular value of `J` (exact or lower bound, see [`TaskSpaceConfig`](crate::TaskSpaceConfig)).
     pub sigma_min: f64,
     /// Whether `sigma_min` is exact.
     pub sigma_min_exact: bool,

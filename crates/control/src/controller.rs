@@ -33,8 +33,9 @@ pub enum ModelSource<'a> {
         coulomb: &'a [f64],
         /// An estimated external wrench at the controlled frame (world-aligned
         /// `[force; moment]`, the wrench the drives must supply against the environment),
-        /// fed forward by the model-based laws (`rac_estimation`'s `WrenchEstimate`); `None`:
-        /// none.
+        /// fed forward by the robust adaptive law and by adaptation alone (`Law::RobustAdaptive`,
+        /// `Law::Adaptive`; `rac_estimation`'s `WrenchEstimate`) and part of the discrete
+        /// design's observer model; `None`: none.
         wrench: Option<&'a Vector6<f64>>,
     },
     /// Task-space terms given directly (e.g. the paper's per-axis estimates). They are the
@@ -94,9 +95,9 @@ pub enum StateEstimate {
     /// puts it off by about `(T/2) M̂⁻¹ ΔF`, from the last period only (the correction
     /// forgets older errors); an estimated environment wrench
     /// (`ModelSource::Estimated { wrench: Some(ŵ), .. }`) is part of the model, as `−Jᵀ ŵ` at
-    /// the last tick's pose, held over the period. The measured `q̇` is used on the first tick, after a rejected
-    /// one and when the result is not finite or not plausible (`docs/paper.md`, "The discrete
-    /// design").
+    /// the last tick's pose, held over the period. The measured `q̇` is used on the first
+    /// tick, after a rejected one and when the result is not finite or not plausible
+    /// (`docs/paper.md`, "The discrete design").
     Reconstructed {
         /// Control period T (s).
         period: f64,

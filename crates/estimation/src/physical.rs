@@ -84,8 +84,8 @@ pub struct PhysicalEstimatorConfig {
 /// convention), estimated beside the parameters: the paper's per-axis constant force `G_k`
 /// (Eq. 32) on the physical model, on its own time scale.
 ///
-/// With `τ = Y π + Jᵀ(q) w` (`w` is the wrench the drives must supply, minus the one acting
-/// on the robot), each sample's residual `r = τ_f − Y π̂` — the a-priori prediction error on
+/// With `τ = Y π + Jᵀ(q) w` (`w` is the wrench the drives must supply against the
+/// environment: minus the wrench the environment exerts on the robot), each sample's residual `r = τ_f − Y π̂` — the a-priori prediction error on
 /// the pre-filtered signals — is read as a wrench, `w_r = (J Jᵀ + ε I)⁻¹ J r` (`ε` = 1e-9
 /// of `tr(J Jᵀ)`: the least-squares wrench, defined at singular poses too), and
 /// `ŵ ← ŵ + T/(τ_w + T)·(w_r − ŵ)`, each component clamped to ± its bound. The
@@ -439,8 +439,9 @@ impl PhysicalEstimator {
         }
         self.monitor.update(&self.gamma_t);
         if let Some(w) = &mut self.wrench {
-            // The regressor's kinematics are at q_f, but the payload branch's RNEA may have
-            // left the world placements stale: place the frame again.
+            // The regressor placed the joints at q_f but not the frames (and the payload
+            // branch's RNEA may have left even the joints' world placements stale): place
+            // them again.
             rac_kinematics::forward_kinematics_unchecked(
                 &self.nominal,
                 &mut self.data.kin,

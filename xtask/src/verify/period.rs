@@ -233,25 +233,29 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
             SATURATION_PCT,
         ));
     }
-    let d7 = rms(Preset::Discrete, GOAL, 7.1e-3);
-    let d35 = rms(Preset::Discrete, GOAL, 3.5e-3);
-    for (p, value, goal) in [(7.1e-3, d7, GOAL_7_1_MM), (3.5e-3, d35, GOAL_3_5_MM)] {
+    // The RMS goals hold for RA with the plain physical estimator too (gated as before the
+    // wrench estimate existed); the orientation goal only with it.
+    for ctl in [GOAL, Controller::RaPhysical] {
+        for (p, goal) in [(7.1e-3, GOAL_7_1_MM), (3.5e-3, GOAL_3_5_MM)] {
+            checks.push(Check::below(
+                format!("{}, discrete design: {} RMS (mm)", ms(p), ctl.name()),
+                rms(Preset::Discrete, ctl, p),
+                goal,
+            ));
+        }
         checks.push(Check::below(
-            format!("{}, discrete design: {} RMS (mm)", ms(p), GOAL.name()),
-            value,
-            goal,
+            format!(
+                "1 ms: {} RMS, discrete design / continuous design",
+                ctl.name()
+            ),
+            rms(Preset::Discrete, ctl, 1e-3) / rms(Preset::Continuous, ctl, 1e-3),
+            1.0,
         ));
     }
+    let d7 = rms(Preset::Discrete, GOAL, 7.1e-3);
+    let d35 = rms(Preset::Discrete, GOAL, 3.5e-3);
     let d1 = rms(Preset::Discrete, GOAL, 1e-3);
     let c1 = rms(Preset::Continuous, GOAL, 1e-3);
-    checks.push(Check::below(
-        format!(
-            "1 ms: {} RMS, discrete design / continuous design",
-            GOAL.name()
-        ),
-        d1 / c1,
-        1.0,
-    ));
     let deg7 = mean(&values(Preset::Discrete, GOAL, 7.1e-3, &|r| {
         r.summary.max_deg
     }));

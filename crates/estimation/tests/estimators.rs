@@ -339,14 +339,19 @@ fn physical_estimator_identifies_a_payload_on_the_rv4f() {
     );
 }
 
-#[test]
-fn the_wrench_estimate_finds_a_constant_push_and_follows_a_step() {
+/// The RV-4F, its tool frame, a payload estimator's settings without friction or velocity
+/// filter and without a wrench estimate, and a wrench estimate at the tool.
+fn wrench_fixture() -> (
+    Model,
+    rac_kinematics::FrameId,
+    PhysicalEstimatorConfig,
+    WrenchEstimate,
+) {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/rv4f.urdf");
     let model = Model::from_urdf_path(root).expect("rv4f");
     let tcp = model.frame_id("tcp").expect("tcp");
-    let dt = 1e-3;
-    let cfg = PhysicalEstimatorConfig {
-        dt,
+    let base = PhysicalEstimatorConfig {
+        dt: 1e-3,
         cutoff_hz: 20.0,
         alpha: 0.4,
         forgetting: 0.2,
@@ -360,12 +365,24 @@ fn the_wrench_estimate_finds_a_constant_push_and_follows_a_step() {
         },
         friction: false,
         velocity_filter_hz: None,
-        wrench: Some(WrenchEstimate {
-            frame: tcp,
-            time_constant: 0.0,
-            max_force: 300.0,
-            max_moment: 30.0,
-        }),
+        wrench: None,
+    };
+    let good = WrenchEstimate {
+        frame: tcp,
+        time_constant: 0.0,
+        max_force: 300.0,
+        max_moment: 30.0,
+    };
+    (model, tcp, base, good)
+}
+
+#[test]
+fn the_wrench_estimate_finds_a_constant_push_and_follows_a_step() {
+    let (model, tcp, base, good) = wrench_fixture();
+    let dt = base.dt;
+    let cfg = PhysicalEstimatorConfig {
+        wrench: Some(good),
+        ..base
     };
     let mut est = PhysicalEstimator::new(&model, &cfg).expect("estimator");
     let mut d = Data::new(&model);
@@ -415,32 +432,7 @@ fn the_wrench_estimate_finds_a_constant_push_and_follows_a_step() {
 
 #[test]
 fn a_wrench_estimate_with_a_bad_setting_or_frame_is_refused() {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/rv4f.urdf");
-    let model = Model::from_urdf_path(root).expect("rv4f");
-    let tcp = model.frame_id("tcp").expect("tcp");
-    let base = PhysicalEstimatorConfig {
-        dt: 1e-3,
-        cutoff_hz: 20.0,
-        alpha: 0.4,
-        forgetting: 0.2,
-        gamma0: 100.0,
-        rho_max: 1e4,
-        excitation_window: 1.0,
-        mode: PhysicalMode::Payload {
-            frame: tcp,
-            mass_max: 4.0,
-            com_max: 0.15,
-        },
-        friction: false,
-        velocity_filter_hz: None,
-        wrench: None,
-    };
-    let good = WrenchEstimate {
-        frame: tcp,
-        time_constant: 0.0,
-        max_force: 300.0,
-        max_moment: 30.0,
-    };
+    let (model, _, base, good) = wrench_fixture();
     for (bad, what) in [
         (
             WrenchEstimate {

@@ -468,44 +468,62 @@ fn the_controller_model_has_perturbed_friction_within_its_bound_and_the_same_bod
     assert!(truth.clone().with_friction(&[-1.0; 6], &[0.0; 6]).is_err());
 }
 
+/// The RV-4F, its tool frame and the suited gains at its start pose.
+fn rv4f_suited() -> (Model, rac_kinematics::FrameId, RobustGains) {
+    let m = model("rv4f.urdf");
+    let tcp = m.frame_id("tcp").expect("tcp");
+    let gains = RobustGains::suited(&m, tcp, &RV4F_START, &SuitedSpec::default())
+        .expect("gains")
+        .0;
+    (m, tcp, gains)
+}
+
+/// The discrete design's controller at period `t` with the exact model, and the plant at
+/// the RV-4F start pose stepping `substeps` times per period.
+fn discrete_rig(
+    m: &Model,
+    tcp: rac_kinematics::FrameId,
+    gains: &RobustGains,
+    t: f64,
+    substeps: usize,
+) -> (rac_control::TaskController, Plant) {
+    let ctl = rac_control::TaskController::new(
+        m,
+        tcp,
+        rac_control::ControllerConfig {
+            law: Law::RobustAdaptive(gains.clone()),
+            task: TaskSpaceConfig::default(),
+            torque_limits: true,
+            state: StateEstimate::Reconstructed {
+                period: t,
+                delay_ticks: 0,
+            },
+        },
+    )
+    .expect("controller");
+    let plant = Plant::new(
+        m,
+        m,
+        &RV4F_START,
+        PlantConfig {
+            dt: t / substeps as f64,
+            ..Default::default()
+        },
+    )
+    .expect("plant");
+    (ctl, plant)
+}
+
 #[test]
 fn the_discrete_designs_reconstruction_recovers_the_velocity_at_the_sample() {
     // The exact model, no noise, friction on both sides: the controller is told the true
     // positions at two ticks 7.1 ms apart and applies its own torque in between, held. The
     // velocity it reconstructs for the second tick must match the plant's to integration
     // accuracy; the bare position difference (the mean velocity of the period) is far off.
-    let m = model("rv4f.urdf");
-    let tcp = m.frame_id("tcp").expect("tcp");
-    let t = 7.1e-3;
-    let gains = RobustGains::suited(&m, tcp, &RV4F_START, &SuitedSpec::default())
-        .expect("gains")
-        .0;
+    let (m, tcp, gains) = rv4f_suited();
+    let (t, substeps) = (7.1e-3, 71);
     for scale in [0.1, 1.0] {
-        let mut ctl = rac_control::TaskController::new(
-            &m,
-            tcp,
-            rac_control::ControllerConfig {
-                law: Law::RobustAdaptive(gains.clone()),
-                task: TaskSpaceConfig::default(),
-                torque_limits: true,
-                state: StateEstimate::Reconstructed {
-                    period: t,
-                    delay_ticks: 0,
-                },
-            },
-        )
-        .expect("controller");
-        let substeps = 71;
-        let mut plant = Plant::new(
-            &m,
-            &m,
-            &RV4F_START,
-            PlantConfig {
-                dt: t / substeps as f64,
-                ..Default::default()
-            },
-        )
-        .expect("plant");
+        let (mut ctl, mut plant) = discrete_rig(&m, tcp, &gains, t, substeps);
         // Slow joints (friction's steep Coulomb region, where the velocity sticks within the
         // period) and fast ones.
         plant.v = DVector::from_vec(vec![0.3, -0.2, 0.25, 0.4, -0.3, 0.5]) * scale;
@@ -575,12 +593,8 @@ fn with_a_push_on_the_tool_the_observer_needs_the_wrench_estimate() {
     // forward), the discrete design's observer reconstructs the velocity to integration
     // accuracy; without it, its model reads the unbalanced drive torque as acceleration and
     // is off by about (T/2) M⁻¹ Jᵀ F.
-    let m = model("rv4f.urdf");
-    let tcp = m.frame_id("tcp").expect("tcp");
-    let t = 7.1e-3;
-    let gains = RobustGains::suited(&m, tcp, &RV4F_START, &SuitedSpec::default())
-        .expect("gains")
-        .0;
+    let (m, tcp, gains) = rv4f_suited();
+    let (t, substeps) = (7.1e-3, 71);
     let push = nalgebra::Vector6::new(60.0, -40.0, 30.0, 1.0, -1.5, 0.5);
     let counter = -push;
     let bodies = m.body_inertias().to_vec();
@@ -589,31 +603,7 @@ fn with_a_push_on_the_tool_the_observer_needs_the_wrench_estimate() {
     let joint = m.frame(tcp).parent.expect("tcp on a joint").0;
     let mut worst = [0.0f64; 2];
     for (case, told) in [false, true].into_iter().enumerate() {
-        let mut ctl = rac_control::TaskController::new(
-            &m,
-            tcp,
-            rac_control::ControllerConfig {
-                law: Law::RobustAdaptive(gains.clone()),
-                task: TaskSpaceConfig::default(),
-                torque_limits: true,
-                state: StateEstimate::Reconstructed {
-                    period: t,
-                    delay_ticks: 0,
-                },
-            },
-        )
-        .expect("controller");
-        let substeps = 71;
-        let mut plant = Plant::new(
-            &m,
-            &m,
-            &RV4F_START,
-            PlantConfig {
-                dt: t / substeps as f64,
-                ..Default::default()
-            },
-        )
-        .expect("plant");
+        let (mut ctl, mut plant) = discrete_rig(&m, tcp, &gains, t, substeps);
         plant.v = DVector::from_vec(vec![0.1, -0.05, 0.08, 0.1, -0.1, 0.15]);
         let mut kin = Data::new(&m);
         forward_kinematics_with_velocity(&m, &mut kin, &RV4F_START, &[0.0; 6]).expect("fk");

@@ -74,15 +74,7 @@ fn control(c: &mut Criterion) {
         g.bench_function(name, |b| {
             b.iter(|| {
                 // As rac-sim feeds it: the estimate's bodies, friction and wrench.
-                let source = match est.friction() {
-                    Some((damping, coulomb)) => ModelSource::Estimated {
-                        bodies: est.bodies(),
-                        damping,
-                        coulomb,
-                        wrench: est.wrench(),
-                    },
-                    None => ModelSource::Inertias(est.bodies()),
-                };
+                let source = rac_sim::physical_model_source(est);
                 ctl.step(black_box(&q), &v, &reference, source)
                     .expect("step");
                 black_box(est.update(&q, &v, &tau).expect("update"));

@@ -467,6 +467,7 @@ impl PhysicalEstimator {
                 excitation: self.monitor.level(),
             });
         }
+        let wrench_before = self.wrench.as_ref().map(|w| w.estimate);
         if let Some(w) = &mut self.wrench {
             let change = w.absorb(self.tau_filter.value(), &self.prior);
             for r in 0..n {
@@ -474,6 +475,10 @@ impl PhysicalEstimator {
             }
         }
         let update = self.ls.update(&self.gamma_t, &self.target)?;
+        if let (true, Some(w), Some(before)) = (update.rejected, &mut self.wrench, wrench_before) {
+            // The parameters kept their values: so does the wrench estimate.
+            w.estimate = before;
+        }
         self.refresh_bodies();
         Ok(EstimatorStatus {
             update,

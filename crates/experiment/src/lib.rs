@@ -63,4 +63,7 @@ pub use summary::{FLOOR, HF_CUTOFF_HZ, RECOVERY_BAND_MM, Summary, WINDOW_BEFORE,
 pub use rac_control::{BoundaryLayer, FeedbackGain, Law, RobustGains, StateEstimate, SuitedReport};
 pub use rac_estimation::{PaperEstimatorConfig, PhysicalEstimatorConfig};
 pub use rac_kinematics::{FrameId, Inertia, Model};
-pub use rac_sim::{Fault, FourierTrajectory, PaperCycle, Record, Scenario, Simulation, StepStatus};
+pub use rac_sim::{
+    Fault, FourierTrajectory, PaperCycle, Record, Scenario, Simulation, StepStatus,
+    physical_model_source,
+};

@@ -677,15 +677,7 @@ impl PyTaskController {
         };
         let source = match (&payload, &paper_model) {
             (_, Some(m)) => rac_control::ModelSource::Task(m),
-            (Some(e), None) => match e.est.friction() {
-                Some((damping, coulomb)) => rac_control::ModelSource::Estimated {
-                    bodies: e.est.bodies(),
-                    damping,
-                    coulomb,
-                    wrench: e.est.wrench(),
-                },
-                None => rac_control::ModelSource::Inertias(e.est.bodies()),
-            },
+            (Some(e), None) => rac_experiment::physical_model_source(&e.est),
             (None, None) => rac_control::ModelSource::Nominal,
         };
         let tau = self

@@ -37,7 +37,7 @@ pub use perturb::{Perturbation, perturbed};
 pub use plant::{ExternalForces, Integrator, Plant, PlantConfig};
 pub use scenario::{
     DEFAULT_PERIOD, EstimatorChoice, Intruder, RV4F_CYCLE, Record, Scenario, Simulation,
-    StepStatus, Tracking, joint_reference, run,
+    StepStatus, Tracking, joint_reference, physical_model_source, run,
 };
 pub use sensors::{SensorConfig, Sensors};
 

@@ -391,6 +391,20 @@ impl std::fmt::Debug for Simulation {
     }
 }
 
+/// What a physical estimator gives the controller: its bodies, with its friction and
+/// wrench estimates when it has them (`ModelSource::Estimated`), else its bodies alone.
+pub fn physical_model_source(p: &PhysicalEstimator) -> ModelSource<'_> {
+    match p.friction() {
+        Some((damping, coulomb)) => ModelSource::Estimated {
+            bodies: p.bodies(),
+            damping,
+            coulomb,
+            wrench: p.wrench(),
+        },
+        None => ModelSource::Inertias(p.bodies()),
+    }
+}
+
 impl Simulation {
     /// Builds the loop: checks the scenario, computes the joint reference (IK along a tool
     /// path), allocates the plant, sensors, controller, estimator and record.
@@ -705,15 +719,7 @@ impl Simulation {
                         paper_model = p.model();
                         ModelSource::Task(&paper_model)
                     }
-                    Est::Physical(p) => match p.friction() {
-                        Some((damping, coulomb)) => ModelSource::Estimated {
-                            bodies: p.bodies(),
-                            damping,
-                            coulomb,
-                            wrench: p.wrench(),
-                        },
-                        None => ModelSource::Inertias(p.bodies()),
-                    },
+                    Est::Physical(p) => physical_model_source(p),
                 };
                 match ctl.step(&self.sensors.q, &self.sensors.v, &reference, source) {
                     Ok(t) => self.tau.copy_from(t),

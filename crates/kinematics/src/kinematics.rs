@@ -26,7 +26,8 @@ pub struct Data {
     /// The frame placements belong to the last `q` (false after
     /// [`joint_placements_unchecked`] and [`local_placements_unchecked`]).
     frames_valid: bool,
-    /// `sin q_i`, `cos q_i` of the last `q`, padded to a multiple of [`LANES`].
+    /// `sin q_i`, `cos q_i` of the last `q`'s revolute joints (slot `model.trig_slot[i]`),
+    /// padded to a multiple of [`LANES`].
     sin: Vec<f64>,
     cos: Vec<f64>,
 }
@@ -34,15 +35,25 @@ pub struct Data {
 /// How many sines and cosines [`sin_cos_all`] computes at once.
 const LANES: usize = 8;
 
-/// `sin` and `cos` of every entry of `q` into `sin`, `cos` (padded to a multiple of
-/// [`LANES`]), eight at a time: `wide`'s vectorised sin_cos (Agner Fog's vector class
-/// library's reduction and polynomials; within 2 ulp of libm for |q| ≤ 1e3 rad, the
-/// plausible range, as the test below checks), a fraction of the cost of eight libm calls.
+/// `sin` and `cos` of the revolute joints' positions ([`Model::revolute`]'s packing) into
+/// `sin`, `cos` (padded to a multiple of [`LANES`]), eight at a time: `wide`'s vectorised
+/// sin_cos (Agner Fog's vector class library's reduction and polynomials; within 2 ulp of
+/// libm for |q| ≤ 1e3 rad, the plausible range, as the test below checks), a fraction of the
+/// cost of eight libm calls. A prismatic joint takes no slot (a 7-joint arm with two finger
+/// slides needs one batch, not two).
 #[inline]
-fn sin_cos_all(q: &[f64], sin: &mut [f64], cos: &mut [f64]) {
-    for (k, chunk) in q.chunks(LANES).enumerate() {
+fn sin_cos_all(model: &Model, q: &[f64], sin: &mut [f64], cos: &mut [f64]) {
+    sin_cos_gathered(&model.revolute, q, sin, cos);
+}
+
+/// `sin q[joints[k]]`, `cos q[joints[k]]` into slot `k` of `sin`, `cos`, eight at a time.
+#[inline]
+fn sin_cos_gathered(joints: &[usize], q: &[f64], sin: &mut [f64], cos: &mut [f64]) {
+    for (k, chunk) in joints.chunks(LANES).enumerate() {
         let mut x = [0.0; LANES];
-        x[..chunk.len()].copy_from_slice(chunk);
+        for (xi, &j) in x.iter_mut().zip(chunk) {
+            *xi = q[j];
+        }
         let (s, c) = wide::f64x8::from(x).sin_cos();
         sin[k * LANES..(k + 1) * LANES].copy_from_slice(&s.to_array());
         cos[k * LANES..(k + 1) * LANES].copy_from_slice(&c.to_array());
@@ -63,8 +74,8 @@ impl Data {
             has_velocity: false,
             world_valid: true,
             frames_valid: true,
-            sin: vec![0.0; model.nq().div_ceil(LANES) * LANES],
-            cos: vec![0.0; model.nq().div_ceil(LANES) * LANES],
+            sin: vec![0.0; model.revolute.len().div_ceil(LANES) * LANES],
+            cos: vec![0.0; model.revolute.len().div_ceil(LANES) * LANES],
         }
     }
 
@@ -149,6 +160,13 @@ pub fn forward_kinematics_unchecked(model: &Model, data: &mut Data, q: &[f64]) {
     for (k, f) in model.frames().iter().enumerate() {
         data.frames[k] = match f.parent {
             Some(j) if model.frame_is_joint[k] => data.world[j.0],
+            Some(j) if model.frame_rotation_identity[k] => {
+                let w = &data.world[j.0];
+                Se3 {
+                    rotation: w.rotation,
+                    translation: w.rotation * f.joint_from_frame.translation + w.translation,
+                }
+            }
             Some(j) => data.world[j.0].compose(&f.joint_from_frame),
             None => f.joint_from_frame,
         };
@@ -164,20 +182,29 @@ pub fn forward_kinematics_unchecked(model: &Model, data: &mut Data, q: &[f64]) {
 /// precondition.
 #[inline]
 pub fn joint_placements_unchecked(model: &Model, data: &mut Data, q: &[f64]) {
-    sin_cos_all(q, &mut data.sin, &mut data.cos);
+    sin_cos_all(model, q, &mut data.sin, &mut data.cos);
     for (i, joint) in model.joints().iter().enumerate() {
         let origin = &joint.parent_from_joint;
         let (local, world) = match joint.kind {
             JointType::Prismatic => {
                 let local = joint_placement(joint, q[i]);
                 let world = match joint.parent {
+                    // A slide along its parent's axes (a gripper finger): the parent's
+                    // rotation, no product.
+                    Some(p) if model.origin_rotation_identity[i] => {
+                        let wp = &data.world[p.0];
+                        Se3 {
+                            rotation: wp.rotation,
+                            translation: wp.rotation * local.translation + wp.translation,
+                        }
+                    }
                     Some(p) => data.world[p.0].compose(&local),
                     None => local,
                 };
                 (local, world)
             }
             _ => {
-                let (s, c) = (data.sin[i], data.cos[i]);
+                let (s, c) = (data.sin[model.trig_slot[i]], data.cos[model.trig_slot[i]]);
                 let local = Se3 {
                     rotation: rotate_columns(&origin.rotation, &joint.axis, s, c),
                     translation: origin.translation,
@@ -216,12 +243,12 @@ pub fn joint_placements_unchecked(model: &Model, data: &mut Data, q: &[f64]) {
 /// [`forward_kinematics_unchecked`].
 #[inline]
 pub fn local_placements_unchecked(model: &Model, data: &mut Data, q: &[f64]) {
-    sin_cos_all(q, &mut data.sin, &mut data.cos);
+    sin_cos_all(model, q, &mut data.sin, &mut data.cos);
     for (i, joint) in model.joints().iter().enumerate() {
         data.local[i] = match joint.kind {
             JointType::Prismatic => joint_placement(joint, q[i]),
             _ => {
-                let (s, c) = (data.sin[i], data.cos[i]);
+                let (s, c) = (data.sin[model.trig_slot[i]], data.cos[model.trig_slot[i]]);
                 let origin = &joint.parent_from_joint;
                 Se3 {
                     rotation: rotate_columns(&origin.rotation, &joint.axis, s, c),
@@ -509,6 +536,7 @@ mod tests {
     fn batched_sines_and_cosines_agree_with_libm_over_the_plausible_range() {
         let mut worst: f64 = 0.0;
         let mut q = vec![0.0; 13];
+        let all: Vec<usize> = (0..13).collect();
         let (mut s, mut c) = (vec![0.0; 16], vec![0.0; 16]);
         // Every scale from 1e-9 rad to 1e3 rad, both signs, and the quadrant boundaries.
         let mut x = 1e-9_f64;
@@ -523,7 +551,7 @@ mod tests {
         }
         for chunk in angles.chunks(13) {
             q[..chunk.len()].copy_from_slice(chunk);
-            sin_cos_all(&q, &mut s, &mut c);
+            sin_cos_gathered(&all, &q, &mut s, &mut c);
             for (i, &a) in q.iter().enumerate() {
                 let (ls, lc) = a.sin_cos();
                 worst = worst.max(ulps(s[i], ls)).max(ulps(c[i], lc));
@@ -531,7 +559,7 @@ mod tests {
         }
         assert!(worst <= 2.0, "worst {worst} ulp");
         // Not finite in, not finite out (the checked entry points reject it earlier).
-        sin_cos_all(&[f64::NAN, f64::INFINITY], &mut s, &mut c);
+        sin_cos_gathered(&[0, 1], &[f64::NAN, f64::INFINITY], &mut s, &mut c);
         assert!(s[0].is_nan() && c[0].is_nan() && s[1].is_nan() && c[1].is_nan());
     }
 }

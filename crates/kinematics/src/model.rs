@@ -211,6 +211,15 @@ pub struct Model {
     pub(crate) origin_rotation_identity: Vec<bool>,
     /// For each frame, whether it coincides with its joint frame (FK fast path).
     pub(crate) frame_is_joint: Vec<bool>,
+    /// For each frame, whether its rotation in its joint's frame is the identity (FK fast
+    /// path: the frame's world rotation is its joint's).
+    pub(crate) frame_rotation_identity: Vec<bool>,
+    /// The revolute (and continuous) joints in model order: FK computes their sines and
+    /// cosines together, packed in this order; a prismatic joint needs none.
+    pub(crate) revolute: Vec<usize>,
+    /// For each joint, its slot in [`Model::revolute`]'s packing (unused for a prismatic
+    /// joint).
+    pub(crate) trig_slot: Vec<usize>,
 }
 
 impl Model {

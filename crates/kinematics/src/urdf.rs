@@ -592,10 +592,24 @@ fn build(robot: &urdf_rs::Robot, options: &LoadOptions) -> Result<Model, Error> 
         .iter()
         .map(|f| f.parent.is_some() && f.joint_from_frame == Se3::identity())
         .collect();
+    let frame_rotation_identity = frames
+        .iter()
+        .map(|f| f.joint_from_frame.rotation == nalgebra::Matrix3::identity())
+        .collect();
+    let revolute: Vec<usize> = (0..joints.len())
+        .filter(|&i| joints[i].kind != JointType::Prismatic)
+        .collect();
+    let mut trig_slot = vec![0; joints.len()];
+    for (k, &i) in revolute.iter().enumerate() {
+        trig_slot[i] = k;
+    }
     Ok(Model {
         name: robot.name.clone(),
         origin_rotation_identity,
         frame_is_joint,
+        frame_rotation_identity,
+        revolute,
+        trig_slot,
         joints,
         bodies,
         base_inertia,

@@ -156,6 +156,15 @@ pub enum Error {
         /// Frames of this model.
         model_frames: usize,
     },
+    /// A workspace (`Data`) was built for another model of the same size whose frames are
+    /// laid out differently (which frames sit on joints, where the base frames are).
+    #[error(
+        "the workspace was built for another model with as many joints and frames as `{model}` but other frames"
+    )]
+    DataOfAnotherModel {
+        /// This model's name.
+        model: String,
+    },
     /// No moving joint of that name.
     #[error("no moving joint named `{0}`")]
     UnknownJoint(String),

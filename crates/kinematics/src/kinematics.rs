@@ -15,7 +15,13 @@ use crate::spatial::Se3;
 pub struct Data {
     local: Vec<Se3>,
     world: Vec<Se3>,
+    /// The placements of the frames FK composes (a frame on its joint's frame reads
+    /// `world` instead, a frame of the base is constant and written once, in [`Data::new`]).
     frames: Vec<Se3>,
+    /// For each frame, the joint whose frame it is, or `usize::MAX`.
+    frame_joint: Vec<usize>,
+    /// The model this workspace was built for ([`Data::check`]).
+    model_uid: u64,
     axes: Vec<Vector3<f64>>,
     omega: Vec<Vector3<f64>>,
     origin_velocity: Vec<Vector3<f64>>,
@@ -67,7 +73,24 @@ impl Data {
         Self {
             local: vec![Se3::identity(); n],
             world: vec![Se3::identity(); n],
-            frames: vec![Se3::identity(); model.frames().len()],
+            frames: model
+                .frames()
+                .iter()
+                .map(|f| match f.parent {
+                    None => f.joint_from_frame,
+                    Some(_) => Se3::identity(),
+                })
+                .collect(),
+            frame_joint: model
+                .frames()
+                .iter()
+                .enumerate()
+                .map(|(k, f)| match f.parent {
+                    Some(j) if model.frame_is_joint[k] => j.0,
+                    _ => usize::MAX,
+                })
+                .collect(),
+            model_uid: model.uid,
             axes: vec![Vector3::zeros(); n],
             omega: vec![Vector3::zeros(); n],
             origin_velocity: vec![Vector3::zeros(); n],
@@ -102,7 +125,16 @@ impl Data {
             self.frames_valid,
             "frame placements read after joint_placements_unchecked or local_placements_unchecked"
         );
-        &self.frames[f.0]
+        self.frame(f.0)
+    }
+
+    /// Frame `k`'s world placement (no validity check).
+    #[inline]
+    fn frame(&self, k: usize) -> &Se3 {
+        match self.frame_joint[k] {
+            usize::MAX => &self.frames[k],
+            j => &self.world[j],
+        }
     }
 
     /// Joint `j`'s unit axis in world coordinates, at the last `q`.
@@ -131,16 +163,35 @@ impl Data {
     /// Checks that this workspace was built for `model` (as many joints and frames): the
     /// checked entry points call it, so a `Data` of another model is an error, not a panic.
     pub fn check(&self, model: &Model) -> Result<(), Error> {
-        if self.world.len() == model.nv() && self.frames.len() == model.frames().len() {
-            Ok(())
-        } else {
-            Err(Error::DataMismatch {
+        if self.world.len() != model.nv() || self.frames.len() != model.frames().len() {
+            return Err(Error::DataMismatch {
                 data_joints: self.world.len(),
                 data_frames: self.frames.len(),
                 model_joints: model.nv(),
                 model_frames: model.frames().len(),
+            });
+        }
+        if self.model_uid == model.uid || self.same_frame_layout(model) {
+            Ok(())
+        } else {
+            Err(Error::DataOfAnotherModel {
+                model: model.name().to_string(),
             })
         }
+    }
+
+    /// Whether this workspace's frame bookkeeping fits `model` (another model of the same
+    /// size, e.g. the same URDF loaded twice): the same frames on joints, the same base frames.
+    fn same_frame_layout(&self, model: &Model) -> bool {
+        model
+            .frames()
+            .iter()
+            .enumerate()
+            .all(|(k, f)| match f.parent {
+                None => self.frame_joint[k] == usize::MAX && self.frames[k] == f.joint_from_frame,
+                Some(j) if model.frame_is_joint[k] => self.frame_joint[k] == j.0,
+                Some(_) => self.frame_joint[k] == usize::MAX,
+            })
     }
 
     /// Whether the last update computed velocities.
@@ -152,23 +203,25 @@ impl Data {
 
 /// [`forward_kinematics`] without the input checks, for composed hot paths.
 ///
-/// Precondition: `q.len() == model.nq()` and every entry finite (violations give wrong
-/// numbers or a panic on indexing, never undefined behaviour).
+/// Precondition: `data` passes [`Data::check`] for `model`, `q.len() == model.nq()` and every
+/// entry finite (violations give wrong numbers or a panic on indexing, never undefined
+/// behaviour).
 #[inline]
 pub fn forward_kinematics_unchecked(model: &Model, data: &mut Data, q: &[f64]) {
     joint_placements_unchecked(model, data, q);
-    for (k, f) in model.frames().iter().enumerate() {
-        data.frames[k] = match f.parent {
-            Some(j) if model.frame_is_joint[k] => data.world[j.0],
-            Some(j) if model.frame_rotation_identity[k] => {
-                let w = &data.world[j.0];
-                Se3 {
-                    rotation: w.rotation,
-                    translation: w.rotation * f.joint_from_frame.translation + w.translation,
-                }
+    // Only the frames fixed to a joint's body at an offset: a frame on its joint's frame is
+    // read from `world`, a frame of the base was set in `Data::new`.
+    for &k in &model.composed_frames {
+        let f = &model.frames()[k];
+        let Some(j) = f.parent else { continue };
+        let w = &data.world[j.0];
+        data.frames[k] = if model.frame_rotation_identity[k] {
+            Se3 {
+                rotation: w.rotation,
+                translation: w.rotation * f.joint_from_frame.translation + w.translation,
             }
-            Some(j) => data.world[j.0].compose(&f.joint_from_frame),
-            None => f.joint_from_frame,
+        } else {
+            w.compose(&f.joint_from_frame)
         };
     }
     data.frames_valid = true;
@@ -372,16 +425,25 @@ pub fn frame_jacobian_unchecked(model: &Model, data: &Data, f: FrameId, out: &mu
         data.world_valid && data.frames_valid,
         "frame placements read after joint_placements_unchecked or local_placements_unchecked"
     );
-    out.fill(0.0);
     let Some(jf) = model.frame(f).parent else {
+        out.fill(0.0);
         return;
     };
-    let p = data.frames[f.0].translation;
-    for &j in model.support(jf) {
-        let a = &data.axes[j];
+    let p = data.frame(f.0).translation;
+    // Every column once: the support's from the axes, the others zero.
+    let support = model.support(jf);
+    let mut next = 0;
+    for j in 0..model.nv() {
         let mut col = out.column_mut(j);
+        if support.get(next) != Some(&j) {
+            col.fill(0.0);
+            continue;
+        }
+        next += 1;
+        let a = &data.axes[j];
         if model.joints()[j].kind == JointType::Prismatic {
             col.fixed_rows_mut::<3>(0).copy_from(a);
+            col.fixed_rows_mut::<3>(3).fill(0.0);
         } else {
             let lin = a.cross(&(p - data.world[j].translation));
             col.fixed_rows_mut::<3>(0).copy_from(&lin);
@@ -411,7 +473,7 @@ fn frame_point_velocity(model: &Model, data: &Data, f: FrameId) -> (Vector3<f64>
                 data.frames_valid,
                 "frame placements read after joint_placements_unchecked"
             );
-            let lever = data.frames[f.0].translation - data.world[jf].translation;
+            let lever = data.frame(f.0).translation - data.world[jf].translation;
             (
                 data.omega[jf],
                 data.origin_velocity[jf] + data.omega[jf].cross(&lever),
@@ -455,7 +517,7 @@ pub fn frame_jacobian_time_variation_unchecked(
         data.frames_valid,
         "frame placements read after joint_placements_unchecked"
     );
-    let p = data.frames[f.0].translation;
+    let p = data.frame(f.0).translation;
     let (_, pdot) = frame_point_velocity(model, data, f);
     for &j in model.support(jf) {
         let a = &data.axes[j];
@@ -504,7 +566,7 @@ pub fn frame_acceleration_bias_unchecked(
         data.frames_valid,
         "frame placements read after joint_placements_unchecked"
     );
-    let p = data.frames[f.0].translation;
+    let p = data.frame(f.0).translation;
     let (_, pdot) = frame_point_velocity(model, data, f);
     let mut lin = Vector3::zeros();
     let mut ang = Vector3::zeros();

@@ -214,6 +214,10 @@ pub struct Model {
     /// For each frame, whether its rotation in its joint's frame is the identity (FK fast
     /// path: the frame's world rotation is its joint's).
     pub(crate) frame_rotation_identity: Vec<bool>,
+    /// Identifies this model (and its clones) to the workspaces built for it.
+    pub(crate) uid: u64,
+    /// The frames FK composes: on a joint's body but not on its frame.
+    pub(crate) composed_frames: Vec<usize>,
     /// The revolute (and continuous) joints in model order: FK computes their sines and
     /// cosines together, packed in this order; a prismatic joint needs none.
     pub(crate) revolute: Vec<usize>,

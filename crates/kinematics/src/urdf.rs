@@ -588,13 +588,16 @@ fn build(robot: &urdf_rs::Robot, options: &LoadOptions) -> Result<Model, Error> 
         .iter()
         .map(|j| j.parent_from_joint.rotation == nalgebra::Matrix3::identity())
         .collect();
-    let frame_is_joint = frames
+    let frame_is_joint: Vec<bool> = frames
         .iter()
         .map(|f| f.parent.is_some() && f.joint_from_frame == Se3::identity())
         .collect();
     let frame_rotation_identity = frames
         .iter()
         .map(|f| f.joint_from_frame.rotation == nalgebra::Matrix3::identity())
+        .collect();
+    let composed_frames = (0..frames.len())
+        .filter(|&k| frames[k].parent.is_some() && !frame_is_joint[k])
         .collect();
     let revolute: Vec<usize> = (0..joints.len())
         .filter(|&i| joints[i].kind != JointType::Prismatic)
@@ -603,11 +606,14 @@ fn build(robot: &urdf_rs::Robot, options: &LoadOptions) -> Result<Model, Error> 
     for (k, &i) in revolute.iter().enumerate() {
         trig_slot[i] = k;
     }
+    static NEXT_UID: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
     Ok(Model {
+        uid: NEXT_UID.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
         name: robot.name.clone(),
         origin_rotation_identity,
         frame_is_joint,
         frame_rotation_identity,
+        composed_frames,
         revolute,
         trig_slot,
         joints,

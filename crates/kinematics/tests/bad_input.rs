@@ -340,3 +340,40 @@ fn a_data_of_another_model_and_an_unknown_frame_id_are_errors_not_panics() {
     assert!(model.get_body_inertia(rac_kinematics::JointId(6)).is_none());
     assert!(model.get_body_inertia(rac_kinematics::JointId(5)).is_some());
 }
+
+#[test]
+fn a_data_of_another_model_of_the_same_size_is_an_error_unless_its_frames_are_laid_out_alike() {
+    // Two 2-joint robots with four frames each. In `a` the link l3 is fixed on j2's frame,
+    // in `b` 0.1 m along it. FK reads a frame that sits on a joint's frame from the joint,
+    // so `a`'s workspace would give `b`'s l3 the wrong placement.
+    let with_l3 = |offset: &str| {
+        two_links(
+            &format!(
+                r#"{}<link name="l3"/><joint name="j3" type="fixed"><parent link="l2"/><child link="l3"/><origin xyz="0 0 {offset}"/></joint>"#,
+                j2(
+                    "revolute",
+                    r#"<axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/>"#
+                )
+            ),
+            GOOD_LINK,
+        )
+    };
+    let a = Model::from_urdf_str(&with_l3("0")).expect("a");
+    let b = Model::from_urdf_str(&with_l3("0.1")).expect("b");
+    assert_eq!((a.nq(), a.frames().len()), (b.nq(), b.frames().len()));
+    let q = [0.3, -0.2];
+    let mut data_a = Data::new(&a);
+    forward_kinematics(&a, &mut data_a, &q).expect("a's own workspace");
+    // The same URDF loaded again is another model with the same layout: accepted, and the
+    // placements are those of a workspace of its own.
+    let a2 = Model::from_urdf_str(&with_l3("0")).expect("a2");
+    forward_kinematics(&a2, &mut data_a, &q).expect("the same robot loaded twice");
+    let r = forward_kinematics(&b, &mut data_a, &q);
+    assert!(matches!(r, Err(Error::DataOfAnotherModel { .. })), "{r:?}");
+    // With its own workspace, b's l3 is 0.1 m from j2's frame.
+    let mut data_b = Data::new(&b);
+    forward_kinematics(&b, &mut data_b, &q).expect("b");
+    let l3 = b.frame_id("l3").expect("l3");
+    let j2 = data_b.world_from_joint(1).translation;
+    assert!(((data_b.world_from_frame(l3).translation - j2).norm() - 0.1).abs() < 1e-12);
+}

@@ -32,7 +32,7 @@ pub struct ExcitationMonitor {
     nz: Vec<usize>,
     /// Per row of `info`, the columns ever written (capacity p each: no allocation later).
     pattern: Vec<Vec<usize>>,
-    /// `touched[a·p + b]`: entry (a, b) is in `pattern`.
+    /// `touched[b·p + a]`: entry (a, b) is in `pattern` (column-major, as `info`).
     touched: Vec<bool>,
     level: f64,
 }
@@ -68,17 +68,25 @@ impl ExcitationMonitor {
             self.scale = 1.0;
         }
         let w = self.dt / self.scale;
+        let p = gamma_t.nrows();
+        let info = self.info.as_mut_slice();
         for j in 0..gamma_t.ncols() {
             let g = gamma_t.column(j);
             self.nz.clear();
-            self.nz.extend((0..g.len()).filter(|&i| g[i] != 0.0));
-            let p = g.len();
+            self.nz.extend((0..p).filter(|&i| g[i] != 0.0));
+            // Column by column (the storage's order): W[:, b] += (w g) g_b over the non-zeros
+            // (`y` is free until the power iteration: it holds w g).
             for &a in &self.nz {
-                let ga = w * g[a];
-                for &b in &self.nz {
-                    self.info[(a, b)] += ga * g[b];
-                    if !self.touched[a * p + b] {
-                        self.touched[a * p + b] = true;
+                self.y[a] = w * g[a];
+            }
+            for &b in &self.nz {
+                let gb = g[b];
+                let col = &mut info[b * p..(b + 1) * p];
+                let seen = &mut self.touched[b * p..(b + 1) * p];
+                for &a in &self.nz {
+                    col[a] += self.y[a] * gb;
+                    if !seen[a] {
+                        seen[a] = true;
                         self.pattern[a].push(b);
                     }
                 }

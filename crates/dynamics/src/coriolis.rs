@@ -8,7 +8,7 @@ use rac_kinematics::{JointId, Model, Motion, check_vector, joint_placements_unch
 use crate::crba::{motion, world_axes_and_inertias};
 use crate::data::Data;
 use crate::error::Error;
-use crate::inertia::{force_bar_matrix, force_cross_matrix, motion_cross_matrix};
+use crate::inertia::CoriolisBlock;
 
 /// `M`, `C` and `g` in one sweep; placements computed.
 pub(crate) fn mass_coriolis_gravity_passes(
@@ -27,23 +27,19 @@ pub(crate) fn mass_coriolis_gravity_passes(
         let ov = parent_v + motion(&data.psi[i]) * v[i];
         data.ov[i] = ov;
         data.psi_dot[i] = ov.cross_motion(&motion(&data.psi[i])).to_vector();
-        let i6 = data.ycrb[i].to_matrix();
-        let iv = data.ycrb[i].mul(&ov);
-        data.bc[i] = (force_cross_matrix(&ov) * i6 - i6 * motion_cross_matrix(&ov)
-            + force_bar_matrix(&iv))
-            * 0.5;
-        data.ic[i] = i6;
+        data.bc[i] = CoriolisBlock::new(&data.ycrb[i], &ov);
     }
-    let a0 = Motion::new(-model.gravity(), Vector3::zeros()).to_vector();
+    let a0 = Motion::new(-model.gravity(), Vector3::zeros());
     for j in (0..n).rev() {
-        let (ic, bc) = (data.ic[j], data.bc[j]);
+        // The composites of j's subtree (the children were added below).
+        let (ic, bc) = (data.ycrb[j], data.bc[j]);
         let psi_j = data.psi[j];
-        let f1 = ic * data.psi_dot[j] + bc * psi_j;
-        let f2 = ic * psi_j;
+        let f1 = ic.mul(&motion(&data.psi_dot[j])).to_vector() + bc.mul(&psi_j);
+        let f2 = ic.mul(&motion(&psi_j)).to_vector();
         let f3 = bc.tr_mul(&psi_j);
         data.c[(j, j)] = psi_j.dot(&f1);
         data.m[(j, j)] = psi_j.dot(&f2) + model.joints()[j].armature;
-        data.g[j] = psi_j.dot(&(ic * a0));
+        data.g[j] = psi_j.dot(&ic.mul(&a0).to_vector());
         let support = model.support(JointId(j));
         for &i in &support[..support.len() - 1] {
             data.c[(i, j)] = data.psi[i].dot(&f1);
@@ -53,8 +49,8 @@ pub(crate) fn mass_coriolis_gravity_passes(
             data.m[(j, i)] = mij;
         }
         if let Some(p) = model.joints()[j].parent {
-            data.ic[p.0] += ic;
-            data.bc[p.0] += bc;
+            data.ycrb[p.0].add_assign(&ic);
+            data.bc[p.0].add_assign(&bc);
         }
     }
     data.factorized = false;

@@ -3,7 +3,7 @@
 use nalgebra::{DMatrix, DVector, Matrix6, SMatrix, Vector6};
 use rac_kinematics::{Force, Model, Motion};
 
-use crate::inertia::OriginInertia;
+use crate::inertia::{CoriolisBlock, OriginInertia};
 use crate::task_types::TaskSpace;
 
 /// Everything the dynamics algorithms compute, preallocated by [`Data::new`].
@@ -23,7 +23,7 @@ pub struct Data {
     pub(crate) oa: Vec<Vector6<f64>>,
     pub(crate) ycrb: Vec<OriginInertia>,
     pub(crate) ic: Vec<Matrix6<f64>>,
-    pub(crate) bc: Vec<Matrix6<f64>>,
+    pub(crate) bc: Vec<CoriolisBlock>,
     pub(crate) pa: Vec<Vector6<f64>>,
     pub(crate) u: Vec<Vector6<f64>>,
     pub(crate) d: Vec<f64>,
@@ -78,7 +78,7 @@ impl Data {
             oa: vec![Vector6::zeros(); n],
             ycrb: vec![OriginInertia::zero(); n],
             ic: vec![Matrix6::zeros(); n],
-            bc: vec![Matrix6::zeros(); n],
+            bc: vec![CoriolisBlock::default(); n],
             pa: vec![Vector6::zeros(); n],
             u: vec![Vector6::zeros(); n],
             d: vec![0.0; n],

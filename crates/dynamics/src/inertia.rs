@@ -1,7 +1,7 @@
 //! World-frame spatial inertia about the world origin, in the additive form
 //! (mass, first moment, rotational inertia about the origin).
 
-use nalgebra::{Matrix3, Matrix6, Vector3};
+use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 use rac_kinematics::spatial::skew;
 use rac_kinematics::{Force, Inertia, Motion, Se3};
 
@@ -66,38 +66,117 @@ impl OriginInertia {
     }
 }
 
-/// Matrix of `m ↦ v ×ₘ m` (`[linear; angular]`).
-#[inline]
-pub(crate) fn motion_cross_matrix(v: &Motion) -> Matrix6<f64> {
-    let w = skew(&v.angular);
-    let l = skew(&v.linear);
-    let mut x = Matrix6::zeros();
-    x.fixed_view_mut::<3, 3>(0, 0).copy_from(&w);
-    x.fixed_view_mut::<3, 3>(0, 3).copy_from(&l);
-    x.fixed_view_mut::<3, 3>(3, 3).copy_from(&w);
-    x
+/// The Coriolis-sweep block `B = ½ (v×* I − I v×ₘ + (I v)×̄)` of a body inertia `I` about
+/// the origin moving with spatial velocity `v = (l, ω)` (Echeandia & Wensing), in the form it
+/// always has: with `a = m l + ω × h`, `B = [[0, −[a]×], [0, Q]]` and
+/// `Q = ½ (2(l·h) 1 − h lᵀ − l hᵀ + [ω]× I_o − I_o [ω]× − [h × l + I_o ω]×)`. Two 3×3
+/// products instead of two 6×6 ones; sums of blocks are sums of fields, as for the inertias.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct CoriolisBlock {
+    pub a: Vector3<f64>,
+    pub q: Matrix3<f64>,
 }
 
-/// Matrix of `f ↦ v ×* f`.
-#[inline]
-pub(crate) fn force_cross_matrix(v: &Motion) -> Matrix6<f64> {
-    let w = skew(&v.angular);
-    let l = skew(&v.linear);
-    let mut x = Matrix6::zeros();
-    x.fixed_view_mut::<3, 3>(0, 0).copy_from(&w);
-    x.fixed_view_mut::<3, 3>(3, 0).copy_from(&l);
-    x.fixed_view_mut::<3, 3>(3, 3).copy_from(&w);
-    x
+impl CoriolisBlock {
+    #[inline]
+    pub fn new(y: &OriginInertia, v: &Motion) -> Self {
+        let (l, w) = (&v.linear, &v.angular);
+        let a = l * y.m + w.cross(&y.h);
+        let fa = y.h.cross(l) + y.io * w;
+        let ws = skew(w);
+        let hl = y.h * l.transpose();
+        let q = (Matrix3::identity() * (2.0 * l.dot(&y.h)) - hl - hl.transpose() + ws * y.io
+            - y.io * ws
+            - skew(&fa))
+            * 0.5;
+        Self { a, q }
+    }
+
+    #[inline]
+    pub fn add_assign(&mut self, o: &CoriolisBlock) {
+        self.a += o.a;
+        self.q += o.q;
+    }
+
+    /// `B x` for `x = [linear; angular]`.
+    #[inline]
+    pub fn mul(&self, x: &Vector6<f64>) -> Vector6<f64> {
+        let xa = Vector3::new(x[3], x[4], x[5]);
+        let top = -self.a.cross(&xa);
+        let bottom = self.q * xa;
+        Vector6::new(top.x, top.y, top.z, bottom.x, bottom.y, bottom.z)
+    }
+
+    /// `Bᵀ x`.
+    #[inline]
+    pub fn tr_mul(&self, x: &Vector6<f64>) -> Vector6<f64> {
+        let xl = Vector3::new(x[0], x[1], x[2]);
+        let xa = Vector3::new(x[3], x[4], x[5]);
+        let bottom = self.a.cross(&xl) + self.q.tr_mul(&xa);
+        Vector6::new(0.0, 0.0, 0.0, bottom.x, bottom.y, bottom.z)
+    }
 }
 
-/// Matrix of `m ↦ m ×* f` (the "×̄" operator of Echeandia & Wensing).
-#[inline]
-pub(crate) fn force_bar_matrix(f: &Force) -> Matrix6<f64> {
-    let fl = skew(&f.linear);
-    let fa = skew(&f.angular);
-    let mut x = Matrix6::zeros();
-    x.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-fl));
-    x.fixed_view_mut::<3, 3>(3, 0).copy_from(&(-fl));
-    x.fixed_view_mut::<3, 3>(3, 3).copy_from(&(-fa));
-    x
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Matrix of `m ↦ v ×ₘ m` (`[linear; angular]`).
+    fn motion_cross_matrix(v: &Motion) -> Matrix6<f64> {
+        let w = skew(&v.angular);
+        let l = skew(&v.linear);
+        let mut x = Matrix6::zeros();
+        x.fixed_view_mut::<3, 3>(0, 0).copy_from(&w);
+        x.fixed_view_mut::<3, 3>(0, 3).copy_from(&l);
+        x.fixed_view_mut::<3, 3>(3, 3).copy_from(&w);
+        x
+    }
+
+    /// Matrix of `f ↦ v ×* f`.
+    fn force_cross_matrix(v: &Motion) -> Matrix6<f64> {
+        let w = skew(&v.angular);
+        let l = skew(&v.linear);
+        let mut x = Matrix6::zeros();
+        x.fixed_view_mut::<3, 3>(0, 0).copy_from(&w);
+        x.fixed_view_mut::<3, 3>(3, 0).copy_from(&l);
+        x.fixed_view_mut::<3, 3>(3, 3).copy_from(&w);
+        x
+    }
+
+    /// Matrix of `m ↦ m ×* f` (the "×̄" operator of Echeandia & Wensing).
+    fn force_bar_matrix(f: &Force) -> Matrix6<f64> {
+        let fl = skew(&f.linear);
+        let fa = skew(&f.angular);
+        let mut x = Matrix6::zeros();
+        x.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-fl));
+        x.fixed_view_mut::<3, 3>(3, 0).copy_from(&(-fl));
+        x.fixed_view_mut::<3, 3>(3, 3).copy_from(&(-fa));
+        x
+    }
+
+    #[test]
+    fn the_coriolis_block_is_the_dense_formula() {
+        // A body off the origin, rotated, with a generic spatial velocity and test vector.
+        let body = Inertia {
+            mass: 2.3,
+            com: Vector3::new(0.11, -0.07, 0.23),
+            rot_inertia: Matrix3::new(0.05, 0.004, -0.006, 0.004, 0.07, 0.003, -0.006, 0.003, 0.04),
+        };
+        let x = Se3 {
+            rotation: nalgebra::Rotation3::from_euler_angles(0.3, -0.7, 1.1).into_inner(),
+            translation: Vector3::new(0.4, 0.2, -0.3),
+        };
+        let y = OriginInertia::from_body(&body, &x);
+        let v = Motion::new(Vector3::new(0.3, -1.2, 0.8), Vector3::new(-0.9, 0.4, 1.7));
+        let i6 = y.to_matrix();
+        let iv = y.mul(&v);
+        let dense = (force_cross_matrix(&v) * i6 - i6 * motion_cross_matrix(&v)
+            + force_bar_matrix(&iv))
+            * 0.5;
+        let b = CoriolisBlock::new(&y, &v);
+        let t = Vector6::new(0.7, -0.2, 0.5, 1.3, -0.8, 0.1);
+        let scale = dense.norm() * t.norm();
+        assert!((b.mul(&t) - dense * t).norm() <= 1e-14 * scale);
+        assert!((b.tr_mul(&t) - dense.transpose() * t).norm() <= 1e-14 * scale);
+    }
 }

@@ -180,18 +180,22 @@ impl Data {
         }
     }
 
-    /// Whether this workspace's frame bookkeeping fits `model` (another model of the same
-    /// size, e.g. the same URDF loaded twice): the same frames on joints, the same base frames.
+    /// Whether this workspace's bookkeeping fits `model` (another model of the same size,
+    /// e.g. the same URDF loaded twice): room for its revolute joints' sines and cosines, the
+    /// same frames on joints, the same base frames.
     fn same_frame_layout(&self, model: &Model) -> bool {
-        model
-            .frames()
-            .iter()
-            .enumerate()
-            .all(|(k, f)| match f.parent {
-                None => self.frame_joint[k] == usize::MAX && self.frames[k] == f.joint_from_frame,
-                Some(j) if model.frame_is_joint[k] => self.frame_joint[k] == j.0,
-                Some(_) => self.frame_joint[k] == usize::MAX,
-            })
+        self.sin.len() >= model.revolute.len()
+            && model
+                .frames()
+                .iter()
+                .enumerate()
+                .all(|(k, f)| match f.parent {
+                    None => {
+                        self.frame_joint[k] == usize::MAX && self.frames[k] == f.joint_from_frame
+                    }
+                    Some(j) if model.frame_is_joint[k] => self.frame_joint[k] == j.0,
+                    Some(_) => self.frame_joint[k] == usize::MAX,
+                })
     }
 
     /// Whether the last update computed velocities.

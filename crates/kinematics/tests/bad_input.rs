@@ -377,3 +377,33 @@ fn a_data_of_another_model_of_the_same_size_is_an_error_unless_its_frames_are_la
     let j2 = data_b.world_from_joint(1).translation;
     assert!(((data_b.world_from_frame(l3).translation - j2).norm() - 0.1).abs() < 1e-12);
 }
+
+#[test]
+fn a_workspace_without_room_for_the_models_sines_is_an_error_not_a_panic() {
+    // Nine joints each: all revolute, or eight revolute and a slide. The frames are laid out
+    // alike, but FK packs the revolute joints' sines eight at a time, so the slide's
+    // workspace has room for one batch and the all-revolute model needs two.
+    let chain = |last: &str| {
+        let mut s = String::from(r#"<robot name="c"><link name="l0"/>"#);
+        for i in 1..=9 {
+            let kind = if i == 9 { last } else { "revolute" };
+            s += &format!(
+                r#"<link name="l{i}">{GOOD_LINK}</link><joint name="j{i}" type="{kind}"><parent link="l{p}"/><child link="l{i}"/><origin xyz="0 0 0.1"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>"#,
+                p = i - 1
+            );
+        }
+        s + "</robot>"
+    };
+    let revolute = Model::from_urdf_str(&chain("revolute")).expect("all revolute");
+    let slide = Model::from_urdf_str(&chain("prismatic")).expect("with a slide");
+    assert_eq!(
+        (revolute.nq(), revolute.frames().len()),
+        (slide.nq(), slide.frames().len())
+    );
+    let mut data = Data::new(&slide);
+    let r = forward_kinematics(&revolute, &mut data, &[0.1; 9]);
+    assert!(matches!(r, Err(Error::DataOfAnotherModel { .. })), "{r:?}");
+    // The other way round there is room, and the layout is the same: accepted.
+    let mut data = Data::new(&revolute);
+    forward_kinematics(&slide, &mut data, &[0.1; 9]).expect("room for the slide's eight");
+}

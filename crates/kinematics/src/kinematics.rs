@@ -222,7 +222,7 @@ pub fn forward_kinematics_unchecked(model: &Model, data: &mut Data, q: &[f64]) {
         data.frames[k] = if model.frame_rotation_identity[k] {
             Se3 {
                 rotation: w.rotation,
-                translation: w.rotation * f.joint_from_frame.translation + w.translation,
+                translation: w.transform_point(&f.joint_from_frame.translation),
             }
         } else {
             w.compose(&f.joint_from_frame)
@@ -252,7 +252,7 @@ pub fn joint_placements_unchecked(model: &Model, data: &mut Data, q: &[f64]) {
                         let wp = &data.world[p.0];
                         Se3 {
                             rotation: wp.rotation,
-                            translation: wp.rotation * local.translation + wp.translation,
+                            translation: wp.transform_point(&local.translation),
                         }
                     }
                     Some(p) => data.world[p.0].compose(&local),

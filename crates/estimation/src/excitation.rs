@@ -62,36 +62,77 @@ impl ExcitationMonitor {
         if gamma_t.nrows() != self.info.nrows() || !gamma_t.iter().all(|v| v.is_finite()) {
             return;
         }
+        let w = self.decay_step();
+        let p = gamma_t.nrows();
+        for j in 0..gamma_t.ncols() {
+            let g = gamma_t.column(j);
+            let g = g.as_slice();
+            self.nz.clear();
+            self.nz.extend((0..p).filter(|&i| g[i] != 0.0));
+            self.accumulate(w, g);
+        }
+        self.refine();
+    }
+
+    /// [`ExcitationMonitor::update`] for a regressor with one output per block of `n_blocks`
+    /// (output `k`: the entries `k, k + n_blocks, …` of `g`, length p), without forming the
+    /// `p × n_blocks` matrix (the paper's per-axis model). Ignored when `g` has the wrong
+    /// length, `n_blocks` does not divide it, or an entry is not finite.
+    pub fn update_per_block(&mut self, g: &[f64], n_blocks: usize) {
+        let p = self.info.nrows();
+        if g.len() != p
+            || n_blocks == 0
+            || !p.is_multiple_of(n_blocks)
+            || !g.iter().all(|v| v.is_finite())
+        {
+            return;
+        }
+        let w = self.decay_step();
+        for k in 0..n_blocks {
+            self.nz.clear();
+            self.nz
+                .extend((k..p).step_by(n_blocks).filter(|&i| g[i] != 0.0));
+            self.accumulate(w, g);
+        }
+        self.refine();
+    }
+
+    /// The window's decay (a scalar: `W = scale · info`); returns the weight `dt / scale` of
+    /// this sample's outer products in `info`.
+    fn decay_step(&mut self) -> f64 {
         self.scale *= self.decay;
         if self.scale < 1e-100 {
             self.info *= self.scale;
             self.scale = 1.0;
         }
-        let w = self.dt / self.scale;
-        let p = gamma_t.nrows();
+        self.dt / self.scale
+    }
+
+    /// `info += w g gᵀ` over the indices in `self.nz` (the output's non-zero entries of `g`).
+    fn accumulate(&mut self, w: f64, g: &[f64]) {
+        let p = self.info.nrows();
         let info = self.info.as_mut_slice();
-        for j in 0..gamma_t.ncols() {
-            let g = gamma_t.column(j);
-            self.nz.clear();
-            self.nz.extend((0..p).filter(|&i| g[i] != 0.0));
-            // Column by column (the storage's order): W[:, b] += (w g) g_b over the non-zeros
-            // (`y` is free until the power iteration: it holds w g).
+        // Column by column (the storage's order): W[:, b] += (w g) g_b over the non-zeros
+        // (`y` is free until the power iteration: it holds w g).
+        for &a in &self.nz {
+            self.y[a] = w * g[a];
+        }
+        for &b in &self.nz {
+            let gb = g[b];
+            let col = &mut info[b * p..(b + 1) * p];
+            let seen = &mut self.touched[b * p..(b + 1) * p];
             for &a in &self.nz {
-                self.y[a] = w * g[a];
-            }
-            for &b in &self.nz {
-                let gb = g[b];
-                let col = &mut info[b * p..(b + 1) * p];
-                let seen = &mut self.touched[b * p..(b + 1) * p];
-                for &a in &self.nz {
-                    col[a] += self.y[a] * gb;
-                    if !seen[a] {
-                        seen[a] = true;
-                        self.pattern[a].push(b);
-                    }
+                col[a] += self.y[a] * gb;
+                if !seen[a] {
+                    seen[a] = true;
+                    self.pattern[a].push(b);
                 }
             }
         }
+    }
+
+    /// One shifted power-iteration step and the new level.
+    fn refine(&mut self) {
         // Power iteration on σ·1 − W (σ ≥ λ_max by Gershgorin) converges to W's smallest
         // eigenvector. Entries outside the pattern are exact zeros.
         let sigma = self

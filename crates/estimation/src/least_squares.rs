@@ -74,33 +74,52 @@ pub struct UpdateStatus {
 
 /// A least-squares estimator of `p` parameters from `m`-output regressions `F = γᵀ ϑ`,
 /// with all buffers allocated at construction.
+///
+/// The covariance is dense ([`LeastSquares::new`]) or block-diagonal
+/// ([`LeastSquares::block_diagonal`]): with `n` blocks, block `k` holds the parameters `k, k +
+/// n, k + 2n, …`, and every regressor column must stay within one block (the paper's per-axis
+/// model: axis `k`'s `M_k, C_k, G_k`). `Γ` then stays block-diagonal exactly, and an update
+/// costs `n` small products instead of one `p × p` one.
 #[derive(Clone, Debug)]
 pub struct LeastSquares {
     cfg: LeastSquaresConfig,
     theta: DVector<f64>,
     /// ϑ before the current update (restored when the update overflows).
     theta_prev: DVector<f64>,
-    gamma: DMatrix<f64>,
+    /// The diagonal blocks of Γ (one `p × p` block when dense).
+    blocks: Vec<DMatrix<f64>>,
     /// Gershgorin's bound on λ_max(Γ) for the current Γ (kept with Γ: one row-sum pass per
     /// update instead of one per use).
     bound: f64,
+    /// One regressor column's entries in its block (block-diagonal case).
+    g_block: DVector<f64>,
+    /// `Γ_b g_b` for the current column.
     gg: DVector<f64>,
+    /// [`LeastSquares::update_per_block`]'s `Γ_k g_k` of every block (parameter layout), and
+    /// its `gᵀΓg` and `gᵀϑ̂` per block.
+    gg_all: Vec<f64>,
+    block_ggg: Vec<f64>,
+    block_pred: Vec<f64>,
+    /// The step's forgetting factor `e^{kT}` and information weight `w = (1 − e^{−kT})/k`.
+    step_factors: (f64, f64),
     nz: Vec<usize>,
     updates: u64,
 }
 
 /// `out = Γ g` using only the non-zero entries of `g` (exact: skipped terms are exact
 /// zeros), and the indices where `out` is non-zero into `nz`. Regressors of the per-axis and
-/// payload estimators are sparse, so this saves most of the work.
-/// Returns whether the sparse path was taken (dense regressors use the dense kernels).
+/// payload estimators are sparse, so this saves most of the work. Returns whether the sparse
+/// path was taken (dense regressors use the dense kernels); `always` takes it whatever the
+/// density (small blocks, where the pairwise downdate is cheapest).
 fn sparse_gamma_g(
     gamma: &DMatrix<f64>,
     g: &nalgebra::DVectorView<'_, f64>,
     out: &mut DVector<f64>,
     nz: &mut Vec<usize>,
+    always: bool,
 ) -> bool {
     let nnz = g.iter().filter(|v| **v != 0.0).count();
-    if 3 * nnz > g.len() {
+    if !always && 3 * nnz > g.len() {
         gamma.mul_to(g, out);
         return false;
     }
@@ -117,18 +136,57 @@ fn sparse_gamma_g(
             .filter(|(_, v)| **v != 0.0)
             .map(|(i, _)| i),
     );
-    3 * nz.len() <= g.len()
+    always || 3 * nz.len() <= g.len()
 }
 
+/// Blocks of at most this size always take the pairwise (sparse) downdate.
+const SMALL_BLOCK: usize = 4;
+
+/// Gershgorin's bound of a symmetric matrix: its largest absolute row sum, summed down the
+/// columns (the storage order; the same numbers in the same order by symmetry).
 fn gershgorin(m: &DMatrix<f64>) -> f64 {
-    (0..m.nrows())
-        .map(|i| m.row(i).iter().map(|x| x.abs()).sum::<f64>())
+    m.as_slice()
+        .chunks_exact(m.nrows().max(1))
+        .map(|col| col.iter().map(|x| x.abs()).sum::<f64>())
         .fold(0.0, f64::max)
 }
 
+/// Gershgorin's bound of a block-diagonal matrix: the largest of its blocks'.
+fn blocks_bound(blocks: &[DMatrix<f64>]) -> f64 {
+    blocks.iter().map(gershgorin).fold(0.0, f64::max)
+}
+
+/// Which block regressor column `g` lies in: `Ok(None)` for an all-zero column, `Err(())`
+/// when its non-zero entries fall in two blocks.
+fn block_of(g: &[f64], n_blocks: usize) -> Result<Option<usize>, ()> {
+    if n_blocks == 1 {
+        return Ok(Some(0));
+    }
+    let mut found = None;
+    for (i, x) in g.iter().enumerate() {
+        if *x != 0.0 {
+            let b = i % n_blocks;
+            match found {
+                None => found = Some(b),
+                Some(f) if f != b => return Err(()),
+                _ => {}
+            }
+        }
+    }
+    Ok(found)
+}
+
 impl LeastSquares {
-    /// Checks the configuration and allocates.
+    /// Checks the configuration and allocates (dense covariance).
     pub fn new(cfg: LeastSquaresConfig) -> Result<Self, Error> {
+        Self::block_diagonal(cfg, 1)
+    }
+
+    /// Like [`LeastSquares::new`], with a block-diagonal covariance of `n_blocks` blocks
+    /// (block `k`: the parameters `k, k + n_blocks, …`); `n_blocks` must divide the number of
+    /// parameters. Every regressor column must then have its non-zero entries in one block;
+    /// [`LeastSquares::update`] refuses one that does not (an error, nothing changed).
+    pub fn block_diagonal(cfg: LeastSquaresConfig, n_blocks: usize) -> Result<Self, Error> {
         positive("dt", cfg.dt)?;
         non_negative("alpha", cfg.alpha)?;
         non_negative("forgetting", cfg.forgetting)?;
@@ -145,6 +203,13 @@ impl LeastSquares {
             positive("reset_below", r)?;
         }
         let p = cfg.initial.len();
+        if n_blocks == 0 || !p.is_multiple_of(n_blocks) {
+            return Err(Error::Config {
+                field: "n_blocks",
+                value: n_blocks as f64,
+                reason: "must be at least 1 and divide the number of parameters",
+            });
+        }
         for (what, v) in [("lower", &cfg.lower), ("upper", &cfg.upper)] {
             if v.len() != p {
                 return Err(Error::Dimension {
@@ -171,14 +236,26 @@ impl LeastSquares {
                 .zip(cfg.lower.iter().zip(&cfg.upper))
                 .map(|(x, (lo, hi))| x.clamp(*lo, *hi)),
         );
-        let gamma = DMatrix::identity(p, p) * cfg.gamma0;
+        let kt = cfg.forgetting * cfg.dt;
+        let step_factors = if kt > 0.0 {
+            (kt.exp(), -(-kt).exp_m1() / cfg.forgetting)
+        } else {
+            (1.0, cfg.dt)
+        };
+        let b = p / n_blocks;
+        let blocks = vec![DMatrix::identity(b, b) * cfg.gamma0; n_blocks];
         Ok(Self {
             theta_prev: theta.clone(),
             theta,
-            bound: gershgorin(&gamma),
-            gamma,
-            gg: DVector::zeros(p),
-            nz: Vec::with_capacity(p),
+            bound: blocks_bound(&blocks),
+            blocks,
+            g_block: DVector::zeros(b),
+            gg: DVector::zeros(b),
+            gg_all: vec![0.0; p],
+            block_ggg: vec![0.0; n_blocks],
+            block_pred: vec![0.0; n_blocks],
+            step_factors,
+            nz: Vec::with_capacity(b),
             cfg,
             updates: 0,
         })
@@ -199,9 +276,22 @@ impl LeastSquares {
         &self.theta
     }
 
-    /// The covariance Γ.
-    pub fn covariance(&self) -> &DMatrix<f64> {
-        &self.gamma
+    /// The covariance Γ as a `p × p` matrix (allocates: assembled from the blocks).
+    pub fn covariance(&self) -> DMatrix<f64> {
+        let n = self.blocks.len();
+        let p = self.len();
+        DMatrix::from_fn(p, p, |r, c| {
+            if r % n == c % n {
+                self.blocks[r % n][(r / n, c / n)]
+            } else {
+                0.0
+            }
+        })
+    }
+
+    /// Number of diagonal blocks of Γ (1: dense).
+    pub fn n_blocks(&self) -> usize {
+        self.blocks.len()
     }
 
     /// The configuration.
@@ -219,8 +309,41 @@ impl LeastSquares {
         gamma_t.tr_mul_to(&self.theta, out);
     }
 
+    /// `Γ_b g_b` of column `j` of `gamma_t` into `self.gg` (block `b` given); returns whether
+    /// the sparse path was taken, `gᵀϑ̂` and `gᵀΓg`.
+    fn column_product(&mut self, gamma_t: &DMatrix<f64>, j: usize, b: usize) -> (bool, f64, f64) {
+        let n = self.blocks.len();
+        let g = gamma_t.column(j);
+        if n == 1 {
+            let sparse = sparse_gamma_g(
+                &self.blocks[0],
+                &g.as_view(),
+                &mut self.gg,
+                &mut self.nz,
+                self.theta.len() <= SMALL_BLOCK,
+            );
+            return (sparse, g.dot(&self.theta), g.dot(&self.gg));
+        }
+        let mut pred = 0.0;
+        for (r, x) in self.g_block.iter_mut().enumerate() {
+            *x = g[b + r * n];
+            pred += *x * self.theta[b + r * n];
+        }
+        let small = self.g_block.len() <= SMALL_BLOCK;
+        let sparse = sparse_gamma_g(
+            &self.blocks[b],
+            &self.g_block.as_view(),
+            &mut self.gg,
+            &mut self.nz,
+            small,
+        );
+        (sparse, pred, self.g_block.dot(&self.gg))
+    }
+
     /// One update with regressor `gamma_t` (p × m: one column per output) and measured
-    /// outputs `f` (length m). Returns what happened; never panics on data values.
+    /// outputs `f` (length m). Returns what happened; never panics on data values. A
+    /// block-diagonal estimator refuses (an error, nothing changed) a column whose non-zero
+    /// entries fall in two blocks.
     pub fn update(&mut self, gamma_t: &DMatrix<f64>, f: &[f64]) -> Result<UpdateStatus, Error> {
         let p = self.len();
         if gamma_t.nrows() != p {
@@ -237,6 +360,16 @@ impl LeastSquares {
                 got: f.len(),
             });
         }
+        let n = self.blocks.len();
+        for j in 0..gamma_t.ncols() {
+            if block_of(gamma_t.column(j).as_slice(), n).is_err() {
+                return Err(Error::Config {
+                    field: "regressor column",
+                    value: j as f64,
+                    reason: "spans two covariance blocks (value = column)",
+                });
+            }
+        }
         let mut status = UpdateStatus::default();
         if !gamma_t.iter().chain(f.iter()).all(|x| x.is_finite()) {
             status.rejected = true;
@@ -244,63 +377,50 @@ impl LeastSquares {
             return Ok(status);
         }
         self.theta_prev.copy_from(&self.theta);
-        let cfg = &self.cfg;
         // Normalisation with the a-priori covariance.
         let mut tr = 0.0;
         let mut err2 = 0.0;
         for j in 0..gamma_t.ncols() {
-            let g = gamma_t.column(j);
-            sparse_gamma_g(&self.gamma, &g.as_view(), &mut self.gg, &mut self.nz);
-            tr += g.dot(&self.gg);
-            let e = g.dot(&self.theta) - f[j];
+            let e = match block_of(gamma_t.column(j).as_slice(), n) {
+                Ok(Some(b)) => {
+                    let (_, pred, ggg) = self.column_product(gamma_t, j, b);
+                    tr += ggg;
+                    pred - f[j]
+                }
+                _ => -f[j],
+            };
             err2 += e * e;
         }
-        status.prediction_error = err2.sqrt();
-        if !(tr.is_finite() && err2.is_finite()) {
-            // The sample's numbers square past f64: nothing it says can be used.
-            status.rejected = true;
-            status.gamma_bound = self.bound;
-            tracing::warn!("least-squares sample overflows: rejected");
+        let Some((c, _)) = self.forget(tr, err2, &mut status) else {
             return Ok(status);
-        }
-        let m2 = 1.0 + cfg.alpha * tr.max(0.0);
-        let kt = cfg.forgetting * cfg.dt;
-        let (grow, w) = if kt > 0.0 {
-            (kt.exp(), -(-kt).exp_m1() / cfg.forgetting)
-        } else {
-            (1.0, cfg.dt)
         };
-        // Forgetting, unless it would break the ρ_m bound (Eq. 24's freeze).
-        if grow > 1.0 {
-            if self.bound * grow <= cfg.rho_max {
-                self.gamma *= grow;
-            } else {
-                status.frozen = true;
-            }
-        }
-        let c = m2 / w;
         let mut dense_update = false;
         for j in 0..gamma_t.ncols() {
-            let g = gamma_t.column(j);
-            let sparse = sparse_gamma_g(&self.gamma, &g.as_view(), &mut self.gg, &mut self.nz);
-            let s = c + g.dot(&self.gg);
-            let e = f[j] - g.dot(&self.theta);
+            let Ok(Some(b)) = block_of(gamma_t.column(j).as_slice(), n) else {
+                continue; // an all-zero column carries no information
+            };
+            let (sparse, pred, ggg) = self.column_product(gamma_t, j, b);
+            let s = c + ggg;
+            let e = f[j] - pred;
             // Γ ← Γ − Γg gᵀΓ / s, then ϑ ← ϑ + Γ_new g e / c (= Γ_old g e / s); the rank-one
             // term is non-zero only on the rows and columns where Γg is.
-            self.theta.axpy(e / s, &self.gg, 1.0);
+            for (r, x) in self.gg.iter().enumerate() {
+                self.theta[b + r * n] += (e / s) * x;
+            }
+            let gamma = &mut self.blocks[b];
             if sparse {
                 // Each entry pair computed once and written to both halves: Γ stays exactly
                 // symmetric.
                 for (ia, &a) in self.nz.iter().enumerate() {
                     let ga = self.gg[a] / s;
-                    for &b in &self.nz[ia..] {
-                        let v = self.gamma[(a, b)] - ga * self.gg[b];
-                        self.gamma[(a, b)] = v;
-                        self.gamma[(b, a)] = v;
+                    for &bb in &self.nz[ia..] {
+                        let v = gamma[(a, bb)] - ga * self.gg[bb];
+                        gamma[(a, bb)] = v;
+                        gamma[(bb, a)] = v;
                     }
                 }
             } else {
-                self.gamma.ger(-1.0 / s, &self.gg, &self.gg, 1.0);
+                gamma.ger(-1.0 / s, &self.gg, &self.gg, 1.0);
                 dense_update = true;
             }
         }
@@ -308,36 +428,174 @@ impl LeastSquares {
         // instability with a large Γ₀): restore it after them. (The sparse path and the
         // scalar forgetting keep Γ exactly symmetric.)
         if dense_update {
-            for r in 0..p {
-                for c in 0..r {
-                    let m = 0.5 * (self.gamma[(r, c)] + self.gamma[(c, r)]);
-                    self.gamma[(r, c)] = m;
-                    self.gamma[(c, r)] = m;
+            for gamma in &mut self.blocks {
+                let b = gamma.nrows();
+                for r in 0..b {
+                    for c in 0..r {
+                        let m = 0.5 * (gamma[(r, c)] + gamma[(c, r)]);
+                        gamma[(r, c)] = m;
+                        gamma[(c, r)] = m;
+                    }
                 }
             }
         }
-        let bound = gershgorin(&self.gamma);
+        Ok(self.finish(status))
+    }
+
+    /// One update of a block-diagonal estimator with one output per block: output `k`'s
+    /// regressor is the entries `k, k + n, k + 2n, …` of `g` (length p; `n` blocks), its
+    /// measurement `f[k]` (length n). The same update as [`LeastSquares::update`] with the
+    /// `p × n` regressor whose column `k` holds those entries, without forming it (the
+    /// paper's per-axis model: 0.3 µs instead of 1 µs per sample).
+    pub fn update_per_block(&mut self, g: &[f64], f: &[f64]) -> Result<UpdateStatus, Error> {
+        let (p, n) = (self.len(), self.blocks.len());
+        if g.len() != p {
+            return Err(Error::Dimension {
+                what: "regressor",
+                expected: p,
+                got: g.len(),
+            });
+        }
+        if f.len() != n {
+            return Err(Error::Dimension {
+                what: "outputs",
+                expected: n,
+                got: f.len(),
+            });
+        }
+        let mut status = UpdateStatus::default();
+        if !g.iter().chain(f).all(|x| x.is_finite()) {
+            status.rejected = true;
+            status.gamma_bound = self.bound;
+            return Ok(status);
+        }
+        self.theta_prev.copy_from(&self.theta);
+        // Each output sees only its own block, which neither the other outputs' steps nor
+        // anything but the scalar forgetting change before its own step: one product
+        // `Γ_k g_k` per block serves the normalisation and (scaled by the forgetting) the
+        // step.
+        let mut tr = 0.0;
+        let mut err2 = 0.0;
+        for (k, fk) in f.iter().enumerate() {
+            let (ggg, pred) = self.block_product(g, k);
+            self.block_ggg[k] = ggg;
+            self.block_pred[k] = pred;
+            tr += ggg;
+            let e = pred - fk;
+            err2 += e * e;
+        }
+        let Some((c, grow)) = self.forget(tr, err2, &mut status) else {
+            return Ok(status);
+        };
+        let b = p / n;
+        for (k, fk) in f.iter().enumerate() {
+            let s = c + grow * self.block_ggg[k];
+            let e = fk - self.block_pred[k];
+            for r in 0..b {
+                let i = k + r * n;
+                self.gg_all[i] *= grow;
+                self.theta[i] += (e / s) * self.gg_all[i];
+            }
+            // Pairwise, as the sparse path: Γ_k stays exactly symmetric.
+            let gamma = self.blocks[k].as_mut_slice();
+            for a in 0..b {
+                let ga = self.gg_all[k + a * n] / s;
+                for c in a..b {
+                    let v = gamma[a + c * b] - ga * self.gg_all[k + c * n];
+                    gamma[a + c * b] = v;
+                    gamma[c + a * b] = v;
+                }
+            }
+        }
+        Ok(self.finish(status))
+    }
+
+    /// `Γ_k g_k` into `self.gg_all` (at the block's parameter indices) for block `k` of a
+    /// per-block regressor `g`; returns `gᵀΓg` and `gᵀϑ̂` over the block.
+    fn block_product(&mut self, g: &[f64], k: usize) -> (f64, f64) {
+        match self.gg.len() {
+            // The paper's per-axis blocks, with the sizes known to the compiler.
+            3 => self.block_product_sized::<3>(g, k),
+            _ => self.block_product_sized::<0>(g, k),
+        }
+    }
+
+    /// [`Self::block_product`] for blocks of `B` parameters (`B = 0`: any size).
+    fn block_product_sized<const B: usize>(&mut self, g: &[f64], k: usize) -> (f64, f64) {
+        let n = self.blocks.len();
+        let b = if B == 0 { self.gg.len() } else { B };
+        let gamma = self.blocks[k].as_slice();
+        let mut pred = 0.0;
+        for r in 0..b {
+            self.gg_all[k + r * n] = 0.0;
+        }
+        for c in 0..b {
+            let gc = g[k + c * n];
+            pred += gc * self.theta[k + c * n];
+            if gc != 0.0 {
+                for r in 0..b {
+                    self.gg_all[k + r * n] += gamma[r + c * b] * gc;
+                }
+            }
+        }
+        let ggg = (0..b).map(|c| g[k + c * n] * self.gg_all[k + c * n]).sum();
+        (ggg, pred)
+    }
+
+    /// The normalisation `m²` from `tr = Σ gᵀΓg` and the forgetting of Eq. 24 (frozen when
+    /// it would break the ρ_m bound). Returns `c = m²/w` for the information step and the
+    /// factor Γ was scaled by, or `None` when the sample overflows (rejected in `status`,
+    /// nothing changed).
+    fn forget(&mut self, tr: f64, err2: f64, status: &mut UpdateStatus) -> Option<(f64, f64)> {
+        status.prediction_error = err2.sqrt();
+        if !(tr.is_finite() && err2.is_finite()) {
+            // The sample's numbers square past f64: nothing it says can be used.
+            status.rejected = true;
+            status.gamma_bound = self.bound;
+            tracing::warn!("least-squares sample overflows: rejected");
+            return None;
+        }
+        let cfg = &self.cfg;
+        let m2 = 1.0 + cfg.alpha * tr.max(0.0);
+        let (grow, w) = self.step_factors;
+        // Forgetting, unless it would break the ρ_m bound (Eq. 24's freeze).
+        let mut applied = 1.0;
+        if grow > 1.0 {
+            if self.bound * grow <= cfg.rho_max {
+                for block in &mut self.blocks {
+                    *block *= grow;
+                }
+                applied = grow;
+            } else {
+                status.frozen = true;
+            }
+        }
+        Some((m2 / w, applied))
+    }
+
+    /// After the information steps: the new bound, the overflow fallback, the reset and the
+    /// projection (Eq. 25).
+    fn finish(&mut self, mut status: UpdateStatus) -> UpdateStatus {
+        let p = self.len();
+        let bound = blocks_bound(&self.blocks);
+        let cfg = &self.cfg;
         // Overflow (a finite but huge sample, e.g. 1e155 squared): ϑ goes back to where it
         // was, Γ to Γ₀, and the sample counts as rejected — never a NaN estimate.
         if !bound.is_finite() || !self.theta.iter().all(|x| x.is_finite()) {
             self.theta.copy_from(&self.theta_prev);
-            self.gamma.fill(0.0);
-            self.gamma.fill_diagonal(cfg.gamma0);
-            self.bound = cfg.gamma0;
+            self.reset_covariance();
             status.rejected = true;
             status.reset = true;
-            status.gamma_bound = cfg.gamma0;
+            status.gamma_bound = self.bound;
             tracing::warn!("least-squares update overflowed: estimate kept, covariance reset");
-            return Ok(status);
+            return status;
         }
         self.bound = bound;
         if cfg.reset_below.is_some_and(|r| bound < r) {
-            self.gamma.fill(0.0);
-            self.gamma.fill_diagonal(cfg.gamma0);
-            // Gershgorin of γ₀·1 is γ₀.
-            self.bound = cfg.gamma0;
+            self.reset_covariance();
             status.reset = true;
         }
+        let cfg = &self.cfg;
         for i in 0..p {
             let (lo, hi) = (cfg.lower[i], cfg.upper[i]);
             let x = self.theta[i];
@@ -353,6 +611,15 @@ impl LeastSquares {
         }
         status.gamma_bound = self.bound;
         self.updates += 1;
-        Ok(status)
+        status
+    }
+
+    /// `Γ ← Γ₀` (Gershgorin of γ₀·1 is γ₀).
+    fn reset_covariance(&mut self) {
+        for gamma in &mut self.blocks {
+            gamma.fill(0.0);
+            gamma.fill_diagonal(self.cfg.gamma0);
+        }
+        self.bound = self.cfg.gamma0;
     }
 }

@@ -2,7 +2,7 @@
 //! `F_k = M_k ẍ_k + C_k ẋ_k + G_k` (k = 1…6, 18 parameters), fed with the task-space force
 //! and the filtered task-space motion.
 
-use nalgebra::{DMatrix, Matrix6, Vector6};
+use nalgebra::{Matrix6, Vector6};
 use rac_dynamics::TaskSpaceModel;
 
 use crate::error::Error;
@@ -86,7 +86,9 @@ pub struct PaperEstimator {
     force_filter: PreFilter,
     ls: LeastSquares,
     monitor: ExcitationMonitor,
-    gamma_t: DMatrix<f64>,
+    /// The regressor in parameter layout: `ẍ_k`, `ẋ_k`, 1 at `k`, `6 + k`, `12 + k` (axis
+    /// `k`'s output sees only its block).
+    regressor: [f64; 18],
     force_f: [f64; 6],
     prior: Vector6<f64>,
     adapting: bool,
@@ -100,23 +102,28 @@ impl PaperEstimator {
                 .flat_map(|x| x.iter().copied())
                 .collect::<Vec<f64>>()
         };
-        let ls = LeastSquares::new(LeastSquaresConfig {
-            dt: cfg.dt,
-            alpha: cfg.alpha,
-            forgetting: cfg.forgetting,
-            gamma0: cfg.gamma0,
-            rho_max: cfg.rho_max,
-            reset_below: None,
-            lower: flat(&cfg.lower),
-            upper: flat(&cfg.upper),
-            initial: flat(&cfg.initial),
-        })?;
+        // Axis k's regressor column touches only M_k, C_k, G_k (parameters k, 6 + k, 12 + k):
+        // Γ stays block-diagonal, six 3 × 3 blocks.
+        let ls = LeastSquares::block_diagonal(
+            LeastSquaresConfig {
+                dt: cfg.dt,
+                alpha: cfg.alpha,
+                forgetting: cfg.forgetting,
+                gamma0: cfg.gamma0,
+                rho_max: cfg.rho_max,
+                reset_below: None,
+                lower: flat(&cfg.lower),
+                upper: flat(&cfg.upper),
+                initial: flat(&cfg.initial),
+            },
+            6,
+        )?;
         Ok(Self {
             velocity_filter: PreFilter::new(6, cfg.cutoff_hz, cfg.dt)?,
             force_filter: PreFilter::new(6, cfg.cutoff_hz, cfg.dt)?,
             ls,
             monitor: ExcitationMonitor::new(18, cfg.excitation_window, cfg.dt)?,
-            gamma_t: DMatrix::zeros(18, 6),
+            regressor: [0.0; 18],
             force_f: [0.0; 6],
             prior: Vector6::zeros(),
             adapting: true,
@@ -148,13 +155,12 @@ impl PaperEstimator {
             self.velocity_filter.derivative(),
         );
         self.force_f.copy_from_slice(self.force_filter.value());
-        self.gamma_t.fill(0.0);
         for k in 0..6 {
-            self.gamma_t[(k, k)] = a[k];
-            self.gamma_t[(6 + k, k)] = v[k];
-            self.gamma_t[(12 + k, k)] = 1.0;
+            self.regressor[k] = a[k];
+            self.regressor[6 + k] = v[k];
+            self.regressor[12 + k] = 1.0;
         }
-        self.monitor.update(&self.gamma_t);
+        self.monitor.update_per_block(&self.regressor, 6);
         // A-priori: the parameters up to the previous sample predict this one.
         let th = self.ls.estimate();
         for k in 0..6 {
@@ -169,7 +175,7 @@ impl PaperEstimator {
         // Dimensions are fixed at construction, so the update cannot fail on sizes.
         let update = self
             .ls
-            .update(&self.gamma_t, &self.force_f)
+            .update_per_block(&self.regressor, &self.force_f)
             .unwrap_or(UpdateStatus {
                 rejected: true,
                 ..Default::default()

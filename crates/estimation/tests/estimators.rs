@@ -4,8 +4,9 @@
 use nalgebra::{DMatrix, Vector3, Vector6};
 use rac_dynamics::{Data, TaskSpaceModel, rnea};
 use rac_estimation::{
-    LeastSquares, LeastSquaresConfig, PaperEstimator, PaperEstimatorConfig, PhysicalEstimator,
-    PhysicalEstimatorConfig, PhysicalMode, PreFilter, WrenchEstimate, relative_absolute_error,
+    ExcitationMonitor, LeastSquares, LeastSquaresConfig, PaperEstimator, PaperEstimatorConfig,
+    PhysicalEstimator, PhysicalEstimatorConfig, PhysicalMode, PreFilter, WrenchEstimate,
+    relative_absolute_error,
 };
 use rac_kinematics::{Inertia, Model};
 use rand::SeedableRng;
@@ -102,7 +103,7 @@ fn without_excitation_everything_stays_bounded() {
         );
     }
     assert!(frozen > 0, "forgetting never frozen");
-    let eig = ls.covariance().clone().symmetric_eigenvalues();
+    let eig = ls.covariance().symmetric_eigenvalues();
     assert!(eig.max() <= 500.0 && eig.min() >= 0.0);
     assert!(
         ls.estimate()
@@ -142,7 +143,7 @@ fn bounds_hold_against_adversarial_data_and_nan_is_rejected() {
         );
     }
     assert!(projected > 0);
-    let before = (ls.estimate().clone(), ls.covariance().clone());
+    let before = (ls.estimate().clone(), ls.covariance());
     g[(1, 1)] = f64::NAN;
     let s = ls.update(&g, &[1.0, 2.0]).expect("update");
     assert!(s.rejected);
@@ -151,7 +152,7 @@ fn bounds_hold_against_adversarial_data_and_nan_is_rejected() {
         .expect("update");
     assert!(s.rejected);
     assert_eq!(ls.estimate(), &before.0);
-    assert_eq!(ls.covariance(), &before.1);
+    assert_eq!(ls.covariance(), before.1);
     // Wrong sizes are errors, not panics.
     assert!(ls.update(&DMatrix::zeros(2, 2), &[0.0, 0.0]).is_err());
     assert!(ls.update(&DMatrix::zeros(3, 2), &[0.0]).is_err());
@@ -188,6 +189,116 @@ fn invalid_configurations_are_errors() {
     let mut c = config(3, 0.0);
     c.upper.pop();
     assert!(LeastSquares::new(c).is_err(), "wrong bound length");
+}
+
+/// Six per-axis outputs `F_k = 1.5 a_k − 0.3 v_k + 0.2 k` of 18 parameters in the paper's
+/// layout (axis `k`: parameters `k`, `6 + k`, `12 + k`), as a `18 × 6` regressor and as the
+/// per-block vector.
+fn per_axis_sample(t: f64, g: &mut DMatrix<f64>, flat: &mut [f64; 18], f: &mut [f64; 6]) {
+    g.fill(0.0);
+    for k in 0..6 {
+        let w = 1.0 + k as f64;
+        let (a, v) = ((w * t).sin(), (0.7 * w * t).cos());
+        g[(k, k)] = a;
+        g[(6 + k, k)] = v;
+        g[(12 + k, k)] = 1.0;
+        flat[k] = a;
+        flat[6 + k] = v;
+        flat[12 + k] = 1.0;
+        f[k] = 1.5 * a - 0.3 * v + 0.2 * k as f64;
+    }
+}
+
+#[test]
+fn block_diagonal_least_squares_is_the_dense_one_on_a_per_axis_model() {
+    // With axis-separable regressors Γ stays block-diagonal, so the three ways of running
+    // the update are the same algorithm: dense storage, block storage with the matrix,
+    // block storage with the per-block vector (one product per block, forgetting scaled in).
+    let cfg = config(18, 0.2);
+    let mut dense = LeastSquares::new(cfg.clone()).expect("dense");
+    let mut blocks = LeastSquares::block_diagonal(cfg.clone(), 6).expect("blocks");
+    let mut per_block = LeastSquares::block_diagonal(cfg, 6).expect("per block");
+    let (mut g, mut flat, mut f) = (DMatrix::zeros(18, 6), [0.0; 18], [0.0; 6]);
+    for k in 0..5000 {
+        per_axis_sample(k as f64 * 1e-3, &mut g, &mut flat, &mut f);
+        let a = dense.update(&g, &f).expect("dense");
+        let b = blocks.update(&g, &f).expect("blocks");
+        let c = per_block.update_per_block(&flat, &f).expect("per block");
+        assert_eq!((a.frozen, a.projected), (b.frozen, b.projected));
+        assert_eq!((a.frozen, a.projected), (c.frozen, c.projected));
+    }
+    let scale = dense.covariance().abs().max();
+    for other in [&blocks, &per_block] {
+        let d = (dense.estimate() - other.estimate()).abs().max();
+        assert!(d < 1e-10, "estimates differ by {d}");
+        let d = (dense.covariance() - other.covariance()).abs().max();
+        assert!(d < 1e-10 * scale, "covariances differ by {d}");
+    }
+    // The off-block entries are exact zeros in the dense run too.
+    let gamma = dense.covariance();
+    for r in 0..18 {
+        for c in 0..18 {
+            if r % 6 != c % 6 {
+                assert_eq!(gamma[(r, c)], 0.0, "({r}, {c})");
+            }
+        }
+    }
+}
+
+#[test]
+fn the_excitation_monitor_reads_a_per_block_regressor_like_the_matrix() {
+    let mut by_matrix = ExcitationMonitor::new(18, 1.0, 1e-3).expect("monitor");
+    let mut by_block = ExcitationMonitor::new(18, 1.0, 1e-3).expect("monitor");
+    let (mut g, mut flat, mut f) = (DMatrix::zeros(18, 6), [0.0; 18], [0.0; 6]);
+    for k in 0..3000 {
+        per_axis_sample(k as f64 * 1e-3, &mut g, &mut flat, &mut f);
+        by_matrix.update(&g);
+        by_block.update_per_block(&flat, 6);
+        assert_eq!(by_matrix.level(), by_block.level(), "sample {k}");
+    }
+    assert!(by_block.level() > 0.0);
+    let exact = by_block.exact_level();
+    // The tracked level is an upper bound converging to λ_min (one power step a sample).
+    let level = by_block.level();
+    assert!(level >= exact * (1.0 - 1e-9), "{level} vs {exact}");
+    // A malformed sample is ignored.
+    flat[3] = f64::INFINITY;
+    by_block.update_per_block(&flat, 6);
+    by_block.update_per_block(&flat[..12], 6);
+    assert_eq!(by_matrix.level(), by_block.level());
+}
+
+#[test]
+fn block_diagonal_least_squares_refuses_what_breaks_its_structure() {
+    assert!(
+        LeastSquares::block_diagonal(config(18, 0.0), 4).is_err(),
+        "4 ∤ 18"
+    );
+    assert!(
+        LeastSquares::block_diagonal(config(18, 0.0), 0).is_err(),
+        "no blocks"
+    );
+    let mut ls = LeastSquares::block_diagonal(config(18, 0.0), 6).expect("ls");
+    let (mut g, mut flat, mut f) = (DMatrix::zeros(18, 6), [0.0; 18], [0.0; 6]);
+    per_axis_sample(0.3, &mut g, &mut flat, &mut f);
+    ls.update(&g, &f).expect("update");
+    let before = (ls.estimate().clone(), ls.covariance());
+    // A column that mixes axes 0 and 1 would couple two blocks.
+    let mut mixed = g.clone();
+    mixed[(1, 0)] = 0.5;
+    assert!(ls.update(&mixed, &f).is_err());
+    assert!(
+        ls.update_per_block(&flat[..17], &f).is_err(),
+        "short regressor"
+    );
+    assert!(
+        ls.update_per_block(&flat, &f[..5]).is_err(),
+        "one output per block"
+    );
+    flat[7] = f64::NAN;
+    assert!(ls.update_per_block(&flat, &f).expect("typed").rejected);
+    assert_eq!(ls.estimate(), &before.0, "state unchanged");
+    assert_eq!(ls.covariance(), before.1, "state unchanged");
 }
 
 #[test]
@@ -621,11 +732,11 @@ fn least_squares_overflow_rolls_back_instead_of_returning_nan() {
     }
     let before = ls.estimate().clone();
     g.fill(1e160);
-    let gamma = ls.covariance().clone();
+    let gamma = ls.covariance();
     let s = ls.update(&g, &[1e160, 1e160]).expect("typed status");
     assert!(s.rejected, "{s:?}");
     assert_eq!(*ls.estimate(), before);
-    assert_eq!(*ls.covariance(), gamma, "state unchanged");
+    assert_eq!(ls.covariance(), gamma, "state unchanged");
     // Just below the squaring limit the update runs; whatever it makes is finite.
     g.fill(1e150);
     let s = ls.update(&g, &[1e150, 1e150]).expect("typed status");

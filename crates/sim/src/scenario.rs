@@ -364,6 +364,10 @@ pub struct Simulation {
     qb: Vec<f64>,
     vb: Vec<f64>,
     ab: Vec<f64>,
+    /// The second robot's `(q, q̇)` its placements and shapes were last computed at, and
+    /// whether they are valid: a robot at rest is placed once, not at every stage.
+    placed_state: (Vec<f64>, Vec<f64>),
+    placed_valid: bool,
     qd: Vec<f64>,
     vd: Vec<f64>,
     ad: Vec<f64>,
@@ -429,6 +433,27 @@ impl Simulation {
         }
         for f in &sc.faults {
             f.validate(n)?;
+        }
+        if let Some(intr) = &sc.intruder {
+            let nb = intr.model.nv();
+            for (i, m) in intr.moves.iter().enumerate() {
+                if m.from.len() != nb || m.to.len() != nb {
+                    return Err(Error::Config(format!(
+                        "intruder move {i}: from/to have {}/{} values, its model has {nb} joints",
+                        m.from.len(),
+                        m.to.len()
+                    )));
+                }
+                if !(m.from.iter().chain(&m.to).all(|x| x.is_finite())
+                    && m.t0.is_finite()
+                    && m.t1.is_finite()
+                    && m.t1 >= m.t0)
+                {
+                    return Err(Error::Config(format!(
+                        "intruder move {i}: needs finite joint values and t0 <= t1 (finite)"
+                    )));
+                }
+            }
         }
         let tip = sc.truth.frame_id(&sc.tip)?;
         let ctl_tip = sc.controller_model.frame_id(&sc.tip)?;
@@ -528,6 +553,7 @@ impl Simulation {
             &sc.truth,
             sc.intruder.as_ref().map_or(0.05, |i| i.capsule_radius),
         );
+        let nb = sc.intruder.as_ref().map_or(0, |i| i.model.nv());
         let other = sc.intruder.as_ref().map(|i| {
             let body = CollisionBody::from_model(&i.model, i.capsule_radius);
             let placed = PlacedShapes {
@@ -551,9 +577,11 @@ impl Simulation {
             body,
             other,
             kin: Data::new(&sc.truth),
-            qb: vec![0.0; 6],
-            vb: vec![0.0; 6],
-            ab: vec![0.0; 6],
+            qb: vec![0.0; nb],
+            vb: vec![0.0; nb],
+            ab: vec![0.0; nb],
+            placed_state: (vec![0.0; nb], vec![0.0; nb]),
+            placed_valid: false,
             qd: vec![0.0; n],
             vd: vec![0.0; n],
             ad: vec![0.0; n],
@@ -817,7 +845,10 @@ impl Simulation {
             match (&mut self.other, &sc.intruder) {
                 (Some((obody, okin, placed)), Some(intr)) => {
                     let (qb, vb, ab) = (&mut self.qb, &mut self.vb, &mut self.ab);
-                    // The second robot at time `at`: its placements and shapes.
+                    let (placed_state, placed_valid) =
+                        (&mut self.placed_state, &mut self.placed_valid);
+                    // The second robot at time `at`: its placements and shapes (kept from
+                    // the last call when its state has not changed, e.g. while at rest).
                     let mut place = |at: f64, okin: &mut Data, placed: &mut PlacedShapes| {
                         if let Some(m) = intr
                             .moves
@@ -828,9 +859,15 @@ impl Simulation {
                         {
                             m.sample(at, qb, vb, ab);
                         }
+                        if *placed_valid && placed_state.0 == *qb && placed_state.1 == *vb {
+                            return;
+                        }
                         rac_kinematics::forward_kinematics_unchecked(&intr.model, okin, qb);
                         rac_kinematics::velocities_unchecked(&intr.model, okin, vb);
                         obody.place_into(okin, &intr.world_from_base, placed);
+                        placed_state.0.copy_from_slice(qb);
+                        placed_state.1.copy_from_slice(vb);
+                        *placed_valid = true;
                     };
                     let cfg = intr.contact;
                     let body = &self.body;

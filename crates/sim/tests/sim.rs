@@ -658,3 +658,30 @@ fn with_a_push_on_the_tool_the_observer_needs_the_wrench_estimate() {
         "not told: {without} rad/s off (told: {with})"
     );
 }
+
+#[test]
+fn an_intruder_move_that_does_not_fit_its_robot_is_a_config_error() {
+    // A move with the wrong number of joints would index past the intruder's state, and a
+    // non-finite one would place its shapes at NaN: both are refused before the run starts.
+    let truth = model("rv4f.urdf");
+    let mut sc = quick_scenario(Law::RobustAdaptive(suited(1e-3)), 1e-3, 0.2, 5);
+    let at = match &sc.tracking {
+        Tracking::Tool { path, .. } => path.sample(0.1).pose.translation,
+        Tracking::Joint { .. } => unreachable!(),
+    };
+    let good = paper_intruder(&truth, "tcp", &at, 0.1, 0.01).expect("intruder");
+    sc.intruder = Some(good.clone());
+    assert!(Simulation::new(&sc).is_ok());
+    let mut short = good.clone();
+    short.moves[0].to.pop();
+    sc.intruder = Some(short);
+    assert!(matches!(Simulation::new(&sc), Err(Error::Config(_))));
+    let mut nan = good.clone();
+    nan.moves[0].from[2] = f64::NAN;
+    sc.intruder = Some(nan);
+    assert!(matches!(Simulation::new(&sc), Err(Error::Config(_))));
+    let mut backwards = good;
+    backwards.moves[0].t1 = backwards.moves[0].t0 - 1.0;
+    sc.intruder = Some(backwards);
+    assert!(matches!(Simulation::new(&sc), Err(Error::Config(_))));
+}

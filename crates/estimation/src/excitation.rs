@@ -30,10 +30,16 @@ pub struct ExcitationMonitor {
     x: DVector<f64>,
     y: DVector<f64>,
     nz: Vec<usize>,
-    /// Per row of `info`, the columns ever written (capacity p each: no allocation later).
-    pattern: Vec<Vec<usize>>,
+    /// Per row `a` of `info`, the columns ever written: `pattern[a·p .. a·p + row_len[a]]`
+    /// (one flat buffer, capacity p a row: no allocation later, no pointer per row).
+    pattern: Vec<usize>,
+    row_len: Vec<usize>,
     /// `touched[b·p + a]`: entry (a, b) is in `pattern` (column-major, as `info`).
     touched: Vec<bool>,
+    /// Number of entries in `pattern`.
+    pattern_len: usize,
+    /// Row sums of `|info|` (the dense bound's scratch).
+    row_sums: DVector<f64>,
     level: f64,
 }
 
@@ -51,8 +57,11 @@ impl ExcitationMonitor {
             x,
             y: DVector::zeros(p),
             nz: Vec::with_capacity(p),
-            pattern: (0..p).map(|_| Vec::with_capacity(p)).collect(),
+            pattern: vec![0; p * p],
+            row_len: vec![0; p],
             touched: vec![false; p * p],
+            pattern_len: 0,
+            row_sums: DVector::zeros(p),
             level: 0.0,
         })
     }
@@ -125,22 +134,45 @@ impl ExcitationMonitor {
                 col[a] += self.y[a] * gb;
                 if !seen[a] {
                     seen[a] = true;
-                    self.pattern[a].push(b);
+                    self.pattern[a * p + self.row_len[a]] = b;
+                    self.row_len[a] += 1;
+                    self.pattern_len += 1;
                 }
             }
         }
+    }
+
+    /// Whether `W` is dense enough that the dense kernels beat walking the pattern (over
+    /// half its entries were ever written: the payload estimator's 364 of 484).
+    fn dense(&self) -> bool {
+        2 * self.pattern_len > self.info.len()
     }
 
     /// One shifted power-iteration step and the new level.
     fn refine(&mut self) {
         // Power iteration on σ·1 − W (σ ≥ λ_max by Gershgorin) converges to W's smallest
         // eigenvector. Entries outside the pattern are exact zeros.
-        let sigma = self
-            .pattern
-            .iter()
-            .enumerate()
-            .map(|(a, cols)| cols.iter().map(|&b| self.info[(a, b)].abs()).sum::<f64>())
-            .fold(0.0, f64::max);
+        let sigma = if self.dense() {
+            // Row sums accumulated down the columns (the storage order).
+            let p = self.info.nrows();
+            self.row_sums.fill(0.0);
+            for col in self.info.as_slice().chunks_exact(p.max(1)) {
+                for (r, x) in self.row_sums.iter_mut().zip(col) {
+                    *r += x.abs();
+                }
+            }
+            self.row_sums.max()
+        } else {
+            let (p, info) = (self.info.nrows(), self.info.as_slice());
+            (0..p)
+                .map(|a| {
+                    self.row(a)
+                        .iter()
+                        .map(|&b| info[a + b * p].abs())
+                        .sum::<f64>()
+                })
+                .fold(0.0, f64::max)
+        };
         self.sparse_product();
         // y ← σx − Wx
         self.y.axpy(sigma, &self.x, -1.0);
@@ -155,9 +187,21 @@ impl ExcitationMonitor {
 
     /// `y = info · x` over the pattern.
     fn sparse_product(&mut self) {
-        for (a, cols) in self.pattern.iter().enumerate() {
-            self.y[a] = cols.iter().map(|&b| self.info[(a, b)] * self.x[b]).sum();
+        if self.dense() {
+            self.info.mul_to(&self.x, &mut self.y);
+            return;
         }
+        let (p, info) = (self.info.nrows(), self.info.as_slice());
+        for a in 0..p {
+            let x = self.x.as_slice();
+            self.y[a] = self.row(a).iter().map(|&b| info[a + b * p] * x[b]).sum();
+        }
+    }
+
+    /// The columns of row `a` in the pattern.
+    fn row(&self, a: usize) -> &[usize] {
+        let p = self.info.nrows();
+        &self.pattern[a * p..a * p + self.row_len[a]]
     }
 
     /// The tracked `λ_min(W)` (an upper bound converging to it).

@@ -108,9 +108,10 @@ pub struct LeastSquares {
 
 /// `out = Γ g` using only the non-zero entries of `g` (exact: skipped terms are exact
 /// zeros), and the indices where `out` is non-zero into `nz`. Regressors of the per-axis and
-/// payload estimators are sparse, so this saves most of the work. Returns whether the sparse
-/// path was taken (dense regressors use the dense kernels); `always` takes it whatever the
-/// density (small blocks, where the pairwise downdate is cheapest).
+/// payload estimators are sparse (the payload's: 12 of 22 entries a column), so this saves
+/// much of the work; a `g` without zeros takes the dense product. Returns whether the
+/// downdate should take the pairwise (sparse) path: `Γg` non-zero on at most a third of the
+/// rows, or `always` (small blocks, where the pairwise downdate is cheapest).
 fn sparse_gamma_g(
     gamma: &DMatrix<f64>,
     g: &nalgebra::DVectorView<'_, f64>,
@@ -119,7 +120,7 @@ fn sparse_gamma_g(
     always: bool,
 ) -> bool {
     let nnz = g.iter().filter(|v| **v != 0.0).count();
-    if !always && 3 * nnz > g.len() {
+    if !always && nnz == g.len() {
         gamma.mul_to(g, out);
         return false;
     }
@@ -128,6 +129,10 @@ fn sparse_gamma_g(
         if *gj != 0.0 {
             out.axpy(*gj, &gamma.column(j), 1.0);
         }
+    }
+    if !always && 3 * nnz > g.len() {
+        // Γg is dense unless Γ is sparse: the dense downdate, no index list.
+        return false;
     }
     nz.clear();
     nz.extend(
@@ -394,7 +399,6 @@ impl LeastSquares {
         let Some((c, _)) = self.forget(tr, err2, &mut status) else {
             return Ok(status);
         };
-        let mut dense_update = false;
         for j in 0..gamma_t.ncols() {
             let Ok(Some(b)) = block_of(gamma_t.column(j).as_slice(), n) else {
                 continue; // an all-zero column carries no information
@@ -420,21 +424,16 @@ impl LeastSquares {
                     }
                 }
             } else {
-                gamma.ger(-1.0 / s, &self.gg, &self.gg, 1.0);
-                dense_update = true;
-            }
-        }
-        // Dense rank-one downdates drift from symmetry in floating point (the classic RLS
-        // instability with a large Γ₀): restore it after them. (The sparse path and the
-        // scalar forgetting keep Γ exactly symmetric.)
-        if dense_update {
-            for gamma in &mut self.blocks {
-                let b = gamma.nrows();
-                for r in 0..b {
-                    for c in 0..r {
-                        let m = 0.5 * (gamma[(r, c)] + gamma[(c, r)]);
-                        gamma[(r, c)] = m;
-                        gamma[(c, r)] = m;
+                // Every entry as `Γ_ab − (g_a g_b) / s`: the product `g_a g_b` is the same
+                // number for (a, b) and (b, a), so Γ stays exactly symmetric (a rank-one
+                // update written `Γ_ab − (g_a / s) g_b` drifts from symmetry, the classic RLS
+                // instability with a large Γ₀), with no pass to restore it.
+                let inv_s = 1.0 / s;
+                let gg = self.gg.as_slice();
+                let rows = gamma.nrows();
+                for (col, &gb) in gamma.as_mut_slice().chunks_exact_mut(rows).zip(gg) {
+                    for (x, &ga) in col.iter_mut().zip(gg) {
+                        *x -= (ga * gb) * inv_s;
                     }
                 }
             }

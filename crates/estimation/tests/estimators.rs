@@ -159,6 +159,32 @@ fn bounds_hold_against_adversarial_data_and_nan_is_rejected() {
 }
 
 #[test]
+fn a_dense_covariance_stays_exactly_symmetric() {
+    // Dense regressors (no zero entry) take the dense rank-one downdate; with a large Γ₀ a
+    // downdate that is not symmetric by construction drifts (the classic RLS instability).
+    let mut cfg = config(8, 0.5);
+    cfg.gamma0 = 1e6;
+    cfg.rho_max = 1e7;
+    let mut ls = LeastSquares::new(cfg).expect("ls");
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let u = Normal::new(0.0, 1.0).expect("normal");
+    let mut g = DMatrix::zeros(8, 3);
+    for _ in 0..3000 {
+        for v in g.iter_mut() {
+            *v = u.sample(&mut rng) + 2.0; // never exactly zero in practice
+        }
+        let f = [u.sample(&mut rng), u.sample(&mut rng), u.sample(&mut rng)];
+        ls.update(&g, &f).expect("update");
+    }
+    let gamma = ls.covariance();
+    assert_eq!(gamma, gamma.transpose(), "Γ must be exactly symmetric");
+    assert!(
+        gamma.symmetric_eigenvalues().min() > 0.0,
+        "Γ stays positive definite"
+    );
+}
+
+#[test]
 fn covariance_reset_when_information_collapses() {
     let mut cfg = config(3, 0.0);
     cfg.reset_below = Some(0.05);

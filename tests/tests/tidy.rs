@@ -152,6 +152,56 @@ fn every_rust_file_starts_with_a_module_doc() {
     }
 }
 
+#[test]
+fn every_library_example_needs_only_its_own_crate() {
+    // A user who depends on one crate copies its top-level example: every path it names
+    // must come from that crate (its re-exports) or std, never from a crate the user may not
+    // have (or may have in another version).
+    for krate in [
+        "kinematics",
+        "dynamics",
+        "estimation",
+        "control",
+        "sim",
+        "experiment",
+    ] {
+        let lib = repo_root()
+            .join("crates")
+            .join(krate)
+            .join("src")
+            .join("lib.rs");
+        let text = std::fs::read_to_string(&lib).expect("lib.rs");
+        let own = format!("rac_{krate}");
+        let mut in_example = false;
+        let mut examples = 0;
+        for line in text.lines().take_while(|l| l.starts_with("//!")) {
+            let body = line.trim_start_matches("//!").trim();
+            if body.starts_with("```") {
+                in_example = !in_example;
+                examples += usize::from(in_example);
+                continue;
+            }
+            if !in_example {
+                continue;
+            }
+            let code = body.trim_start_matches("# ");
+            for word in code.split(|c: char| !(c.is_alphanumeric() || c == '_' || c == ':')) {
+                let Some((root, _)) = word.split_once("::") else {
+                    continue;
+                };
+                assert!(
+                    root.is_empty()
+                        || root == own
+                        || root == "std"
+                        || root.starts_with(char::is_uppercase),
+                    "crates/{krate}: the top-level example names `{word}`: use {own}'s re-export"
+                );
+            }
+        }
+        assert!(examples > 0, "crates/{krate} has no top-level example");
+    }
+}
+
 /// Features of every package in `cargo tree`'s output (`name version [(path)] f1,f2`), host
 /// and target merged.
 fn features(

@@ -8,9 +8,11 @@
 //! exact analysis of the sampled loop ([`sampled`]) the gains are derived from.
 //!
 //! ```
-//! use rac_control::{ControllerConfig, Law, ModelSource, RobustGains, TaskController, TaskReference};
-//! use rac_dynamics::TaskSpaceConfig;
-//! use rac_kinematics::{Data, Model, forward_kinematics};
+//! use rac_control::kinematics::{Data, forward_kinematics};
+//! use rac_control::{
+//!     ControllerConfig, Law, Model, ModelSource, RobustGains, TaskController, TaskReference,
+//!     TaskSpaceConfig,
+//! };
 //!
 //! let model = Model::from_urdf_path(concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/rv4f.urdf"))?;
 //! let tcp = model.frame_id("tcp")?;
@@ -39,6 +41,10 @@ pub use controller::{
 pub use error::Error;
 pub use gains::{BoundaryLayer, FeedbackGain, RobustGains, SuitedReport, SuitedSpec};
 pub use pose::{TaskReference, pose_error, rotation_vector_near, so3_log};
+// What this API mentions from the crates below it, so a user of this crate alone names them
+// from here (`kinematics::Data` for forward kinematics of the controller's model).
+pub use rac_dynamics::{TaskSpace, TaskSpaceConfig, TaskSpaceModel};
+pub use rac_kinematics::{self as kinematics, FrameId, Inertia, Model, Se3, nalgebra};
 
 /// `sgn(x)`: −1, 0 or 1.
 #[inline]

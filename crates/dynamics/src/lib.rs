@@ -10,8 +10,7 @@
 //! [`Data::new`]; none allocates. The checked entry points reject wrong lengths and NaN.
 //!
 //! ```
-//! use rac_dynamics::{Data, aba, crba, rnea};
-//! use rac_kinematics::Model;
+//! use rac_dynamics::{Data, Model, aba, crba, rnea};
 //!
 //! let model = Model::from_urdf_str(r#"<robot name="pendulum">
 //!   <link name="base"/>
@@ -63,6 +62,12 @@ pub use rnea::{
 };
 pub use task::{TaskSpaceConfig, task_space, task_space_with_inertias};
 pub use task_types::{TaskSpace, TaskSpaceModel};
+// What this API mentions from rac-kinematics and nalgebra, so a user of this crate alone
+// names them from here (the kinematics workspace, a name this crate's `Data` takes, is
+// `kinematics::Data`).
+pub use rac_kinematics::{
+    self as kinematics, Force, FrameId, Inertia, Model, Motion, Se3, nalgebra,
+};
 
 /// Smoothing speed `v_s` (rad/s) of the stack's Coulomb friction model
 /// `τ_f = b q̇ + F tanh(q̇ / v_s)` (viscous `b`, Coulomb `F`: a joint's URDF `<dynamics

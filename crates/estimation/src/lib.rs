@@ -11,7 +11,7 @@
 //! (rejected sample, frozen covariance, reset, projection, excitation).
 //!
 //! ```
-//! use nalgebra::DMatrix;
+//! use rac_estimation::nalgebra::DMatrix;
 //! use rac_estimation::{LeastSquares, LeastSquaresConfig};
 //!
 //! // Identify y = 2 x + 1 from exciting samples.
@@ -46,7 +46,11 @@ pub use least_squares::{LeastSquares, LeastSquaresConfig, UpdateStatus};
 pub use paper::{
     EstimatorStatus, MAX_TASK_FORCE, MAX_TASK_SPEED, PaperEstimator, PaperEstimatorConfig,
 };
+// What this API mentions from the crates below it, so a user of this crate alone names them
+// from here.
 pub use physical::{
     PhysicalEstimator, PhysicalEstimatorConfig, PhysicalMode, WrenchEstimate, physical_inertia,
     relative_absolute_error,
 };
+pub use rac_dynamics::TaskSpaceModel;
+pub use rac_kinematics::{FrameId, Inertia, Model, nalgebra};

@@ -5,7 +5,7 @@
 //!
 //! ```
 //! use rac_kinematics::{Data, Model, forward_kinematics, frame_jacobian};
-//! use nalgebra::Matrix6xX;
+//! use rac_kinematics::nalgebra::Matrix6xX;
 //!
 //! let urdf = r#"<robot name="two_link">
 //!   <link name="base"/>
@@ -59,5 +59,8 @@ pub use kinematics::{
 pub use model::{
     Axis, Collision, Frame, FrameId, Joint, JointId, JointLimits, JointType, Mimic, Model, Shape,
 };
+/// The linear-algebra crate of every vector and matrix in this API (so that a user needs no
+/// direct dependency, and no version of it that could differ).
+pub use nalgebra;
 pub use spatial::{Force, Inertia, Motion, Se3, check_inertia};
 pub use urdf::{LoadOptions, MAX_URDF_BYTES, MAX_URDF_DEPTH, MeshResolver, MimicPolicy};

@@ -7,7 +7,7 @@
 //!
 //! ```
 //! use rac_sim::{quintic, CartesianPath, Segment};
-//! use nalgebra::{Matrix3, Vector3};
+//! use rac_sim::nalgebra::{Matrix3, Vector3};
 //!
 //! let (s, v, a) = quintic(0.5);
 //! assert!((s - 0.5).abs() < 1e-15 && v > 0.0 && a.abs() < 1e-12);
@@ -45,7 +45,7 @@ pub use sensors::{SensorConfig, Sensors};
 pub use rac_control::{BoundaryLayer, Law, RobustGains, StateEstimate, SuitedSpec};
 pub use rac_dynamics::TaskSpaceConfig;
 pub use rac_estimation::{PaperEstimatorConfig, PhysicalEstimatorConfig, PhysicalMode};
-pub use rac_kinematics::{FrameId, Inertia, Model};
+pub use rac_kinematics::{FrameId, Inertia, Model, Se3, nalgebra};
 pub use trajectory::{
     CartesianPath, FourierTrajectory, JointQuintic, Segment, inverse_kinematics, quintic,
 };

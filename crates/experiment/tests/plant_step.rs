@@ -7,9 +7,12 @@ use rac_experiment::{Controller, PaperSetup, RunSpec};
 #[test]
 fn the_tool_path_moves_less_than_a_micrometre_with_a_ten_times_finer_plant_step() {
     let setup = PaperSetup::rv4f().expect("setup");
-    for period in [1e-3, 7.1e-3] {
+    for (period, ideal) in [(1e-3, false), (7.1e-3, false), (1e-3, true), (7.1e-3, true)] {
         let spec = RunSpec::paper_cycle(Controller::RaPhysical, period, 1);
-        let sc = setup.scenario(&spec).expect("scenario");
+        let mut sc = setup.scenario(&spec).expect("scenario");
+        if ideal {
+            sc.sensors = rac_sim::SensorConfig::ideal();
+        }
         let run = |dt: f64| {
             let mut s = sc.clone();
             s.plant.dt = dt;
@@ -32,7 +35,7 @@ fn the_tool_path_moves_less_than_a_micrometre_with_a_ten_times_finer_plant_step(
             .fold(0.0, f64::max);
         assert!(
             worst <= 1e-6,
-            "period {period} s: tool position {worst:.3e} m from the 10× finer run"
+            "period {period} s (ideal sensors: {ideal}): tool position {worst:.3e} m from the 10× finer run"
         );
         // The deviation is not zero: the two runs really differ in their step.
         assert!(worst > 0.0);

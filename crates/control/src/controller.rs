@@ -536,12 +536,15 @@ impl TaskController {
         self.last_q = Some(last);
         let t = self.data.task_space();
         let nominal = t.model();
+        // The law's model, borrowed (a task-space model is 78 numbers: no copy per tick).
+        let estimated;
         let m = match source {
-            ModelSource::Task(tm) => *tm,
+            ModelSource::Task(tm) => tm,
             ModelSource::Inertias(_) | ModelSource::Estimated { .. } => {
-                self.est_data.task_space().model()
+                estimated = self.est_data.task_space().model();
+                &estimated
             }
-            ModelSource::Nominal => nominal,
+            ModelSource::Nominal => &nominal,
         };
         let e = pose_error(&reference.pose, &t.placement);
         let xdot = t.velocity;
@@ -560,13 +563,13 @@ impl TaskController {
                     robust[i] = g.beta * (g.delta[i] + g.eta) * crate::sat(r);
                 }
                 let f =
-                    compensation(&m, &nominal, reference, &g.lambda_g, &e, &e_dot) + k * s + robust;
+                    compensation(m, &nominal, reference, &g.lambda_g, &e, &e_dot) + k * s + robust;
                 (f, s, robust, sat_mask)
             }
             Law::Adaptive(g) => {
                 let s = e_dot + g.lambda_g.component_mul(&e);
                 let k = feedback(&g.k, &t.lambda);
-                let f = compensation(&m, &nominal, reference, &g.lambda_g, &e, &e_dot) + k * s;
+                let f = compensation(m, &nominal, reference, &g.lambda_g, &e, &e_dot) + k * s;
                 (f, s, Vector6::zeros(), 0)
             }
             Law::TaskPd {

@@ -445,7 +445,8 @@ impl LeastSquares {
     /// regressor is the entries `k, k + n, k + 2n, …` of `g` (length p; `n` blocks), its
     /// measurement `f[k]` (length n). The same update as [`LeastSquares::update`] with the
     /// `p × n` regressor whose column `k` holds those entries, without forming it (the
-    /// paper's per-axis model: 0.3 µs instead of 1 µs per sample).
+    /// paper's per-axis model), up to rounding: one product `Γ_k g_k` per block serves
+    /// both the normalisation and the step.
     pub fn update_per_block(&mut self, g: &[f64], f: &[f64]) -> Result<UpdateStatus, Error> {
         let (p, n) = (self.len(), self.blocks.len());
         if g.len() != p {

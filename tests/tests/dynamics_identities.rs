@@ -3,9 +3,10 @@
 
 use nalgebra::{DMatrix, DVector, Matrix6};
 use rac_dynamics::{
-    Data, TaskSpaceConfig, aba, aba_with_external_forces, coriolis_matrix, crba, energy, gravity,
-    inertial_parameters, joint_torque_regressor, mass_matrix_inverse, model_with_parameters,
-    nonlinear_effects, rnea, rnea_with_external_forces, task_space, world_force_in_joint_frame,
+    Data, TaskSpaceConfig, aba, aba_with_external_forces, body_torque_regressor, coriolis_matrix,
+    crba, energy, gravity, inertial_parameters, joint_torque_regressor, mass_matrix_inverse,
+    model_with_parameters, nonlinear_effects, rnea, rnea_with_external_forces, task_space,
+    world_force_in_joint_frame,
 };
 use rac_kinematics::{Force, Inertia, Model};
 use rac_tests::{bundled_models, model_path, random_q, random_vec};
@@ -133,6 +134,40 @@ fn joint_space_identities_hold_on_every_model() {
                 1e-12,
             );
         }
+    }
+}
+
+#[test]
+fn one_bodys_regressor_columns_are_the_full_regressors_and_come_with_rnea() {
+    for (name, model) in bundled_models() {
+        let n = model.nv();
+        let mut d = Data::new(&model);
+        let mut full = Data::new(&model);
+        for (q, v, a) in states(&model, 31) {
+            let y = joint_torque_regressor(&model, &mut full, &q, &v, &a)
+                .expect("Y")
+                .clone();
+            let tau = rnea(&model, &mut full, &q, &v, &a).expect("rnea").clone();
+            for b in 0..n {
+                let cols =
+                    body_torque_regressor(&model, &mut d, &q, &v, &a, rac_kinematics::JointId(b))
+                        .expect("body columns")
+                        .clone();
+                assert_eq!(cols, y.columns(10 * b, 10).into_owned(), "{name}: body {b}");
+                close(
+                    &format!("{name}: tau"),
+                    &dm(d.tau().clone()),
+                    &dm(tau.clone()),
+                    1e-14,
+                );
+            }
+        }
+        let bad = rac_kinematics::JointId(n);
+        let (q, v, a) = &states(&model, 1)[0];
+        assert!(
+            body_torque_regressor(&model, &mut d, q, v, a, bad).is_err(),
+            "{name}"
+        );
     }
 }
 

@@ -14,17 +14,23 @@ pub(crate) fn world_axes_and_inertias(
     bodies: &[rac_kinematics::Inertia],
     data: &mut Data,
 ) {
-    for (i, joint) in model.joints().iter().enumerate() {
-        let x = data.kin.world_from_joint(i);
-        let a = *data.kin.world_axis(i);
-        data.psi[i] = match joint.kind {
-            JointType::Prismatic => Vector6::new(a.x, a.y, a.z, 0.0, 0.0, 0.0),
-            _ => {
-                let l = x.translation.cross(&a);
-                Vector6::new(l.x, l.y, l.z, a.x, a.y, a.z)
-            }
-        };
-        data.ycrb[i] = OriginInertia::from_body(&bodies[i], x);
+    for i in 0..model.nv() {
+        data.psi[i] = world_motion_axis(model, data, i);
+        data.ycrb[i] = OriginInertia::from_body(&bodies[i], data.kin.world_from_joint(i));
+    }
+}
+
+/// Joint `i`'s world motion axis `Ψᵢ` (`[a; 0]` for a slide, `[p × a; a]` for a hinge
+/// through `p`), after placements.
+#[inline]
+pub(crate) fn world_motion_axis(model: &Model, data: &Data, i: usize) -> Vector6<f64> {
+    let a = *data.kin.world_axis(i);
+    match model.joints()[i].kind {
+        JointType::Prismatic => Vector6::new(a.x, a.y, a.z, 0.0, 0.0, 0.0),
+        _ => {
+            let l = data.kin.world_from_joint(i).translation.cross(&a);
+            Vector6::new(l.x, l.y, l.z, a.x, a.y, a.z)
+        }
     }
 }
 

@@ -42,6 +42,7 @@ pub struct Data {
     pub(crate) ltdl: DMatrix<f64>,
     pub(crate) minv: DMatrix<f64>,
     pub(crate) regressor: DMatrix<f64>,
+    pub(crate) body_columns: DMatrix<f64>,
     pub(crate) factorized: bool,
     pub(crate) minv_jt: DMatrix<f64>,
     pub(crate) task: TaskSpace,
@@ -97,13 +98,15 @@ impl Data {
             ltdl: DMatrix::zeros(n, n),
             minv: DMatrix::zeros(n, n),
             regressor: DMatrix::zeros(n, 10 * n),
+            body_columns: DMatrix::zeros(n, 10),
             factorized: false,
             minv_jt: DMatrix::zeros(n, 6),
             task: TaskSpace::new(n),
         }
     }
 
-    /// Joint torques from the last [`crate::rnea`] (length nv).
+    /// Joint torques from the last [`crate::rnea`] or [`crate::body_torque_regressor`]
+    /// (length nv).
     pub fn tau(&self) -> &DVector<f64> {
         &self.tau
     }
@@ -142,6 +145,11 @@ impl Data {
     /// (nv × 10·nv).
     pub fn regressor(&self) -> &DMatrix<f64> {
         &self.regressor
+    }
+
+    /// One body's regressor columns (nv × 10) from the last [`crate::body_torque_regressor`].
+    pub fn body_torque_regressor(&self) -> &DMatrix<f64> {
+        &self.body_columns
     }
 
     /// The last task-space bundle.

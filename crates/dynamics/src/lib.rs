@@ -55,7 +55,8 @@ pub use crba::{crba, factorize_mass_matrix, mass_matrix_inverse, solve_mass_matr
 pub use data::Data;
 pub use error::Error;
 pub use regressor::{
-    body_regressor, inertial_parameters, joint_torque_regressor, model_with_parameters,
+    body_regressor, body_torque_regressor, inertial_parameters, joint_torque_regressor,
+    model_with_parameters,
 };
 pub use rnea::{
     energy, gravity, nonlinear_effects, rnea, rnea_with_external_forces, world_force_in_joint_frame,

@@ -3,10 +3,10 @@
 use nalgebra::{DMatrix, DVector, SMatrix, Vector3};
 use rac_kinematics::{Inertia, JointId, Model, Motion, check_vector, joint_placements_unchecked};
 
-use crate::crba::world_axes_and_inertias;
+use crate::crba::{world_axes_and_inertias, world_motion_axis};
 use crate::data::Data;
 use crate::error::Error;
-use crate::rnea::rnea_passes;
+use crate::rnea::{rnea_backward_tau, rnea_passes};
 
 /// The stacked inertial parameters `π` (length 10·nv): per body, in joint order,
 /// `[m, m·cx, m·cy, m·cz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz]` in the joint frame, rotational
@@ -106,4 +106,51 @@ pub fn joint_torque_regressor<'d>(
     }
     crate::error::finite_result("joint torque regressor", data.regressor.as_slice())?;
     Ok(&data.regressor)
+}
+
+/// The columns of body `body` in the joint torque regressor (nv × 10: `Y_body π_body` is
+/// that body's share of `τ`), in [`Data::body_torque_regressor`], and from the same passes
+/// the inverse dynamics `τ(q, q̇, q̈)` of the model (armature included) in [`Data::tau`]:
+/// what a payload estimator needs per sample — the payload's regressor on the last body and
+/// the known robot's torque — at a sixth of [`joint_torque_regressor`]'s body products on a
+/// 6-joint arm and without a second RNEA. The columns equal the full regressor's columns
+/// `10·body … 10·body + 9` exactly (same arithmetic).
+pub fn body_torque_regressor<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    q: &[f64],
+    v: &[f64],
+    a: &[f64],
+    body: JointId,
+) -> Result<&'d DMatrix<f64>, Error> {
+    check_vector("q", q, model.nq())?;
+    data.check(model)?;
+    check_vector("v", v, model.nv())?;
+    check_vector("a", a, model.nv())?;
+    if body.0 >= model.nv() {
+        return Err(Error::Config {
+            field: "body",
+            value: body.0 as f64,
+            reason: "must be a joint of the model (an index below nv)",
+        });
+    }
+    joint_placements_unchecked(model, &mut data.kin, q);
+    rnea_passes(model, data, v, a, None);
+    let i = body.0;
+    let yb = body_regressor(&data.v[i], &data.a[i]);
+    let w = data.kin.world_from_joint(i).force_matrix() * yb;
+    data.body_regressor[i] = w;
+    data.body_columns.fill(0.0);
+    for &j in model.support(body) {
+        let psi = world_motion_axis(model, data, j);
+        data.psi[j] = psi;
+        let row = w.tr_mul(&psi);
+        for k in 0..10 {
+            data.body_columns[(j, k)] = row[k];
+        }
+    }
+    rnea_backward_tau(model, data, a);
+    crate::error::finite_result("rnea", data.tau.as_slice())?;
+    crate::error::finite_result("body torque regressor", data.body_columns.as_slice())?;
+    Ok(&data.body_columns)
 }

@@ -54,6 +54,11 @@ pub(crate) fn rnea_passes(
     }
 }
 
+/// [`rnea_backward`] into `Data::tau`.
+pub(crate) fn rnea_backward_tau(model: &Model, data: &mut Data, a: &[f64]) {
+    rnea_backward(model, data, a, Out::Tau);
+}
+
 /// Backward pass: projects the body forces on the joint axes into `out`.
 fn rnea_backward(model: &Model, data: &mut Data, a: &[f64], out: Out) {
     for i in (0..model.nv()).rev() {

@@ -120,11 +120,23 @@ impl ExcitationMonitor {
     /// `info += w g gᵀ` over the indices in `self.nz` (the output's non-zero entries of `g`).
     fn accumulate(&mut self, w: f64, g: &[f64]) {
         let p = self.info.nrows();
+        let dense = self.dense();
         let info = self.info.as_mut_slice();
         // Column by column (the storage's order): W[:, b] += (w g) g_b over the non-zeros
         // (`y` is free until the power iteration: it holds w g).
         for &a in &self.nz {
             self.y[a] = w * g[a];
+        }
+        if dense {
+            // The dense kernels read every entry: no pattern to keep (and dense stays dense).
+            for &b in &self.nz {
+                let gb = g[b];
+                let col = &mut info[b * p..(b + 1) * p];
+                for &a in &self.nz {
+                    col[a] += self.y[a] * gb;
+                }
+            }
+            return;
         }
         for &b in &self.nz {
             let gb = g[b];

@@ -125,9 +125,14 @@ fn sparse_gamma_g(
         return false;
     }
     out.fill(0.0);
-    for (j, gj) in g.iter().enumerate() {
-        if *gj != 0.0 {
-            out.axpy(*gj, &gamma.column(j), 1.0);
+    let rows = gamma.nrows();
+    let (o, m) = (out.as_mut_slice(), gamma.as_slice());
+    for (j, &gj) in g.iter().enumerate() {
+        if gj != 0.0 {
+            // Column j of Γ, contiguous (column-major): a loop the compiler vectorises.
+            for (oi, x) in o.iter_mut().zip(&m[j * rows..(j + 1) * rows]) {
+                *oi += x * gj;
+            }
         }
     }
     if !always && 3 * nnz > g.len() {

@@ -14,7 +14,7 @@
 //! inequality).
 
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Matrix6xX, SymmetricEigen, Vector3, Vector6};
-use rac_dynamics::{Data, inertial_parameters, joint_torque_regressor, rnea};
+use rac_dynamics::{Data, body_torque_regressor, inertial_parameters, joint_torque_regressor};
 use rac_kinematics::{FrameId, Inertia, Model};
 
 use crate::error::{Error, non_negative};
@@ -396,15 +396,15 @@ impl PhysicalEstimator {
         self.v_f.copy_from_slice(self.v_filter.value());
         self.a_f.copy_from_slice(self.v_filter.derivative());
         let tau_f = self.tau_filter.value();
-        let y = joint_torque_regressor(
-            &self.nominal,
-            &mut self.data,
-            &self.q_f,
-            &self.v_f,
-            &self.a_f,
-        )?;
         match self.payload_joint {
             None => {
+                let y = joint_torque_regressor(
+                    &self.nominal,
+                    &mut self.data,
+                    &self.q_f,
+                    &self.v_f,
+                    &self.a_f,
+                )?;
                 for r in 0..n {
                     for c in 0..10 * n {
                         self.gamma_t[(c, r)] = y[(r, c)];
@@ -413,18 +413,21 @@ impl PhysicalEstimator {
                 }
             }
             Some(j) => {
-                for r in 0..n {
-                    for c in 0..10 {
-                        self.gamma_t[(c, r)] = y[(r, 10 * j + c)];
-                    }
-                }
-                let tau_nom = rnea(
+                // The payload's columns and the known robot's torque from one set of passes.
+                let y = body_torque_regressor(
                     &self.nominal,
                     &mut self.data,
                     &self.q_f,
                     &self.v_f,
                     &self.a_f,
+                    rac_kinematics::JointId(j),
                 )?;
+                for r in 0..n {
+                    for c in 0..10 {
+                        self.gamma_t[(c, r)] = y[(r, c)];
+                    }
+                }
+                let tau_nom = self.data.tau();
                 for r in 0..n {
                     self.target[r] = tau_f[r] - tau_nom[r];
                 }
@@ -439,9 +442,8 @@ impl PhysicalEstimator {
         }
         self.monitor.update(&self.gamma_t);
         if let Some(w) = &mut self.wrench {
-            // The regressor placed the joints at q_f but not the frames (and the payload
-            // branch's RNEA may have left even the joints' world placements stale): place
-            // them again.
+            // The regressor placed the joints at q_f but not the frames: place them (FK
+            // again, the frames' only source).
             rac_kinematics::forward_kinematics_unchecked(
                 &self.nominal,
                 &mut self.data.kin,

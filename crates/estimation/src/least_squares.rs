@@ -100,6 +100,9 @@ pub struct LeastSquares {
     gg_all: Vec<f64>,
     block_ggg: Vec<f64>,
     block_pred: Vec<f64>,
+    /// [`LeastSquares::recursive_step`]'s `u_j` (p × p: up to p outputs) and `1/s_j`.
+    u_all: Vec<f64>,
+    inv_s: Vec<f64>,
     /// The step's forgetting factor `e^{kT}` and information weight `w = (1 − e^{−kT})/k`.
     step_factors: (f64, f64),
     nz: Vec<usize>,
@@ -147,6 +150,11 @@ fn sparse_gamma_g(
             .map(|(i, _)| i),
     );
     always || 3 * nz.len() <= g.len()
+}
+
+/// `Σ aᵢ bᵢ`, in order.
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// Blocks of at most this size always take the pairwise (sparse) downdate.
@@ -265,6 +273,12 @@ impl LeastSquares {
             block_ggg: vec![0.0; n_blocks],
             block_pred: vec![0.0; n_blocks],
             step_factors,
+            u_all: if n_blocks == 1 {
+                vec![0.0; p * p]
+            } else {
+                Vec::new()
+            },
+            inv_s: vec![0.0; if n_blocks == 1 { p } else { 0 }],
             nz: Vec::with_capacity(b),
             cfg,
             updates: 0,
@@ -390,10 +404,18 @@ impl LeastSquares {
         // Normalisation with the a-priori covariance.
         let mut tr = 0.0;
         let mut err2 = 0.0;
-        for j in 0..gamma_t.ncols() {
+        // A dense covariance whose products Γg are all dense (the payload and full
+        // estimators) takes the step from these first products (`recursive_step`).
+        let m = gamma_t.ncols();
+        let mut recursive = n == 1 && p > SMALL_BLOCK && m <= p;
+        for j in 0..m {
             let e = match block_of(gamma_t.column(j).as_slice(), n) {
                 Ok(Some(b)) => {
-                    let (_, pred, ggg) = self.column_product(gamma_t, j, b);
+                    let (sparse, pred, ggg) = self.column_product(gamma_t, j, b);
+                    if recursive {
+                        recursive = !sparse;
+                        self.u_all[j * p..(j + 1) * p].copy_from_slice(self.gg.as_slice());
+                    }
                     tr += ggg;
                     pred - f[j]
                 }
@@ -401,9 +423,13 @@ impl LeastSquares {
             };
             err2 += e * e;
         }
-        let Some((c, _)) = self.forget(tr, err2, &mut status) else {
+        let Some((c, applied)) = self.forget(tr, err2, &mut status) else {
             return Ok(status);
         };
+        if recursive {
+            self.recursive_step(gamma_t, f, c, applied);
+            return Ok(self.finish(status));
+        }
         for j in 0..gamma_t.ncols() {
             let Ok(Some(b)) = block_of(gamma_t.column(j).as_slice(), n) else {
                 continue; // an all-zero column carries no information
@@ -444,6 +470,47 @@ impl LeastSquares {
             }
         }
         Ok(self.finish(status))
+    }
+
+    /// The information steps of [`LeastSquares::update`] for a dense `Γ` from the first
+    /// products `U₀ = Γ G` (in `u_all`, one column per output; the forgetting scaled Γ by
+    /// `applied` since). The sequential rank-one steps `Γ_{j+1} = Γ_j − u_j u_jᵀ / s_j`,
+    /// `u_j = Γ_j g_j`, need no further product with Γ: `u_j = applied·U₀_j − Σ_{k<j} u_k
+    /// (u_kᵀ g_j) / s_k`. Γ is then downdated once by all of them, every entry as
+    /// `Γ_ab − Σ_j (u_ja u_jb) / s_j` in the same order for (a, b) and (b, a): exactly
+    /// symmetric.
+    fn recursive_step(&mut self, gamma_t: &DMatrix<f64>, f: &[f64], c: f64, applied: f64) {
+        let p = self.len();
+        let m = gamma_t.ncols();
+        for (j, fj) in f.iter().enumerate() {
+            let g = &gamma_t.as_slice()[j * p..(j + 1) * p];
+            let (done, rest) = self.u_all.split_at_mut(j * p);
+            let uj = &mut rest[..p];
+            for x in uj.iter_mut() {
+                *x *= applied;
+            }
+            for (k, uk) in done.chunks_exact(p).enumerate() {
+                let coef = dot(uk, g) * self.inv_s[k];
+                for (x, y) in uj.iter_mut().zip(uk) {
+                    *x -= coef * y;
+                }
+            }
+            let s = c + dot(g, uj);
+            let e = fj - dot(g, self.theta.as_slice());
+            for (t, x) in self.theta.iter_mut().zip(uj.iter()) {
+                *t += (e / s) * x;
+            }
+            self.inv_s[j] = 1.0 / s;
+        }
+        let gamma = self.blocks[0].as_mut_slice();
+        for (b, col) in gamma.chunks_exact_mut(p).enumerate() {
+            for (j, uj) in self.u_all[..m * p].chunks_exact(p).enumerate() {
+                let (ub, inv_s) = (uj[b], self.inv_s[j]);
+                for (x, &ua) in col.iter_mut().zip(uj) {
+                    *x -= (ua * ub) * inv_s;
+                }
+            }
+        }
     }
 
     /// One update of a block-diagonal estimator with one output per block: output `k`'s

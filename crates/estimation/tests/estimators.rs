@@ -185,6 +185,55 @@ fn a_dense_covariance_stays_exactly_symmetric() {
 }
 
 #[test]
+fn the_dense_update_is_the_textbook_sequential_one() {
+    // The module doc's discretisation written out with dense matrices (normalisation with the
+    // a-priori Γ, forgetting unless it breaks ρ_m, one rank-one step per output): the
+    // estimator's one-product form must give the same estimate and covariance.
+    let mut cfg = config(8, 0.5);
+    cfg.gamma0 = 50.0;
+    cfg.rho_max = 80.0; // the freeze engages now and then
+    let mut ls = LeastSquares::new(cfg.clone()).expect("ls");
+    let (mut theta, mut gamma) = (nalgebra::DVector::zeros(8), DMatrix::identity(8, 8) * 50.0);
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let u = Normal::new(0.0, 1.0).expect("normal");
+    let mut g = DMatrix::zeros(8, 3);
+    let kt = cfg.forgetting * cfg.dt;
+    let (grow, w) = (kt.exp(), -(-kt).exp_m1() / cfg.forgetting);
+    let mut frozen = 0;
+    for _ in 0..2000 {
+        for v in g.iter_mut() {
+            *v = u.sample(&mut rng) + 0.5;
+        }
+        let f = [u.sample(&mut rng), u.sample(&mut rng), u.sample(&mut rng)];
+        let status = ls.update(&g, &f).expect("update");
+        frozen += usize::from(status.frozen);
+        let tr: f64 = (0..3)
+            .map(|j| (g.column(j).transpose() * &gamma * g.column(j))[0])
+            .sum();
+        let c = (1.0 + cfg.alpha * tr) / w;
+        let bound = (0..8)
+            .map(|r| gamma.row(r).iter().map(|x| x.abs()).sum::<f64>())
+            .fold(0.0, f64::max);
+        if bound * grow <= cfg.rho_max {
+            gamma *= grow;
+        }
+        for j in 0..3 {
+            let gj = g.column(j).into_owned();
+            let uj = &gamma * &gj;
+            let sj = c + gj.dot(&uj);
+            let e = f[j] - gj.dot(&theta);
+            theta += &uj * (e / sj);
+            gamma -= &uj * uj.transpose() / sj;
+        }
+    }
+    assert!(frozen > 0, "the freeze was exercised");
+    let d = (ls.estimate() - &theta).abs().max();
+    assert!(d < 1e-9, "estimates differ by {d}");
+    let d = (ls.covariance() - &gamma).abs().max();
+    assert!(d < 1e-9 * gamma.abs().max(), "covariances differ by {d}");
+}
+
+#[test]
 fn covariance_reset_when_information_collapses() {
     let mut cfg = config(3, 0.0);
     cfg.reset_below = Some(0.05);

@@ -124,19 +124,26 @@ impl ExcitationMonitor {
         let info = self.info.as_mut_slice();
         // Column by column (the storage's order): W[:, b] += (w g) g_b over the non-zeros
         // (`y` is free until the power iteration: it holds w g).
-        for &a in &self.nz {
-            self.y[a] = w * g[a];
-        }
         if dense {
             // The dense kernels read every entry: no pattern to keep (and dense stays dense).
+            // Whole columns: `y` is `w g` on this output's non-zeros and zero elsewhere (a
+            // per-block `g` also holds the other blocks' entries), so the rest of each column
+            // gains an exact zero.
+            self.y.fill(0.0);
+            for &a in &self.nz {
+                self.y[a] = w * g[a];
+            }
+            let y = self.y.as_slice();
             for &b in &self.nz {
                 let gb = g[b];
-                let col = &mut info[b * p..(b + 1) * p];
-                for &a in &self.nz {
-                    col[a] += self.y[a] * gb;
+                for (x, ya) in info[b * p..(b + 1) * p].iter_mut().zip(y) {
+                    *x += ya * gb;
                 }
             }
             return;
+        }
+        for &a in &self.nz {
+            self.y[a] = w * g[a];
         }
         for &b in &self.nz {
             let gb = g[b];

@@ -122,7 +122,14 @@ fn sparse_gamma_g(
     nz: &mut Vec<usize>,
     always: bool,
 ) -> bool {
-    let nnz = g.iter().filter(|v| **v != 0.0).count();
+    nz.clear();
+    nz.extend(
+        g.iter()
+            .enumerate()
+            .filter(|(_, v)| **v != 0.0)
+            .map(|(j, _)| j),
+    );
+    let nnz = nz.len();
     if !always && nnz == g.len() {
         gamma.mul_to(g, out);
         return false;
@@ -130,12 +137,11 @@ fn sparse_gamma_g(
     out.fill(0.0);
     let rows = gamma.nrows();
     let (o, m) = (out.as_mut_slice(), gamma.as_slice());
-    for (j, &gj) in g.iter().enumerate() {
-        if gj != 0.0 {
-            // Column j of Γ, contiguous (column-major): a loop the compiler vectorises.
-            for (oi, x) in o.iter_mut().zip(&m[j * rows..(j + 1) * rows]) {
-                *oi += x * gj;
-            }
+    for &j in nz.iter() {
+        let gj = g[j];
+        // Column j of Γ, contiguous (column-major): a loop the compiler vectorises.
+        for (oi, x) in o.iter_mut().zip(&m[j * rows..(j + 1) * rows]) {
+            *oi += x * gj;
         }
     }
     if !always && 3 * nnz > g.len() {
@@ -477,8 +483,8 @@ impl LeastSquares {
     /// `applied` since). The sequential rank-one steps `Γ_{j+1} = Γ_j − u_j u_jᵀ / s_j`,
     /// `u_j = Γ_j g_j`, need no further product with Γ: `u_j = applied·U₀_j − Σ_{k<j} u_k
     /// (u_kᵀ g_j) / s_k`. Γ is then downdated once by all of them, every entry as
-    /// `Γ_ab − Σ_j (u_ja u_jb) / s_j` in the same order for (a, b) and (b, a): exactly
-    /// symmetric.
+    /// `Γ_ab − Σ_j w_ja w_jb` (`w_j = u_j / √s_j`) in the same order for (a, b) and (b, a):
+    /// exactly symmetric.
     fn recursive_step(&mut self, gamma_t: &DMatrix<f64>, f: &[f64], c: f64, applied: f64) {
         let p = self.len();
         let m = gamma_t.ncols();
@@ -502,12 +508,20 @@ impl LeastSquares {
             }
             self.inv_s[j] = 1.0 / s;
         }
+        // u_j u_jᵀ / s_j = w_j w_jᵀ with w_j = u_j / √s_j (s_j ≥ c > 0), and a fused
+        // multiply-add of w_ja w_jb rounds the exact product, the same for (a, b) and (b, a).
+        for (j, uj) in self.u_all[..m * p].chunks_exact_mut(p).enumerate() {
+            let r = self.inv_s[j].sqrt();
+            for x in uj.iter_mut() {
+                *x *= r;
+            }
+        }
         let gamma = self.blocks[0].as_mut_slice();
         for (b, col) in gamma.chunks_exact_mut(p).enumerate() {
-            for (j, uj) in self.u_all[..m * p].chunks_exact(p).enumerate() {
-                let (ub, inv_s) = (uj[b], self.inv_s[j]);
-                for (x, &ua) in col.iter_mut().zip(uj) {
-                    *x -= (ua * ub) * inv_s;
+            for wj in self.u_all[..m * p].chunks_exact(p) {
+                let wb = wj[b];
+                for (x, &wa) in col.iter_mut().zip(wj) {
+                    *x = (-wa).mul_add(wb, *x);
                 }
             }
         }

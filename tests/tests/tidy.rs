@@ -3,6 +3,16 @@
 
 use rac_tests::repo_root;
 
+/// The library crates (under `crates/`, below xtask and the Python front end).
+const LIBRARIES: [&str; 6] = [
+    "kinematics",
+    "dynamics",
+    "estimation",
+    "control",
+    "sim",
+    "experiment",
+];
+
 fn manifest(krate: &str) -> std::path::PathBuf {
     if krate == "xtask" {
         repo_root().join("xtask").join("Cargo.toml")
@@ -107,14 +117,7 @@ fn dependencies_point_one_way() {
         }
     }
     // Nothing below xtask prints, plots or schedules: those crates are xtask's alone.
-    for krate in [
-        "kinematics",
-        "dynamics",
-        "estimation",
-        "control",
-        "sim",
-        "experiment",
-    ] {
+    for krate in LIBRARIES {
         let text = std::fs::read_to_string(manifest(krate)).expect("Cargo.toml");
         for lib in ["plotters", "indicatif", "rayon", "clap", "anyhow"] {
             assert!(
@@ -157,14 +160,7 @@ fn every_library_example_needs_only_its_own_crate() {
     // A user who depends on one crate copies its top-level example: every path it names
     // must come from that crate (its re-exports) or std, never from a crate the user may not
     // have (or may have in another version).
-    for krate in [
-        "kinematics",
-        "dynamics",
-        "estimation",
-        "control",
-        "sim",
-        "experiment",
-    ] {
+    for krate in LIBRARIES {
         let lib = repo_root()
             .join("crates")
             .join(krate)

@@ -400,12 +400,10 @@ impl LeastSquares {
                 });
             }
         }
-        let mut status = UpdateStatus::default();
-        if !gamma_t.iter().chain(f.iter()).all(|x| x.is_finite()) {
-            status.rejected = true;
-            status.gamma_bound = self.bound;
-            return Ok(status);
+        if let Some(rejected) = self.reject_non_finite(gamma_t.iter().chain(f)) {
+            return Ok(rejected);
         }
+        let mut status = UpdateStatus::default();
         self.theta_prev.copy_from(&self.theta);
         // Normalisation with the a-priori covariance.
         let mut tr = 0.0;
@@ -549,12 +547,10 @@ impl LeastSquares {
                 got: f.len(),
             });
         }
-        let mut status = UpdateStatus::default();
-        if !g.iter().chain(f).all(|x| x.is_finite()) {
-            status.rejected = true;
-            status.gamma_bound = self.bound;
-            return Ok(status);
+        if let Some(rejected) = self.reject_non_finite(g.iter().chain(f)) {
+            return Ok(rejected);
         }
+        let mut status = UpdateStatus::default();
         self.theta_prev.copy_from(&self.theta);
         // Each output sees only its own block, which neither the other outputs' steps nor
         // anything but the scalar forgetting change before its own step: one product
@@ -698,6 +694,19 @@ impl LeastSquares {
         status.gamma_bound = self.bound;
         self.updates += 1;
         status
+    }
+
+    /// The status of a sample with a NaN or infinite entry among `values`: rejected, nothing
+    /// changed (`None` when every entry is finite).
+    fn reject_non_finite<'a>(
+        &self,
+        mut values: impl Iterator<Item = &'a f64>,
+    ) -> Option<UpdateStatus> {
+        (!values.all(|x| x.is_finite())).then(|| UpdateStatus {
+            rejected: true,
+            gamma_bound: self.bound,
+            ..Default::default()
+        })
     }
 
     /// `Γ ← Γ₀` (Gershgorin of γ₀·1 is γ₀).

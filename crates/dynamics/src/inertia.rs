@@ -132,15 +132,9 @@ mod tests {
         x
     }
 
-    /// Matrix of `f ↦ v ×* f`.
+    /// Matrix of `f ↦ v ×* f`: the dual of the motion cross product, `−(v×ₘ)ᵀ`.
     fn force_cross_matrix(v: &Motion) -> Matrix6<f64> {
-        let w = skew(&v.angular);
-        let l = skew(&v.linear);
-        let mut x = Matrix6::zeros();
-        x.fixed_view_mut::<3, 3>(0, 0).copy_from(&w);
-        x.fixed_view_mut::<3, 3>(3, 0).copy_from(&l);
-        x.fixed_view_mut::<3, 3>(3, 3).copy_from(&w);
-        x
+        -motion_cross_matrix(v).transpose()
     }
 
     /// Matrix of `m ↦ m ×* f` (the "×̄" operator of Echeandia & Wensing).

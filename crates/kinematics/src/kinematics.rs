@@ -430,7 +430,7 @@ pub fn frame_jacobian_unchecked(model: &Model, data: &Data, f: FrameId, out: &mu
         "frame placements read after joint_placements_unchecked or local_placements_unchecked"
     );
     let Some(jf) = model.frame(f).parent else {
-        out.fill(0.0);
+        out.as_mut_slice().fill(0.0);
         return;
     };
     let p = data.frame(f.0).translation;
@@ -438,11 +438,11 @@ pub fn frame_jacobian_unchecked(model: &Model, data: &Data, f: FrameId, out: &mu
     let support = model.support(jf);
     let mut next = 0;
     for j in 0..model.nv() {
-        let mut col = out.column_mut(j);
         if support.get(next) != Some(&j) {
-            col.fill(0.0);
+            out.as_mut_slice()[6 * j..6 * j + 6].fill(0.0);
             continue;
         }
+        let mut col = out.column_mut(j);
         next += 1;
         let a = &data.axes[j];
         if model.joints()[j].kind == JointType::Prismatic {
@@ -513,7 +513,7 @@ pub fn frame_jacobian_time_variation_unchecked(
     f: FrameId,
     out: &mut Matrix6xX<f64>,
 ) {
-    out.fill(0.0);
+    out.as_mut_slice().fill(0.0);
     let Some(jf) = model.frame(f).parent else {
         return;
     };

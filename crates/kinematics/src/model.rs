@@ -470,7 +470,7 @@ pub(crate) fn axis_rotation(u: &Vector3<f64>, s: f64, c: f64) -> Matrix3<f64> {
 }
 
 /// `r · R(axis, θ)` for `(s, c) = (sin θ, cos θ)`: a column mix for the coordinate axes.
-#[inline]
+#[inline(always)]
 pub(crate) fn rotate_columns(r: &Matrix3<f64>, axis: &Axis, s: f64, c: f64) -> Matrix3<f64> {
     match axis {
         Axis::X => {

@@ -312,7 +312,7 @@ impl TaskController {
                 "gravity hold at the last valid q"
             }
         } else {
-            self.tau.fill(0.0);
+            self.tau.as_mut_slice().fill(0.0);
             "zero"
         }
     }
@@ -778,7 +778,7 @@ impl JointPd {
             let g = gravity(&self.model, &mut self.data, q)?;
             self.tau.copy_from(g);
         } else {
-            self.tau.fill(0.0);
+            self.tau.as_mut_slice().fill(0.0);
         }
         for i in 0..n {
             self.tau[i] += self.kp[i] * (q_d[i] - q[i]) + self.kd[i] * (v_d[i] - v[i]);
@@ -895,7 +895,7 @@ fn joint_safe_output(
     tau: &mut DVector<f64>,
     what: &'static str,
 ) -> Error {
-    tau.fill(0.0);
+    tau.as_mut_slice().fill(0.0);
     let mut fallback = "zero";
     if q.iter().all(|x| x.is_finite())
         && let Ok(g) = gravity(model, data, q)

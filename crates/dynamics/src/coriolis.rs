@@ -68,8 +68,8 @@ pub fn coriolis_matrix<'d>(
     data.check(model)?;
     check_vector("v", v, model.nv())?;
     joint_placements_unchecked(model, &mut data.kin, q);
-    data.c.fill(0.0);
-    data.m.fill(0.0);
+    data.c.as_mut_slice().fill(0.0);
+    data.m.as_mut_slice().fill(0.0);
     mass_coriolis_gravity_passes(model, model.body_inertias(), data, v);
     crate::error::finite_result("coriolis matrix", data.c.as_slice())?;
     Ok(&data.c)

@@ -1,6 +1,6 @@
 //! Composite-rigid-body mass matrix, its tree-sparse `LᵀDL` factorisation, solves and `M⁻¹`.
 
-use nalgebra::{DMatrix, DVector, Vector3, Vector6};
+use nalgebra::{DMatrix, DVector, Vector6};
 use rac_kinematics::{JointId, JointType, Model, Motion, check_vector, joint_placements_unchecked};
 
 use crate::data::Data;
@@ -42,18 +42,21 @@ pub(crate) fn motion(v: &Vector6<f64>) -> Motion {
 /// Mass matrix and gravity from world composite inertias (placements computed).
 pub(crate) fn crba_passes(model: &Model, data: &mut Data) {
     world_axes_and_inertias(model, model.body_inertias(), data);
-    let a0 = Motion::new(-model.gravity(), Vector3::zeros());
-    data.m.fill(0.0);
-    for j in (0..model.nv()).rev() {
+    let n = model.nv();
+    let g = *model.gravity();
+    data.m.as_mut_slice().fill(0.0);
+    let m = data.m.as_mut_slice();
+    for j in (0..n).rev() {
         let yc = data.ycrb[j];
-        let f = yc.mul(&motion(&data.psi[j])).to_vector();
+        let psi_j = data.psi[j];
+        let f = yc.mul_vector(&psi_j);
         for &i in model.support(rac_kinematics::JointId(j)) {
             let mij = data.psi[i].dot(&f);
-            data.m[(i, j)] = mij;
-            data.m[(j, i)] = mij;
+            m[i + j * n] = mij;
+            m[j + i * n] = mij;
         }
-        data.m[(j, j)] += model.joints()[j].armature;
-        data.g[j] = data.psi[j].dot(&yc.mul(&a0).to_vector());
+        m[j + j * n] += model.joints()[j].armature;
+        data.g[j] = yc.gravity_torque(&psi_j, &g);
         if let Some(p) = model.joints()[j].parent {
             data.ycrb[p.0].add_assign(&yc);
         }
@@ -77,6 +80,7 @@ pub fn crba<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> Result<&'d DMat
 pub fn factorize_mass_matrix(model: &Model, data: &mut Data) -> Result<(), Error> {
     let n = model.nv();
     let h = &mut data.ltdl;
+    let d_inv = &mut data.d_inv;
     h.copy_from(&data.m);
     for k in (0..n).rev() {
         let hkk = h[(k, k)];
@@ -87,11 +91,13 @@ pub fn factorize_mass_matrix(model: &Model, data: &mut Data) -> Result<(), Error
                 pivot: hkk,
             });
         }
+        let inv = 1.0 / hkk;
+        d_inv[k] = inv;
         // The ancestors of k, root first; each one's own ancestors are a prefix of them.
         let s = model.support(JointId(k));
         for idx in (0..s.len() - 1).rev() {
             let i = s[idx];
-            let a = h[(k, i)] / hkk;
+            let a = h[(k, i)] * inv;
             for &j in &s[..=idx] {
                 h[(i, j)] -= a * h[(k, j)];
             }
@@ -113,13 +119,13 @@ pub fn solve_mass_matrix(model: &Model, data: &Data, b: &mut DVector<f64>) -> Re
             pivot: f64::NAN,
         });
     }
-    solve_column(model, &data.ltdl, b.as_mut_slice());
+    solve_column(model, &data.ltdl, &data.d_inv, b.as_mut_slice());
     Ok(())
 }
 
-/// `x ← M⁻¹ x` with the `LᵀDL` factor `h`.
+/// `x ← M⁻¹ x` with the `LᵀDL` factor `h` and the inverse pivots `d_inv`.
 #[inline]
-pub(crate) fn solve_column(model: &Model, h: &DMatrix<f64>, x: &mut [f64]) {
+pub(crate) fn solve_column(model: &Model, h: &DMatrix<f64>, d_inv: &[f64], x: &mut [f64]) {
     let n = model.nv();
     // Lᵀ y = b
     for i in (0..n).rev() {
@@ -129,8 +135,8 @@ pub(crate) fn solve_column(model: &Model, h: &DMatrix<f64>, x: &mut [f64]) {
             x[p] -= h[(i, p)] * xi;
         }
     }
-    for (i, xi) in x.iter_mut().enumerate() {
-        *xi /= h[(i, i)];
+    for (xi, di) in x.iter_mut().zip(d_inv) {
+        *xi *= di;
     }
     // L x = z
     for i in 0..n {
@@ -158,11 +164,13 @@ pub fn mass_matrix_inverse<'d>(
     crba(model, data, q)?;
     factorize_mass_matrix(model, data)?;
     let n = model.nv();
-    let h = &data.ltdl;
-    // U = L⁻¹ into `minv`'s strict lower triangle first (columns j < i), then M⁻¹ over it
-    // from the last row up: row a of M⁻¹ needs rows ≤ a of U only.
+    let (h, d_inv) = (&data.ltdl, &data.d_inv);
+    // U = L⁻¹ into `minv`'s lower triangle first (columns j < i, and U_ii = 1 on the
+    // diagonal), then M⁻¹ over it from the last row up: row a of M⁻¹ needs rows ≤ a of U
+    // only, and U_aa only for (M⁻¹)_aa, the first entry of row a written.
     let u = &mut data.minv;
-    u.fill(0.0);
+    u.as_mut_slice().fill(0.0);
+    u.fill_diagonal(1.0);
     for i in 0..n {
         let s = model.support(JointId(i));
         let anc = &s[..s.len() - 1];
@@ -187,10 +195,7 @@ pub fn mass_matrix_inverse<'d>(
                 if ka != kb {
                     break;
                 }
-                let k = ka;
-                let uak = if k == a { 1.0 } else { u[(a, k)] };
-                let ubk = if k == b { 1.0 } else { u[(b, k)] };
-                acc += uak * ubk / h[(k, k)];
+                acc += u[(a, ka)] * u[(b, ka)] * d_inv[ka];
             }
             u[(b, a)] = acc;
         }

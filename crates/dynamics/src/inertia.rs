@@ -25,17 +25,48 @@ impl OriginInertia {
     }
 
     /// The body inertia `b` (expressed in a frame placed at `x` in world) about the world origin.
+    /// `R I_c Rᵀ` is formed as `A = R I_c` and the six distinct entries of `A Rᵀ` (the result
+    /// is symmetric), the parallel-axis term entry by entry.
     #[inline]
     pub fn from_body(b: &Inertia, x: &Se3) -> Self {
         let c = x.transform_point(&b.com);
         let r = &x.rotation;
-        let ic = r * b.rot_inertia * r.transpose();
-        let io = ic + (Matrix3::identity() * c.norm_squared() - c * c.transpose()) * b.mass;
+        let a = r * b.rot_inertia;
+        let m = b.mass;
+        let entry = |p: usize, q: usize| {
+            a[(p, 0)] * r[(q, 0)] + a[(p, 1)] * r[(q, 1)] + a[(p, 2)] * r[(q, 2)]
+        };
+        let (xx, yy, zz) = (c.x * c.x, c.y * c.y, c.z * c.z);
+        let i00 = entry(0, 0) + m * (yy + zz);
+        let i11 = entry(1, 1) + m * (xx + zz);
+        let i22 = entry(2, 2) + m * (xx + yy);
+        let i01 = entry(0, 1) - m * c.x * c.y;
+        let i02 = entry(0, 2) - m * c.x * c.z;
+        let i12 = entry(1, 2) - m * c.y * c.z;
         Self {
-            m: b.mass,
-            h: c * b.mass,
-            io,
+            m,
+            h: c * m,
+            io: Matrix3::new(i00, i01, i02, i01, i11, i12, i02, i12, i22),
         }
+    }
+
+    /// `I ψ` for a motion axis `ψ = [linear; angular]`, as a force vector `[linear; angular]`.
+    #[inline]
+    pub fn mul_vector(&self, psi: &Vector6<f64>) -> Vector6<f64> {
+        let l = Vector3::new(psi[0], psi[1], psi[2]);
+        let w = Vector3::new(psi[3], psi[4], psi[5]);
+        let fl = l * self.m - self.h.cross(&w);
+        let fa = self.h.cross(&l) + self.io * w;
+        Vector6::new(fl.x, fl.y, fl.z, fa.x, fa.y, fa.z)
+    }
+
+    /// `ψ · (I a₀)` for the gravity acceleration `a₀ = [−g; 0]`: the gravity torque of the
+    /// body (or composite) about axis `ψ`, `−m (ψ_l · g) − ψ_ω · (h × g)`.
+    #[inline]
+    pub fn gravity_torque(&self, psi: &Vector6<f64>, g: &Vector3<f64>) -> f64 {
+        let l = Vector3::new(psi[0], psi[1], psi[2]);
+        let w = Vector3::new(psi[3], psi[4], psi[5]);
+        -(self.m * l.dot(g) + w.dot(&self.h.cross(g)))
     }
 
     #[inline]

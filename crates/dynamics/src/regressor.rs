@@ -92,7 +92,7 @@ pub fn joint_torque_regressor<'d>(
     joint_placements_unchecked(model, &mut data.kin, q);
     rnea_passes(model, data, v, a, None);
     world_axes_and_inertias(model, model.body_inertias(), data);
-    data.regressor.fill(0.0);
+    data.regressor.as_mut_slice().fill(0.0);
     for i in 0..model.nv() {
         let yb = body_regressor(&data.v[i], &data.a[i]);
         let w = data.kin.world_from_joint(i).force_matrix() * yb;
@@ -140,7 +140,7 @@ pub fn body_torque_regressor<'d>(
     let yb = body_regressor(&data.v[i], &data.a[i]);
     let w = data.kin.world_from_joint(i).force_matrix() * yb;
     data.body_regressor[i] = w;
-    data.body_columns.fill(0.0);
+    data.body_columns.as_mut_slice().fill(0.0);
     for &j in model.support(body) {
         let psi = world_motion_axis(model, data, j);
         data.psi[j] = psi;

@@ -209,7 +209,7 @@ fn redundant_task_space(
             data.minv_jt[(k, r)] = t.jacobian[(r, k)];
         }
         let col = data.minv_jt.column_mut(r);
-        solve_column(model, &data.ltdl, col.data.into_slice_mut());
+        solve_column(model, &data.ltdl, &data.d_inv, col.data.into_slice_mut());
     }
     let mut a = Matrix6::zeros();
     let mut jjt = Matrix6::zeros();

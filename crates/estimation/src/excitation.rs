@@ -129,7 +129,7 @@ impl ExcitationMonitor {
             // Whole columns: `y` is `w g` on this output's non-zeros and zero elsewhere (a
             // per-block `g` also holds the other blocks' entries), so the rest of each column
             // gains an exact zero.
-            self.y.fill(0.0);
+            self.y.as_mut_slice().fill(0.0);
             for &a in &self.nz {
                 self.y[a] = w * g[a];
             }
@@ -174,7 +174,7 @@ impl ExcitationMonitor {
         let sigma = if self.dense() {
             // Row sums accumulated down the columns (the storage order).
             let p = self.info.nrows();
-            self.row_sums.fill(0.0);
+            self.row_sums.as_mut_slice().fill(0.0);
             for col in self.info.as_slice().chunks_exact(p.max(1)) {
                 for (r, x) in self.row_sums.iter_mut().zip(col) {
                     *r += x.abs();

@@ -74,7 +74,7 @@ impl PreFilter {
 
     /// Sets the state to zero (the filter at rest on zero input).
     pub fn reset(&mut self) {
-        self.state.fill(0.0);
+        self.state.as_mut_slice().fill(0.0);
         self.initialised = true;
     }
 

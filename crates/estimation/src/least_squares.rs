@@ -134,7 +134,7 @@ fn sparse_gamma_g(
         gamma.mul_to(g, out);
         return false;
     }
-    out.fill(0.0);
+    out.as_mut_slice().fill(0.0);
     let rows = gamma.nrows();
     let (o, m) = (out.as_mut_slice(), gamma.as_slice());
     for &j in nz.iter() {
@@ -712,7 +712,7 @@ impl LeastSquares {
     /// `Γ ← Γ₀` (Gershgorin of γ₀·1 is γ₀).
     fn reset_covariance(&mut self) {
         for gamma in &mut self.blocks {
-            gamma.fill(0.0);
+            gamma.as_mut_slice().fill(0.0);
             gamma.fill_diagonal(self.cfg.gamma0);
         }
         self.bound = self.cfg.gamma0;

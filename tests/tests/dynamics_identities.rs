@@ -501,3 +501,125 @@ fn bad_inputs_give_typed_errors() {
     assert!(rnea_with_external_forces(&model, &mut d, &z, &z, &z, &bad_f).is_err());
     assert!(aba_with_external_forces(&model, &mut d, &z, &z, &z, &bad_f[..2]).is_err());
 }
+
+#[test]
+fn task_space_pair_equals_the_two_bundles_bit_for_bit() {
+    let mut models = bundled_models();
+    let panda = rac_tests::repo_root().join("tests/reference/urdf/panda.urdf");
+    models.push((
+        "panda".into(),
+        Model::from_urdf_path(&panda).expect("panda"),
+    ));
+    let cfg = TaskSpaceConfig::default();
+    for (name, model) in models {
+        let tip = model
+            .frames()
+            .iter()
+            .rposition(|f| f.parent.is_some())
+            .map(rac_kinematics::FrameId)
+            .expect("a frame on a body");
+        // An estimate: the last body heavier, its centre of mass moved, its inertia scaled.
+        let mut bodies = model.body_inertias().to_vec();
+        let last = bodies.len() - 1;
+        bodies[last].mass = bodies[last].mass * 1.5 + 0.3;
+        bodies[last].com += nalgebra::Vector3::new(0.01, -0.02, 0.03);
+        bodies[last].rot_inertia *= 1.7;
+        let (mut nominal, mut estimated) = (Data::new(&model), Data::new(&model));
+        let (mut alone, mut alone_est) = (Data::new(&model), Data::new(&model));
+        for (q, v, _) in states(&model, 31) {
+            rac_dynamics::task_space_pair(
+                &model,
+                &bodies,
+                &mut nominal,
+                &mut estimated,
+                tip,
+                &q,
+                &v,
+                &cfg,
+            )
+            .expect("pair");
+            let a = task_space(&model, &mut alone, tip, &q, &v, &cfg).expect("nominal");
+            let b = rac_dynamics::task_space_with_inertias(
+                &model,
+                &bodies,
+                &mut alone_est,
+                tip,
+                &q,
+                &v,
+                &cfg,
+            )
+            .expect("estimated");
+            for (what, pair, single) in [
+                ("nominal", nominal.task_space(), a),
+                ("estimated", estimated.task_space(), b),
+            ] {
+                assert_eq!(pair.model(), single.model(), "{name} {what}: Λ, μ, p");
+                assert_eq!(pair.jacobian, single.jacobian, "{name} {what}: J");
+                assert_eq!(pair.j_inv, single.j_inv, "{name} {what}: J⁻¹");
+                assert_eq!(pair.placement, single.placement, "{name} {what}: pose");
+                assert_eq!(pair.velocity, single.velocity, "{name} {what}: twist");
+                assert_eq!(pair.damping, single.damping, "{name} {what}: damping");
+            }
+            assert_ne!(
+                estimated.task_space().lambda,
+                nominal.task_space().lambda,
+                "{name}: the estimate must change Λ"
+            );
+            assert_eq!(
+                estimated.mass_matrix(),
+                alone_est.mass_matrix(),
+                "{name}: M̂"
+            );
+            assert_eq!(estimated.coriolis(), alone_est.coriolis(), "{name}: Ĉ");
+            assert_eq!(estimated.gravity(), alone_est.gravity(), "{name}: ĝ");
+        }
+        // Refusals before anything runs: the nominal bundle is left as it was.
+        let before = nominal.task_space().clone();
+        let (q, v, _) = &states(&model, 32)[0];
+        let short = &bodies[..last];
+        let err = rac_dynamics::task_space_pair(
+            &model,
+            short,
+            &mut nominal,
+            &mut estimated,
+            tip,
+            q,
+            v,
+            &cfg,
+        );
+        assert!(err.is_err(), "{name}: a missing body must be refused");
+        // A workspace of a model with another number of joints.
+        let other_path = if model.nv() == 6 {
+            panda.clone()
+        } else {
+            model_path("rv4f.urdf")
+        };
+        let other = Model::from_urdf_path(&other_path).expect("other model");
+        assert_ne!(other.nv(), model.nv());
+        let mut foreign = Data::new(&other);
+        let err = rac_dynamics::task_space_pair(
+            &model,
+            &bodies,
+            &mut nominal,
+            &mut foreign,
+            tip,
+            q,
+            v,
+            &cfg,
+        );
+        assert!(
+            err.is_err(),
+            "{name}: another model's workspace must be refused"
+        );
+        let after = nominal.task_space();
+        assert_eq!(
+            after.model(),
+            before.model(),
+            "{name}: refused, nominal changed"
+        );
+        assert_eq!(
+            after.jacobian, before.jacobian,
+            "{name}: refused, J changed"
+        );
+    }
+}

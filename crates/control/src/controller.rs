@@ -4,8 +4,7 @@
 
 use nalgebra::{DVector, Matrix6, Vector6};
 use rac_dynamics::{
-    Data, TaskSpaceConfig, TaskSpaceModel, friction_torque, gravity, task_space,
-    task_space_with_inertias,
+    Data, TaskSpaceConfig, TaskSpaceModel, friction_torque, gravity, task_space, task_space_pair,
 };
 use rac_kinematics::{FrameId, Inertia, Model};
 
@@ -512,20 +511,21 @@ impl TaskController {
         let (q, v) = (&q_use[..], &v_use[..]);
         // The nominal bundle always: its J, pose and twist, and the nominal Λ̂, μ̂ that
         // shape every feedback term. An estimated model enters only the feedforward.
-        let computed =
-            task_space(&self.model, &mut self.data, self.tip, q, v, &self.cfg.task).map(|_| ());
-        let computed = match (computed, source.bodies()) {
-            (Ok(()), Some(b)) => task_space_with_inertias(
+        // With an estimate, its bundle shares the nominal one's kinematics and J⁻¹.
+        let computed = match source.bodies() {
+            Some(b) => task_space_pair(
                 &self.model,
                 b,
+                &mut self.data,
                 &mut self.est_data,
                 self.tip,
                 q,
                 v,
                 &self.cfg.task,
-            )
-            .map(|_| ()),
-            (r, _) => r,
+            ),
+            None => {
+                task_space(&self.model, &mut self.data, self.tip, q, v, &self.cfg.task).map(|_| ())
+            }
         };
         if let Err(e) = computed {
             self.hold(q);

@@ -18,6 +18,12 @@ pub(crate) fn mass_coriolis_gravity_passes(
     v: &[f64],
 ) {
     world_axes_and_inertias(model, bodies, data);
+    mass_coriolis_gravity_sweep(model, data, v);
+}
+
+/// The sweep of [`mass_coriolis_gravity_passes`] once `data.psi` holds the world axes and
+/// `data.ycrb` the world body inertias.
+pub(crate) fn mass_coriolis_gravity_sweep(model: &Model, data: &mut Data, v: &[f64]) {
     let n = model.nv();
     for i in 0..n {
         let parent_v = match model.joints()[i].parent {

@@ -61,7 +61,7 @@ pub use regressor::{
 pub use rnea::{
     energy, gravity, nonlinear_effects, rnea, rnea_with_external_forces, world_force_in_joint_frame,
 };
-pub use task::{TaskSpaceConfig, task_space, task_space_with_inertias};
+pub use task::{TaskSpaceConfig, task_space, task_space_pair, task_space_with_inertias};
 pub use task_types::{TaskSpace, TaskSpaceModel};
 // What this API mentions from rac-kinematics and nalgebra, so a user of this crate alone
 // names them from here (the kinematics workspace, a name this crate's `Data` takes, is

@@ -7,10 +7,11 @@ use rac_kinematics::{
     frame_jacobian_time_variation_unchecked, frame_jacobian_unchecked, velocities_unchecked,
 };
 
-use crate::coriolis::mass_coriolis_gravity_passes;
+use crate::coriolis::{mass_coriolis_gravity_passes, mass_coriolis_gravity_sweep};
 use crate::crba::{factorize_mass_matrix, solve_column};
 use crate::data::Data;
 use crate::error::Error;
+use crate::inertia::OriginInertia;
 use crate::task_types::TaskSpace;
 
 /// How the task-space transformation treats (near-)singular Jacobians.
@@ -131,24 +132,70 @@ pub fn task_space_with_inertias<'d>(
         t.velocity += t.jacobian.column(k) * *vk;
     }
     if model.nv() == 6 {
-        square_task_space(data, cfg);
+        square_inverse(&mut data.task, cfg);
+        square_task_space(data);
     } else {
         redundant_task_space(model, data, cfg)?;
     }
-    let t = &data.task;
-    crate::error::finite_result("task space (Λ)", t.lambda.as_slice())?;
-    crate::error::finite_result("task space (μ)", t.mu.as_slice())?;
-    crate::error::finite_result("task space (p)", t.p.as_slice())?;
+    finite_task_space(&data.task)?;
     Ok(&data.task)
 }
 
-fn square_task_space(data: &mut Data, cfg: &TaskSpaceConfig) {
-    let t = &mut data.task;
+/// [`task_space`] into `nominal` and [`task_space_with_inertias`] with `bodies` into
+/// `estimated`, for the same frame and state, sharing everything that does not depend on
+/// the inertias: the second bundle reuses the first's kinematics, axes, Jacobians and (for
+/// a 6-joint arm) the Jacobian's inverse, and computes only its `M`, `C`, `g` sweep and the
+/// task-space reduction. Both results equal the two separate calls bit for bit. A
+/// controller whose feedback uses the nominal model and whose feed-forward uses an estimate
+/// needs exactly this pair. `estimated`'s kinematic workspace (`estimated.kin`) is not
+/// touched. Errors are the two calls' errors; `estimated` is checked before anything runs,
+/// and `nominal` is filled even when the estimated reduction then fails.
+#[allow(clippy::too_many_arguments)]
+pub fn task_space_pair(
+    model: &Model,
+    bodies: &[rac_kinematics::Inertia],
+    nominal: &mut Data,
+    estimated: &mut Data,
+    frame: FrameId,
+    q: &[f64],
+    v: &[f64],
+    cfg: &TaskSpaceConfig,
+) -> Result<(), Error> {
+    if bodies.len() != model.nv() {
+        return Err(rac_kinematics::Error::DimensionMismatch {
+            what: "bodies",
+            expected: model.nv(),
+            got: bodies.len(),
+        }
+        .into());
+    }
+    estimated.check(model)?;
+    task_space(model, nominal, frame, q, v, cfg)?;
+    estimated.psi.copy_from_slice(&nominal.psi);
+    for (i, (y, b)) in estimated.ycrb.iter_mut().zip(bodies).enumerate() {
+        *y = OriginInertia::from_body(b, nominal.kin.world_from_joint(i));
+    }
+    mass_coriolis_gravity_sweep(model, estimated, v);
+    estimated.task.copy_kinematics_from(&nominal.task);
+    if model.nv() == 6 {
+        square_task_space(estimated);
+    } else {
+        redundant_task_space(model, estimated, cfg)?;
+    }
+    finite_task_space(&estimated.task)
+}
+
+fn finite_task_space(t: &TaskSpace) -> Result<(), Error> {
+    crate::error::finite_result("task space (Λ)", t.lambda.as_slice())?;
+    crate::error::finite_result("task space (μ)", t.mu.as_slice())?;
+    crate::error::finite_result("task space (p)", t.p.as_slice())?;
+    Ok(())
+}
+
+/// `J⁻¹` of a square Jacobian (damped below the threshold) and the singular-value margin,
+/// into `t`.
+fn square_inverse(t: &mut TaskSpace, cfg: &TaskSpaceConfig) {
     let j = Matrix6::from_fn(|r, c| t.jacobian[(r, c)]);
-    let jd = Matrix6::from_fn(|r, c| t.jacobian_dot[(r, c)]);
-    let m = Matrix6::from_fn(|r, c| data.m[(r, c)]);
-    let cm = Matrix6::from_fn(|r, c| data.c[(r, c)]);
-    let g = Vector6::from_fn(|r, _| data.g[r]);
     let inv = j
         .lu()
         .try_inverse()
@@ -187,13 +234,23 @@ fn square_task_space(data: &mut Data, cfg: &TaskSpaceConfig) {
     }
     t.sigma_min = sigma;
     t.sigma_min_exact = cfg.exact_singular_values;
-    let jit = j_inv.transpose();
     t.j_inv = j_inv;
+    t.square = true;
+}
+
+/// `Λ = J⁻ᵀ M J⁻¹`, `μ = J⁻ᵀ (C − M J⁻¹ J̇) J⁻¹`, `p = J⁻ᵀ g` from the `J⁻¹` in `data.task`.
+fn square_task_space(data: &mut Data) {
+    let t = &mut data.task;
+    let jd = Matrix6::from_fn(|r, c| t.jacobian_dot[(r, c)]);
+    let m = Matrix6::from_fn(|r, c| data.m[(r, c)]);
+    let cm = Matrix6::from_fn(|r, c| data.c[(r, c)]);
+    let g = Vector6::from_fn(|r, _| data.g[r]);
+    let j_inv = t.j_inv;
+    let jit = j_inv.transpose();
     let m_jinv = m * j_inv;
     t.lambda = jit * m_jinv;
     t.mu = jit * (cm - m_jinv * jd) * j_inv;
     t.p = jit * g;
-    t.square = true;
 }
 
 fn redundant_task_space(

@@ -72,6 +72,22 @@ impl TaskSpace {
         }
     }
 
+    /// Everything but `(Λ, μ, p)` from `o`, a bundle of the same frame and state (same
+    /// nv): the kinematic part and the Jacobian's inverse, which do not depend on inertias.
+    pub(crate) fn copy_kinematics_from(&mut self, o: &TaskSpace) {
+        self.placement = o.placement;
+        self.velocity = o.velocity;
+        self.jacobian.copy_from(&o.jacobian);
+        self.jacobian_dot.copy_from(&o.jacobian_dot);
+        self.bias_acceleration = o.bias_acceleration;
+        self.j_inv = o.j_inv;
+        self.sigma_min = o.sigma_min;
+        self.sigma_min_exact = o.sigma_min_exact;
+        self.damped = o.damped;
+        self.damping = o.damping;
+        self.square = o.square;
+    }
+
     pub(crate) fn new(n: usize) -> Self {
         Self {
             placement: Se3::identity(),

@@ -68,7 +68,8 @@ impl ExcitationMonitor {
 
     /// Adds one regressor (p × m) and refines the smallest-eigenvalue estimate.
     pub fn update(&mut self, gamma_t: &DMatrix<f64>) {
-        if gamma_t.nrows() != self.info.nrows() || !gamma_t.iter().all(|v| v.is_finite()) {
+        if gamma_t.nrows() != self.info.nrows() || !gamma_t.as_slice().iter().all(|v| v.is_finite())
+        {
             return;
         }
         let w = self.decay_step();
@@ -176,11 +177,14 @@ impl ExcitationMonitor {
             let p = self.info.nrows();
             self.row_sums.as_mut_slice().fill(0.0);
             for col in self.info.as_slice().chunks_exact(p.max(1)) {
-                for (r, x) in self.row_sums.iter_mut().zip(col) {
+                for (r, x) in self.row_sums.as_mut_slice().iter_mut().zip(col) {
                     *r += x.abs();
                 }
             }
-            self.row_sums.max()
+            self.row_sums
+                .as_slice()
+                .iter()
+                .fold(0.0, |m: f64, &x| m.max(x))
         } else {
             let (p, info) = (self.info.nrows(), self.info.as_slice());
             (0..p)

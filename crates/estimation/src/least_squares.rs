@@ -124,7 +124,8 @@ fn sparse_gamma_g(
 ) -> bool {
     nz.clear();
     nz.extend(
-        g.iter()
+        g.as_slice()
+            .iter()
             .enumerate()
             .filter(|(_, v)| **v != 0.0)
             .map(|(j, _)| j),
@@ -150,7 +151,8 @@ fn sparse_gamma_g(
     }
     nz.clear();
     nz.extend(
-        out.iter()
+        out.as_slice()
+            .iter()
             .enumerate()
             .filter(|(_, v)| **v != 0.0)
             .map(|(i, _)| i),
@@ -355,7 +357,7 @@ impl LeastSquares {
             return (sparse, g.dot(&self.theta), g.dot(&self.gg));
         }
         let mut pred = 0.0;
-        for (r, x) in self.g_block.iter_mut().enumerate() {
+        for (r, x) in self.g_block.as_mut_slice().iter_mut().enumerate() {
             *x = g[b + r * n];
             pred += *x * self.theta[b + r * n];
         }
@@ -400,7 +402,7 @@ impl LeastSquares {
                 });
             }
         }
-        if let Some(rejected) = self.reject_non_finite(gamma_t.iter().chain(f)) {
+        if let Some(rejected) = self.reject_non_finite(gamma_t.as_slice().iter().chain(f)) {
             return Ok(rejected);
         }
         let mut status = UpdateStatus::default();
@@ -443,7 +445,7 @@ impl LeastSquares {
             let e = f[j] - pred;
             // Γ ← Γ − Γg gᵀΓ / s, then ϑ ← ϑ + Γ_new g e / c (= Γ_old g e / s); the rank-one
             // term is non-zero only on the rows and columns where Γg is.
-            for (r, x) in self.gg.iter().enumerate() {
+            for (r, x) in self.gg.as_slice().iter().enumerate() {
                 self.theta[b + r * n] += (e / s) * x;
             }
             let gamma = &mut self.blocks[b];
@@ -501,7 +503,7 @@ impl LeastSquares {
             }
             let s = c + dot(g, uj);
             let e = fj - dot(g, self.theta.as_slice());
-            for (t, x) in self.theta.iter_mut().zip(uj.iter()) {
+            for (t, x) in self.theta.as_mut_slice().iter_mut().zip(uj.iter()) {
                 *t += (e / s) * x;
             }
             self.inv_s[j] = 1.0 / s;
@@ -663,7 +665,7 @@ impl LeastSquares {
         let cfg = &self.cfg;
         // Overflow (a finite but huge sample, e.g. 1e155 squared): ϑ goes back to where it
         // was, Γ to Γ₀, and the sample counts as rejected — never a NaN estimate.
-        if !bound.is_finite() || !self.theta.iter().all(|x| x.is_finite()) {
+        if !bound.is_finite() || !self.theta.as_slice().iter().all(|x| x.is_finite()) {
             self.theta.copy_from(&self.theta_prev);
             self.reset_covariance();
             status.rejected = true;

@@ -171,16 +171,19 @@ pub fn mass_matrix_inverse<'d>(
     let u = &mut data.minv;
     u.as_mut_slice().fill(0.0);
     u.fill_diagonal(1.0);
+    // Column-major entry (r, c) of an n × n matrix is r + c·n (flat indexing: no 2-D
+    // bounds checks in the inner loops).
+    let (h, u) = (h.as_slice(), u.as_mut_slice());
     for i in 0..n {
         let s = model.support(JointId(i));
         let anc = &s[..s.len() - 1];
         for (jdx, &j) in anc.iter().enumerate() {
             // U_ij = −L_ij − Σ_{k ∈ anc, j < k} L_ik U_kj (U_jj = 1).
-            let mut acc = -h[(i, j)];
+            let mut acc = -h[i + j * n];
             for &k in &anc[jdx + 1..] {
-                acc -= h[(i, k)] * u[(k, j)];
+                acc -= h[i + k * n] * u[k + j * n];
             }
-            u[(i, j)] = acc;
+            u[i + j * n] = acc;
         }
     }
     // (M⁻¹)_ab for b ≤ a, written into the upper triangle (a, b) → (b, a) first so that the
@@ -189,20 +192,24 @@ pub fn mass_matrix_inverse<'d>(
         let sa = model.support(JointId(a));
         for b in (0..=a).rev() {
             let sb = model.support(JointId(b));
-            // Common ancestors: the longest common prefix of the two supports.
+            // Common ancestors: the longest common prefix of the two supports — all of b's
+            // when b is an ancestor of a (every pair on a chain).
+            let common = if sb.len() <= sa.len() && sa[sb.len() - 1] == b {
+                sb
+            } else {
+                let l = sa.iter().zip(sb).take_while(|(x, y)| x == y).count();
+                &sb[..l]
+            };
             let mut acc = 0.0;
-            for (&ka, &kb) in sa.iter().zip(sb) {
-                if ka != kb {
-                    break;
-                }
-                acc += u[(a, ka)] * u[(b, ka)] * d_inv[ka];
+            for &k in common {
+                acc += u[a + k * n] * u[b + k * n] * d_inv[k];
             }
-            u[(b, a)] = acc;
+            u[b + a * n] = acc;
         }
     }
     for a in 0..n {
         for b in 0..a {
-            u[(a, b)] = u[(b, a)];
+            u[a + b * n] = u[b + a * n];
         }
     }
     Ok(&data.minv)

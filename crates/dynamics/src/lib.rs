@@ -4,7 +4,8 @@
 //! a frame: recursive Newton–Euler ([`rnea`]), gravity and nonlinear effects, the mass
 //! matrix ([`crba`]) with a tree-sparse factorisation and `M⁻¹`, the Christoffel-consistent
 //! Coriolis matrix ([`coriolis_matrix`]), forward dynamics ([`aba`]), the inertial-parameter
-//! regressor ([`joint_torque_regressor`]) and the task-space bundle ([`task_space`]).
+//! regressor ([`joint_torque_regressor`]) and the task-space bundle ([`task_space`]; with
+//! an estimated model beside the nominal one, [`task_space_pair`] shares the kinematics).
 //!
 //! Every algorithm is a free function on `&Model` and a `&mut Data` allocated once by
 //! [`Data::new`]; none allocates. The checked entry points reject wrong lengths and NaN.

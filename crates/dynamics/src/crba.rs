@@ -81,7 +81,7 @@ pub fn factorize_mass_matrix(model: &Model, data: &mut Data) -> Result<(), Error
     let n = model.nv();
     let h = &mut data.ltdl;
     let d_inv = &mut data.d_inv;
-    h.copy_from(&data.m);
+    h.as_mut_slice().copy_from_slice(data.m.as_slice());
     for k in (0..n).rev() {
         let hkk = h[(k, k)];
         if !(hkk > 0.0 && hkk.is_finite()) {

@@ -77,8 +77,12 @@ impl TaskSpace {
     pub(crate) fn copy_kinematics_from(&mut self, o: &TaskSpace) {
         self.placement = o.placement;
         self.velocity = o.velocity;
-        self.jacobian.copy_from(&o.jacobian);
-        self.jacobian_dot.copy_from(&o.jacobian_dot);
+        self.jacobian
+            .as_mut_slice()
+            .copy_from_slice(o.jacobian.as_slice());
+        self.jacobian_dot
+            .as_mut_slice()
+            .copy_from_slice(o.jacobian_dot.as_slice());
         self.bias_acceleration = o.bias_acceleration;
         self.j_inv = o.j_inv;
         self.sigma_min = o.sigma_min;

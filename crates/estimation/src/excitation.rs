@@ -201,7 +201,7 @@ impl ExcitationMonitor {
         self.y.axpy(sigma, &self.x, -1.0);
         let norm = self.y.norm();
         if norm > 0.0 && norm.is_finite() {
-            self.x.copy_from(&self.y);
+            self.x.as_mut_slice().copy_from_slice(self.y.as_slice());
             self.x /= norm;
         }
         self.sparse_product();

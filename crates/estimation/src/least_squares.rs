@@ -406,7 +406,9 @@ impl LeastSquares {
             return Ok(rejected);
         }
         let mut status = UpdateStatus::default();
-        self.theta_prev.copy_from(&self.theta);
+        self.theta_prev
+            .as_mut_slice()
+            .copy_from_slice(self.theta.as_slice());
         // Normalisation with the a-priori covariance.
         let mut tr = 0.0;
         let mut err2 = 0.0;
@@ -553,7 +555,9 @@ impl LeastSquares {
             return Ok(rejected);
         }
         let mut status = UpdateStatus::default();
-        self.theta_prev.copy_from(&self.theta);
+        self.theta_prev
+            .as_mut_slice()
+            .copy_from_slice(self.theta.as_slice());
         // Each output sees only its own block, which neither the other outputs' steps nor
         // anything but the scalar forgetting change before its own step: one product
         // `Γ_k g_k` per block serves the normalisation and (scaled by the forgetting) the
@@ -666,7 +670,9 @@ impl LeastSquares {
         // Overflow (a finite but huge sample, e.g. 1e155 squared): ϑ goes back to where it
         // was, Γ to Γ₀, and the sample counts as rejected — never a NaN estimate.
         if !bound.is_finite() || !self.theta.as_slice().iter().all(|x| x.is_finite()) {
-            self.theta.copy_from(&self.theta_prev);
+            self.theta
+                .as_mut_slice()
+                .copy_from_slice(self.theta_prev.as_slice());
             self.reset_covariance();
             status.rejected = true;
             status.reset = true;

@@ -53,11 +53,7 @@ impl OriginInertia {
     /// `I ψ` for a motion axis `ψ = [linear; angular]`, as a force vector `[linear; angular]`.
     #[inline]
     pub fn mul_vector(&self, psi: &Vector6<f64>) -> Vector6<f64> {
-        let l = Vector3::new(psi[0], psi[1], psi[2]);
-        let w = Vector3::new(psi[3], psi[4], psi[5]);
-        let fl = l * self.m - self.h.cross(&w);
-        let fa = self.h.cross(&l) + self.io * w;
-        Vector6::new(fl.x, fl.y, fl.z, fa.x, fa.y, fa.z)
+        self.mul(&Motion::from_vector(psi)).to_vector()
     }
 
     /// `ψ · (I a₀)` for the gravity acceleration `a₀ = [−g; 0]`: the gravity torque of the

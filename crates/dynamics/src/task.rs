@@ -100,14 +100,7 @@ pub fn task_space_with_inertias<'d>(
     cfg: &TaskSpaceConfig,
 ) -> Result<&'d TaskSpace, Error> {
     cfg.validate()?;
-    if bodies.len() != model.nv() {
-        return Err(rac_kinematics::Error::DimensionMismatch {
-            what: "bodies",
-            expected: model.nv(),
-            got: bodies.len(),
-        }
-        .into());
-    }
+    check_bodies(model, bodies)?;
     check_vector("q", q, model.nq())?;
     data.check(model)?;
     rac_kinematics::check_frame(model, frame)?;
@@ -161,14 +154,7 @@ pub fn task_space_pair(
     v: &[f64],
     cfg: &TaskSpaceConfig,
 ) -> Result<(), Error> {
-    if bodies.len() != model.nv() {
-        return Err(rac_kinematics::Error::DimensionMismatch {
-            what: "bodies",
-            expected: model.nv(),
-            got: bodies.len(),
-        }
-        .into());
-    }
+    check_bodies(model, bodies)?;
     estimated.check(model)?;
     task_space(model, nominal, frame, q, v, cfg)?;
     estimated.psi.copy_from_slice(&nominal.psi);
@@ -183,6 +169,20 @@ pub fn task_space_pair(
         redundant_task_space(model, estimated, cfg)?;
     }
     finite_task_space(&estimated.task)
+}
+
+/// One body inertia per joint.
+fn check_bodies(model: &Model, bodies: &[rac_kinematics::Inertia]) -> Result<(), Error> {
+    if bodies.len() == model.nv() {
+        Ok(())
+    } else {
+        Err(rac_kinematics::Error::DimensionMismatch {
+            what: "bodies",
+            expected: model.nv(),
+            got: bodies.len(),
+        }
+        .into())
+    }
 }
 
 fn finite_task_space(t: &TaskSpace) -> Result<(), Error> {

@@ -59,12 +59,6 @@ fn check_robot(robot: &str) {
         assert_close(&tag("g"), &vec_ref(g.as_slice()), &col(&s.g), TOL);
         let m = crba(&model, &mut data, &q).expect("crba").clone();
         assert_close(&tag("M"), &mat_ref(&m), &matrix(&s.m), TOL);
-        assert_close(
-            &tag("g from crba"),
-            &vec_ref(data.gravity().as_slice()),
-            &col(&s.g),
-            TOL,
-        );
         let c = coriolis_matrix(&model, &mut data, &q, &v)
             .expect("C")
             .clone();

@@ -39,11 +39,17 @@ pub(crate) fn motion(v: &Vector6<f64>) -> Motion {
     Motion::from_vector(v)
 }
 
-/// Mass matrix and gravity from world composite inertias (placements computed).
+/// `a · b` as three products summed in a tree (a shorter dependency chain than six in a row).
+#[inline(always)]
+fn dot6(a: &Vector6<f64>, b: &Vector6<f64>) -> f64 {
+    (a[1].mul_add(b[1], a[0] * b[0]) + a[3].mul_add(b[3], a[2] * b[2]))
+        + a[5].mul_add(b[5], a[4] * b[4])
+}
+
+/// The mass matrix from world composite inertias (placements computed).
 pub(crate) fn crba_passes(model: &Model, data: &mut Data) {
     world_axes_and_inertias(model, model.body_inertias(), data);
     let n = model.nv();
-    let g = *model.gravity();
     data.m.as_mut_slice().fill(0.0);
     let m = data.m.as_mut_slice();
     for j in (0..n).rev() {
@@ -51,12 +57,11 @@ pub(crate) fn crba_passes(model: &Model, data: &mut Data) {
         let psi_j = data.psi[j];
         let f = yc.mul_vector(&psi_j);
         for &i in model.support(rac_kinematics::JointId(j)) {
-            let mij = data.psi[i].dot(&f);
+            let mij = dot6(&data.psi[i], &f);
             m[i + j * n] = mij;
             m[j + i * n] = mij;
         }
         m[j + j * n] += model.joints()[j].armature;
-        data.g[j] = yc.gravity_torque(&psi_j, &g);
         if let Some(p) = model.joints()[j].parent {
             data.ycrb[p.0].add_assign(&yc);
         }
@@ -65,8 +70,9 @@ pub(crate) fn crba_passes(model: &Model, data: &mut Data) {
 }
 
 /// The joint-space mass matrix `M(q)` (full symmetric, armature on the diagonal) by the
-/// composite-rigid-body algorithm, in [`Data::mass_matrix`]. Also leaves `g(q)` in
-/// [`Data::gravity`] (it falls out of the same composite inertias).
+/// composite-rigid-body algorithm, in [`Data::mass_matrix`]. `M` only, as Pinocchio's
+/// `crba`: [`crate::gravity`] gives `g(q)`, and [`crate::coriolis_matrix`] gives `C`, `M` and
+/// `g` from one sweep.
 pub fn crba<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> Result<&'d DMatrix<f64>, Error> {
     check_vector("q", q, model.nq())?;
     data.check(model)?;

@@ -4,6 +4,7 @@
 use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 use rac_kinematics::spatial::skew;
 use rac_kinematics::{Force, Inertia, Motion, Se3};
+use wide::f64x4;
 
 /// Spatial inertia about a frame origin: `I = [[m·1, −[h]×], [[h]×, I_o]]`. Sums of bodies
 /// are sums of fields, which is why the composite algorithms use it.
@@ -25,24 +26,38 @@ impl OriginInertia {
     }
 
     /// The body inertia `b` (expressed in a frame placed at `x` in world) about the world origin.
-    /// `R I_c Rᵀ` is formed as `A = R I_c` and the six distinct entries of `A Rᵀ` (the result
-    /// is symmetric), the parallel-axis term entry by entry.
+    /// `R I_c Rᵀ` is formed column by column in four-lane vectors (`A = R I_c`, then `A Rᵀ`),
+    /// of which the six entries on and below the diagonal are kept (the result is symmetric);
+    /// the parallel-axis term entry by entry.
     #[inline]
     pub fn from_body(b: &Inertia, x: &Se3) -> Self {
         let c = x.transform_point(&b.com);
         let r = &x.rotation;
-        let a = r * b.rot_inertia;
         let m = b.mass;
-        let entry = |p: usize, q: usize| {
-            a[(p, 0)] * r[(q, 0)] + a[(p, 1)] * r[(q, 1)] + a[(p, 2)] * r[(q, 2)]
+        // R I Rᵀ by columns, four lanes (three used): A = R I, then W = A Rᵀ.
+        let col = |k: usize| f64x4::from([r[(0, k)], r[(1, k)], r[(2, k)], 0.0]);
+        let (r0, r1, r2) = (col(0), col(1), col(2));
+        let ic = &b.rot_inertia;
+        let a = |l: usize| {
+            r0 * f64x4::splat(ic[(0, l)])
+                + r1 * f64x4::splat(ic[(1, l)])
+                + r2 * f64x4::splat(ic[(2, l)])
         };
+        let (a0, a1, a2) = (a(0), a(1), a(2));
+        let w = |q: usize| {
+            (a0 * f64x4::splat(r[(q, 0)])
+                + a1 * f64x4::splat(r[(q, 1)])
+                + a2 * f64x4::splat(r[(q, 2)]))
+            .to_array()
+        };
+        let (w0, w1, w2) = (w(0), w(1), w(2));
         let (xx, yy, zz) = (c.x * c.x, c.y * c.y, c.z * c.z);
-        let i00 = entry(0, 0) + m * (yy + zz);
-        let i11 = entry(1, 1) + m * (xx + zz);
-        let i22 = entry(2, 2) + m * (xx + yy);
-        let i01 = entry(0, 1) - m * c.x * c.y;
-        let i02 = entry(0, 2) - m * c.x * c.z;
-        let i12 = entry(1, 2) - m * c.y * c.z;
+        let i00 = w0[0] + m * (yy + zz);
+        let i11 = w1[1] + m * (xx + zz);
+        let i22 = w2[2] + m * (xx + yy);
+        let i01 = w0[1] - m * c.x * c.y;
+        let i02 = w0[2] - m * c.x * c.z;
+        let i12 = w1[2] - m * c.y * c.z;
         Self {
             m,
             h: c * m,
@@ -53,16 +68,18 @@ impl OriginInertia {
     /// `I ψ` for a motion axis `ψ = [linear; angular]`, as a force vector `[linear; angular]`.
     #[inline]
     pub fn mul_vector(&self, psi: &Vector6<f64>) -> Vector6<f64> {
-        self.mul(&Motion::from_vector(psi)).to_vector()
-    }
-
-    /// `ψ · (I a₀)` for the gravity acceleration `a₀ = [−g; 0]`: the gravity torque of the
-    /// body (or composite) about axis `ψ`, `−m (ψ_l · g) − ψ_ω · (h × g)`.
-    #[inline]
-    pub fn gravity_torque(&self, psi: &Vector6<f64>, g: &Vector3<f64>) -> f64 {
-        let l = Vector3::new(psi[0], psi[1], psi[2]);
-        let w = Vector3::new(psi[3], psi[4], psi[5]);
-        -(self.m * l.dot(g) + w.dot(&self.h.cross(g)))
+        // `mul`'s formula written out entry by entry (scalar products in a short tree).
+        let (l0, l1, l2, w0, w1, w2) = (psi[0], psi[1], psi[2], psi[3], psi[4], psi[5]);
+        let (h, m, io) = (&self.h, self.m, &self.io);
+        let (h0, h1, h2) = (h.x, h.y, h.z);
+        Vector6::new(
+            m * l0 - h1.mul_add(w2, -h2 * w1),
+            m * l1 - h2.mul_add(w0, -h0 * w2),
+            m * l2 - h0.mul_add(w1, -h1 * w0),
+            h1.mul_add(l2, -h2 * l1) + (io[(0, 0)] * w0 + io[(0, 1)].mul_add(w1, io[(0, 2)] * w2)),
+            h2.mul_add(l0, -h0 * l2) + (io[(1, 0)] * w0 + io[(1, 1)].mul_add(w1, io[(1, 2)] * w2)),
+            h0.mul_add(l1, -h1 * l0) + (io[(2, 0)] * w0 + io[(2, 1)].mul_add(w1, io[(2, 2)] * w2)),
+        )
     }
 
     #[inline]

@@ -40,6 +40,8 @@ pub struct ExcitationMonitor {
     pattern_len: usize,
     /// Row sums of `|info|` (the dense bound's scratch).
     row_sums: DVector<f64>,
+    /// `w g` for every output of a regressor (up to p outputs), the dense update's scratch.
+    wg: Vec<f64>,
     level: f64,
 }
 
@@ -62,6 +64,7 @@ impl ExcitationMonitor {
             touched: vec![false; p * p],
             pattern_len: 0,
             row_sums: DVector::zeros(p),
+            wg: vec![0.0; p * p],
             level: 0.0,
         })
     }
@@ -74,6 +77,10 @@ impl ExcitationMonitor {
         }
         let w = self.decay_step();
         let p = gamma_t.nrows();
+        if self.dense() && gamma_t.len() <= self.wg.len() {
+            self.update_dense(w, gamma_t);
+            return;
+        }
         for j in 0..gamma_t.ncols() {
             let g = gamma_t.column(j);
             let g = g.as_slice();
@@ -105,6 +112,59 @@ impl ExcitationMonitor {
             self.accumulate(w, g);
         }
         self.refine();
+    }
+
+    /// [`ExcitationMonitor::update`] once `W` is dense: one pass over `W`'s columns adds the
+    /// outer products (every output's, in output order: the same sums as [`Self::accumulate`]),
+    /// then sums the column's absolute values into the row sums and adds its share of `W x`,
+    /// instead of a pass per output, one for the bound and one for the product.
+    fn update_dense(&mut self, w: f64, gamma_t: &DMatrix<f64>) {
+        let p = self.info.nrows();
+        let gt = gamma_t.as_slice();
+        let info = self.info.as_mut_slice();
+        let (sums, y, x) = (
+            self.row_sums.as_mut_slice(),
+            self.y.as_mut_slice(),
+            self.x.as_slice(),
+        );
+        let wg = &mut self.wg[..gt.len()];
+        for (o, g) in wg.iter_mut().zip(gt) {
+            *o = w * g;
+        }
+        sums.fill(0.0);
+        y.fill(0.0);
+        let p1 = p.max(1);
+        for (b, col) in info.chunks_exact_mut(p1).enumerate() {
+            for (g, wg) in gt.chunks_exact(p1).zip(wg.chunks_exact(p1)) {
+                let gb = g[b];
+                if gb != 0.0 {
+                    for (v, ya) in col.iter_mut().zip(wg) {
+                        *v += ya * gb;
+                    }
+                }
+            }
+            let xb = x[b];
+            for ((r, ya), v) in sums.iter_mut().zip(y.iter_mut()).zip(col.iter()) {
+                *r += v.abs();
+                *ya += v * xb;
+            }
+        }
+        let sigma = sums.iter().fold(0.0, |m: f64, &v| m.max(v));
+        self.step_from_product(sigma);
+    }
+
+    /// The power-iteration step from `y = W x` (already formed) and the shift `σ ≥ λ_max`:
+    /// `x ← (σx − Wx)/‖·‖`, then the Rayleigh quotient of the new `x` as the level.
+    fn step_from_product(&mut self, sigma: f64) {
+        // y ← σx − Wx
+        self.y.axpy(sigma, &self.x, -1.0);
+        let norm = self.y.norm();
+        if norm > 0.0 && norm.is_finite() {
+            self.x.as_mut_slice().copy_from_slice(self.y.as_slice());
+            self.x /= norm;
+        }
+        self.sparse_product();
+        self.level = (self.scale * self.x.dot(&self.y)).max(0.0);
     }
 
     /// The window's decay (a scalar: `W = scale · info`); returns the weight `dt / scale` of
@@ -197,15 +257,7 @@ impl ExcitationMonitor {
                 .fold(0.0, f64::max)
         };
         self.sparse_product();
-        // y ← σx − Wx
-        self.y.axpy(sigma, &self.x, -1.0);
-        let norm = self.y.norm();
-        if norm > 0.0 && norm.is_finite() {
-            self.x.as_mut_slice().copy_from_slice(self.y.as_slice());
-            self.x /= norm;
-        }
-        self.sparse_product();
-        self.level = (self.scale * self.x.dot(&self.y)).max(0.0);
+        self.step_from_product(sigma);
     }
 
     /// `y = info · x` over the pattern.

@@ -106,6 +106,8 @@ pub struct LeastSquares {
     /// The step's forgetting factor `e^{kT}` and information weight `w = (1 − e^{−kT})/k`.
     step_factors: (f64, f64),
     nz: Vec<usize>,
+    /// Gershgorin's row sums of one block (scratch).
+    row_sums: Vec<f64>,
     updates: u64,
 }
 
@@ -168,18 +170,41 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// Blocks of at most this size always take the pairwise (sparse) downdate.
 const SMALL_BLOCK: usize = 4;
 
-/// Gershgorin's bound of a symmetric matrix: its largest absolute row sum, summed down the
-/// columns (the storage order; the same numbers in the same order by symmetry).
-fn gershgorin(m: &DMatrix<f64>) -> f64 {
-    m.as_slice()
-        .chunks_exact(m.nrows().max(1))
-        .map(|col| col.iter().map(|x| x.abs()).sum::<f64>())
-        .fold(0.0, f64::max)
+/// Gershgorin's bound of a symmetric matrix: its largest absolute row sum. The rows are
+/// summed elementwise down the columns (`sums`, at least `nrows` long: vectorised, where one
+/// sum per column would be a serial chain of additions); by symmetry each row sum is the same
+/// numbers in the same order as its column's.
+fn gershgorin(m: &DMatrix<f64>, sums: &mut [f64]) -> f64 {
+    if m.nrows() <= SMALL_BLOCK {
+        // Small blocks (the paper's 3 × 3): a sum per column is quicker than the scratch.
+        return m
+            .as_slice()
+            .chunks_exact(m.nrows().max(1))
+            .map(|col| col.iter().map(|x| x.abs()).sum::<f64>())
+            .fold(0.0, f64::max);
+    }
+    let sums = &mut sums[..m.nrows()];
+    sums.fill(0.0);
+    for col in m.as_slice().chunks_exact(m.nrows().max(1)) {
+        add_abs(sums, col);
+    }
+    sums.iter().fold(0.0, |b: f64, &x| b.max(x))
+}
+
+/// `sums += |col|` elementwise.
+#[inline]
+fn add_abs(sums: &mut [f64], col: &[f64]) {
+    for (s, x) in sums.iter_mut().zip(col) {
+        *s += x.abs();
+    }
 }
 
 /// Gershgorin's bound of a block-diagonal matrix: the largest of its blocks'.
-fn blocks_bound(blocks: &[DMatrix<f64>]) -> f64 {
-    blocks.iter().map(gershgorin).fold(0.0, f64::max)
+fn blocks_bound(blocks: &[DMatrix<f64>], sums: &mut [f64]) -> f64 {
+    blocks
+        .iter()
+        .map(|b| gershgorin(b, sums))
+        .fold(0.0, f64::max)
 }
 
 /// Which block regressor column `g` lies in: `Ok(None)` for an all-zero column, `Err(())`
@@ -273,7 +298,8 @@ impl LeastSquares {
         Ok(Self {
             theta_prev: theta.clone(),
             theta,
-            bound: blocks_bound(&blocks),
+            bound: blocks_bound(&blocks, &mut vec![0.0; b]),
+            row_sums: vec![0.0; b],
             blocks,
             g_block: DVector::zeros(b),
             gg: DVector::zeros(b),
@@ -431,12 +457,14 @@ impl LeastSquares {
             };
             err2 += e * e;
         }
-        let Some((c, applied)) = self.forget(tr, err2, &mut status) else {
+        // The recursive step scales Γ by the forgetting in its downdate pass (it reads only
+        // the first products until then), the other paths at once.
+        let Some((c, applied)) = self.forget(tr, err2, &mut status, !recursive) else {
             return Ok(status);
         };
         if recursive {
-            self.recursive_step(gamma_t, f, c, applied);
-            return Ok(self.finish(status));
+            let bound = self.recursive_step(gamma_t, f, c, applied);
+            return Ok(self.finish(status, Some(bound)));
         }
         for j in 0..gamma_t.ncols() {
             let Ok(Some(b)) = block_of(gamma_t.column(j).as_slice(), n) else {
@@ -477,7 +505,7 @@ impl LeastSquares {
                 }
             }
         }
-        Ok(self.finish(status))
+        Ok(self.finish(status, None))
     }
 
     /// The information steps of [`LeastSquares::update`] for a dense `Γ` from the first
@@ -486,8 +514,10 @@ impl LeastSquares {
     /// `u_j = Γ_j g_j`, need no further product with Γ: `u_j = applied·U₀_j − Σ_{k<j} u_k
     /// (u_kᵀ g_j) / s_k`. Γ is then downdated once by all of them, every entry as
     /// `Γ_ab − Σ_j w_ja w_jb` (`w_j = u_j / √s_j`) in the same order for (a, b) and (b, a):
-    /// exactly symmetric.
-    fn recursive_step(&mut self, gamma_t: &DMatrix<f64>, f: &[f64], c: f64, applied: f64) {
+    /// exactly symmetric. The same pass first scales Γ by the forgetting factor `applied`
+    /// (not yet applied to Γ itself) and sums the absolute values of the rows: returns
+    /// Gershgorin's bound of the new Γ, as [`gershgorin`] computes it.
+    fn recursive_step(&mut self, gamma_t: &DMatrix<f64>, f: &[f64], c: f64, applied: f64) -> f64 {
         let p = self.len();
         let m = gamma_t.ncols();
         for (j, fj) in f.iter().enumerate() {
@@ -519,14 +549,38 @@ impl LeastSquares {
             }
         }
         let gamma = self.blocks[0].as_mut_slice();
+        let sums = &mut self.row_sums[..p];
+        sums.fill(0.0);
+        let w = &self.u_all[..m * p];
         for (b, col) in gamma.chunks_exact_mut(p).enumerate() {
-            for wj in self.u_all[..m * p].chunks_exact(p) {
-                let wb = wj[b];
-                for (x, &wa) in col.iter_mut().zip(wj) {
-                    *x = (-wa).mul_add(wb, *x);
+            if applied != 1.0 {
+                for x in col.iter_mut() {
+                    *x *= applied;
                 }
             }
+            // Four rows at a time held across the outputs (the same operations per entry, in
+            // output order).
+            let (c4, cr) = col.as_chunks_mut::<4>();
+            for (r, xs) in c4.iter_mut().enumerate() {
+                let mut acc = *xs;
+                for wj in w.chunks_exact(p) {
+                    let wb = wj[b];
+                    let wa = &wj[4 * r..4 * r + 4];
+                    for k in 0..4 {
+                        acc[k] = (-wa[k]).mul_add(wb, acc[k]);
+                    }
+                }
+                *xs = acc;
+            }
+            let r0 = 4 * c4.len();
+            for (i, x) in cr.iter_mut().enumerate() {
+                for wj in w.chunks_exact(p) {
+                    *x = (-wj[r0 + i]).mul_add(wj[b], *x);
+                }
+            }
+            add_abs(sums, col);
         }
+        sums.iter().fold(0.0, |b: f64, &x| b.max(x))
     }
 
     /// One update of a block-diagonal estimator with one output per block: output `k`'s
@@ -572,7 +626,7 @@ impl LeastSquares {
             let e = pred - fk;
             err2 += e * e;
         }
-        let Some((c, grow)) = self.forget(tr, err2, &mut status) else {
+        let Some((c, grow)) = self.forget(tr, err2, &mut status, true) else {
             return Ok(status);
         };
         let b = p / n;
@@ -595,7 +649,7 @@ impl LeastSquares {
                 }
             }
         }
-        Ok(self.finish(status))
+        Ok(self.finish(status, None))
     }
 
     /// `Γ_k g_k` into `self.gg_all` (at the block's parameter indices) for block `k` of a
@@ -632,9 +686,15 @@ impl LeastSquares {
 
     /// The normalisation `m²` from `tr = Σ gᵀΓg` and the forgetting of Eq. 24 (frozen when
     /// it would break the ρ_m bound). Returns `c = m²/w` for the information step and the
-    /// factor Γ was scaled by, or `None` when the sample overflows (rejected in `status`,
-    /// nothing changed).
-    fn forget(&mut self, tr: f64, err2: f64, status: &mut UpdateStatus) -> Option<(f64, f64)> {
+    /// factor Γ was scaled by (with `scale` false: the factor the caller must still apply),
+    /// or `None` when the sample overflows (rejected in `status`, nothing changed).
+    fn forget(
+        &mut self,
+        tr: f64,
+        err2: f64,
+        status: &mut UpdateStatus,
+        scale: bool,
+    ) -> Option<(f64, f64)> {
         status.prediction_error = err2.sqrt();
         if !(tr.is_finite() && err2.is_finite()) {
             // The sample's numbers square past f64: nothing it says can be used.
@@ -650,8 +710,10 @@ impl LeastSquares {
         let mut applied = 1.0;
         if grow > 1.0 {
             if self.bound * grow <= cfg.rho_max {
-                for block in &mut self.blocks {
-                    *block *= grow;
+                if scale {
+                    for block in &mut self.blocks {
+                        *block *= grow;
+                    }
                 }
                 applied = grow;
             } else {
@@ -661,11 +723,11 @@ impl LeastSquares {
         Some((m2 / w, applied))
     }
 
-    /// After the information steps: the new bound, the overflow fallback, the reset and the
-    /// projection (Eq. 25).
-    fn finish(&mut self, mut status: UpdateStatus) -> UpdateStatus {
+    /// After the information steps: the new bound (`bound`, when the step computed it
+    /// already), the overflow fallback, the reset and the projection (Eq. 25).
+    fn finish(&mut self, mut status: UpdateStatus, bound: Option<f64>) -> UpdateStatus {
         let p = self.len();
-        let bound = blocks_bound(&self.blocks);
+        let bound = bound.unwrap_or_else(|| blocks_bound(&self.blocks, &mut self.row_sums));
         let cfg = &self.cfg;
         // Overflow (a finite but huge sample, e.g. 1e155 squared): ϑ goes back to where it
         // was, Γ to Γ₀, and the sample counts as rejected — never a NaN estimate.

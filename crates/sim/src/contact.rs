@@ -8,6 +8,12 @@
 //! `δ̇ = (v_A − v_B)·n` at the contact point, `f = max(0, k δ + c δ̇)`; the controlled robot
 //! receives `−f n` at the contact point and the other robot (position-controlled, kinematic)
 //! is not affected. parry speaks glam: poses are converted at this boundary only.
+//!
+//! Within a refined plant step the simulator queries parry at the first and the last RK4
+//! stage only: [`contact_forces_anchoring`] records each pair's witness points and normal,
+//! and [`contact_forces_from_anchors`] moves them with the bodies for the two middle stages
+//! (first-order in the motion over an eighth of a millisecond; parry's EPA on a cylinder's
+//! curved side was most of a contact step's cost).
 
 use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use parry3d_f64::shape::{Ball, Capsule, Cuboid, Cylinder, SharedShape};
@@ -303,21 +309,44 @@ pub fn contact_forces(
     cfg: &ContactConfig,
     out: &mut [Force],
 ) -> ContactReport {
+    exact_contacts(model, kin, body, other, cfg, None, out)
+}
+
+/// The narrow phase by parry for every pair the bounding spheres let through, forces into
+/// `out`; with `anchors`, also every pair within [`ANCHOR_MARGIN`] recorded for
+/// [`contact_forces_from_anchors`].
+fn exact_contacts(
+    model: &Model,
+    kin: &rac_kinematics::Data,
+    body: &CollisionBody,
+    other: &OtherRobot<'_>,
+    cfg: &ContactConfig,
+    mut anchors: Option<&mut ContactAnchors>,
+    out: &mut [Force],
+) -> ContactReport {
     let mut report = ContactReport::default();
-    let r_base = &other.world_from_base.rotation;
     let placed = other.placed;
-    for sa in &body.shapes {
+    // Anchoring also keeps the pairs that may touch later in the step.
+    let margin = if anchors.is_some() {
+        ANCHOR_MARGIN
+    } else {
+        0.0
+    };
+    if let Some(a) = anchors.as_deref_mut() {
+        a.pairs.clear();
+    }
+    for (ia, sa) in body.shapes.iter().enumerate() {
         let Some(ja) = model.frame(sa.frame).parent else {
             continue;
         };
         // Broad phase: this shape's bounding sphere against the whole other robot's, then
         // against each of its shapes'; the narrow phase (parry) only for pairs that pass.
-        if (sa.centre(kin) - placed.centre).norm() > sa.bound + placed.radius {
+        if (sa.centre(kin) - placed.centre).norm() > sa.bound + placed.radius + margin {
             continue;
         }
         let xa = kin.world_from_frame(sa.frame).compose(&sa.frame_from_shape);
-        for (sb, xb) in other.body.shapes.iter().zip(&placed.poses) {
-            if (xa.translation - xb.translation).norm() > sa.bound + sb.bound {
+        for (ib, (sb, xb)) in other.body.shapes.iter().zip(&placed.poses).enumerate() {
+            if (xa.translation - xb.translation).norm() > sa.bound + sb.bound + margin {
                 continue;
             }
             let Ok(Some(c)) = parry3d_f64::query::contact(
@@ -325,30 +354,178 @@ pub fn contact_forces(
                 sa.shape.as_ref(),
                 &to_pose(xb),
                 sb.shape.as_ref(),
-                0.0,
+                margin,
             ) else {
                 continue;
             };
+            let n = to_vec(c.normal1);
+            let (p1, p2) = (to_vec(c.point1), to_vec(c.point2));
+            if let Some(a) = anchors.as_deref_mut() {
+                a.pairs.push(Anchor {
+                    a: ia,
+                    b: ib,
+                    pa: xa.rotation.transpose() * (p1 - xa.translation),
+                    pb: xb.rotation.transpose() * (p2 - xb.translation),
+                    n: xa.rotation.transpose() * n,
+                });
+            }
             if c.dist >= 0.0 {
                 continue;
             }
-            let depth = -c.dist;
-            let n = to_vec(c.normal1);
-            let p = (to_vec(c.point1) + to_vec(c.point2)) * 0.5;
-            let va = point_velocity(model, kin, sa.frame, &p);
-            let p_b_local = other.world_from_base.inverse().transform_point(&p);
-            let vb = r_base * point_velocity(other.model, other.kin, sb.frame, &p_b_local);
-            let f = (cfg.stiffness * depth + cfg.damping * (va - vb).dot(&n)).max(0.0);
-            if f > 0.0 {
-                out[ja.0] += world_force_in_joint_frame(kin, ja.0, &(-n * f), &p);
-                if ja.0 + 1 == model.nv() {
-                    report.tool_force -= n * f;
-                }
-            }
-            report.force += f;
-            report.depth = report.depth.max(depth);
-            report.pairs += 1;
+            let p = (p1 + p2) * 0.5;
+            penalty(
+                model,
+                kin,
+                (sa.frame, ja),
+                other,
+                sb.frame,
+                &n,
+                &p,
+                -c.dist,
+                cfg,
+                out,
+                &mut report,
+            );
         }
+    }
+    report
+}
+
+/// The penalty force of one touching pair (depth `depth` along `n`, from the controlled
+/// robot's shape toward the other's, at the world point `p`) into `out` and `report`.
+#[allow(clippy::too_many_arguments)]
+fn penalty(
+    model: &Model,
+    kin: &rac_kinematics::Data,
+    (frame_a, ja): (FrameId, JointId),
+    other: &OtherRobot<'_>,
+    frame_b: FrameId,
+    n: &Vector3<f64>,
+    p: &Vector3<f64>,
+    depth: f64,
+    cfg: &ContactConfig,
+    out: &mut [Force],
+    report: &mut ContactReport,
+) {
+    let va = point_velocity(model, kin, frame_a, p);
+    let p_b_local = other.world_from_base.inverse().transform_point(p);
+    let vb = other.world_from_base.rotation
+        * point_velocity(other.model, other.kin, frame_b, &p_b_local);
+    let f = (cfg.stiffness * depth + cfg.damping * (va - vb).dot(n)).max(0.0);
+    if f > 0.0 {
+        out[ja.0] += world_force_in_joint_frame(kin, ja.0, &(-n * f), p);
+        if ja.0 + 1 == model.nv() {
+            report.tool_force -= n * f;
+        }
+    }
+    report.force += f;
+    report.depth = report.depth.max(depth);
+    report.pairs += 1;
+}
+
+/// How near (m) two shapes must be at a refined plant step's first stage for the step's later
+/// stages to consider them ([`contact_forces_anchoring`]): far more than the robots move
+/// relative to each other in one refined step (2 m/s for 0.125 ms is 0.25 mm).
+pub const ANCHOR_MARGIN: f64 = 1e-3;
+
+/// One pair within [`ANCHOR_MARGIN`] at a step's first stage: parry's witness points in
+/// their shapes' frames and its normal in shape A's frame.
+#[derive(Clone, Copy, Debug)]
+struct Anchor {
+    a: usize,
+    b: usize,
+    pa: Vector3<f64>,
+    pb: Vector3<f64>,
+    n: Vector3<f64>,
+}
+
+/// The contacts found at a plant step's first stage, carried to its later stages by
+/// [`contact_forces_from_anchors`]. Allocate it once with room for every pair of shapes.
+#[derive(Clone, Debug, Default)]
+pub struct ContactAnchors {
+    pairs: Vec<Anchor>,
+}
+
+impl ContactAnchors {
+    /// Room for `pairs` pairs (the product of the two bodies' shape counts: no allocation
+    /// later).
+    pub fn with_capacity(pairs: usize) -> Self {
+        Self {
+            pairs: Vec::with_capacity(pairs),
+        }
+    }
+
+    /// Number of pairs anchored.
+    pub fn len(&self) -> usize {
+        self.pairs.len()
+    }
+
+    /// Whether no pair is anchored.
+    pub fn is_empty(&self) -> bool {
+        self.pairs.is_empty()
+    }
+}
+
+/// [`contact_forces`] at the first stage of a plant step (the same forces), which also records
+/// in `anchors` every pair within [`ANCHOR_MARGIN`] for the step's later stages.
+pub fn contact_forces_anchoring(
+    model: &Model,
+    kin: &rac_kinematics::Data,
+    body: &CollisionBody,
+    other: &OtherRobot<'_>,
+    cfg: &ContactConfig,
+    anchors: &mut ContactAnchors,
+    out: &mut [Force],
+) -> ContactReport {
+    exact_contacts(model, kin, body, other, cfg, Some(anchors), out)
+}
+
+/// The contact forces at a later stage of the step that `anchors` were recorded at, without a
+/// narrow phase: each anchored pair's witness points and normal move with their bodies, and
+/// its signed distance is `(p_B − p_A) · n` — parry's distance at the anchor, first-order
+/// accurate in the bodies' motion since (second-order errors from the shapes' curvature:
+/// about `d²/2R` for a slide `d` over a radius `R`, 0.03 µm for 60 µm over 6 cm).
+pub fn contact_forces_from_anchors(
+    model: &Model,
+    kin: &rac_kinematics::Data,
+    body: &CollisionBody,
+    other: &OtherRobot<'_>,
+    cfg: &ContactConfig,
+    anchors: &ContactAnchors,
+    out: &mut [Force],
+) -> ContactReport {
+    let mut report = ContactReport::default();
+    for an in &anchors.pairs {
+        let (Some(sa), Some(sb), Some(xb)) = (
+            body.shapes.get(an.a),
+            other.body.shapes.get(an.b),
+            other.placed.poses.get(an.b),
+        ) else {
+            continue;
+        };
+        let Some(ja) = model.frame(sa.frame).parent else {
+            continue;
+        };
+        let xa = kin.world_from_frame(sa.frame).compose(&sa.frame_from_shape);
+        let (pa, pb) = (xa.transform_point(&an.pa), xb.transform_point(&an.pb));
+        let n = xa.rotation * an.n;
+        let dist = (pb - pa).dot(&n);
+        if dist >= 0.0 {
+            continue;
+        }
+        penalty(
+            model,
+            kin,
+            (sa.frame, ja),
+            other,
+            sb.frame,
+            &n,
+            &((pa + pb) * 0.5),
+            -dist,
+            cfg,
+            out,
+            &mut report,
+        );
     }
     report
 }

@@ -17,8 +17,8 @@ use rac_kinematics::{Data, FrameId, Inertia, Model, Se3, forward_kinematics_with
 
 use crate::Error;
 use crate::contact::{
-    CONTACT_REFINEMENT, CollisionBody, ContactConfig, NEAR_MARGIN, OtherRobot, PlacedShapes,
-    contact_forces, may_touch,
+    CONTACT_REFINEMENT, CollisionBody, ContactAnchors, ContactConfig, NEAR_MARGIN, OtherRobot,
+    PlacedShapes, contact_forces, contact_forces_anchoring, contact_forces_from_anchors, may_touch,
 };
 use crate::faults::Fault;
 use crate::plant::{Plant, PlantConfig};
@@ -377,6 +377,8 @@ pub struct Simulation {
     rv_ref: Vector3<f64>,
     /// The robots were near each other at the last plant step (its steps are refined).
     near: bool,
+    /// The contacts of a refined step's first stage, for its later stages.
+    anchors: ContactAnchors,
     /// Fault injection: the encoder reading with a glitch, the torque of the previous tick
     /// (held under jitter), the jitter's draws.
     q_glitch: Vec<f64>,
@@ -562,6 +564,7 @@ impl Simulation {
             };
             (body, Data::new(&i.model), placed)
         });
+        let anchor_pairs = body.shapes.len() * other.as_ref().map_or(0, |(b, _, _)| b.shapes.len());
         Ok(Self {
             tip,
             ctl_tip,
@@ -589,6 +592,7 @@ impl Simulation {
             tau: DVector::zeros(n),
             rv_ref: Vector3::zeros(),
             near: false,
+            anchors: ContactAnchors::with_capacity(anchor_pairs),
             q_glitch: vec![0.0; n],
             tau_prev: DVector::zeros(n),
             fault_rng: rand::SeedableRng::seed_from_u64(sc.seed ^ 0xFA17),
@@ -878,6 +882,10 @@ impl Simulation {
                     // switching along a cylinder's edge): RK4 across those is first-order.
                     let pieces = if self.near { CONTACT_REFINEMENT } else { 1 };
                     let h = self.plant.config().dt / pieces as f64;
+                    // In a refined step parry runs at the first stage only; the later stages
+                    // move its contacts with the bodies (`contact_forces_from_anchors`).
+                    let refined = pieces > 1;
+                    let anchors = &mut self.anchors;
                     let mut stepped = Ok(());
                     let mut near = false;
                     for piece in 0..pieces {
@@ -906,7 +914,17 @@ impl Simulation {
                                     body: obody,
                                     placed,
                                 };
-                                last = contact_forces(model, kin, body, &o, &cfg, out);
+                                last = if !refined || stage == h {
+                                    contact_forces(model, kin, body, &o, &cfg, out)
+                                } else if stage == 0.0 {
+                                    contact_forces_anchoring(
+                                        model, kin, body, &o, &cfg, anchors, out,
+                                    )
+                                } else {
+                                    contact_forces_from_anchors(
+                                        model, kin, body, &o, &cfg, anchors, out,
+                                    )
+                                };
                             });
                         if stepped.is_err() {
                             break;

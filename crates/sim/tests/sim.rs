@@ -145,6 +145,103 @@ fn contact_force_grows_with_penetration_along_the_normal() {
     }
 }
 
+/// The anchored contacts of a refined step's middle stages against parry's exact answer: the
+/// same forces at the anchor, and within the shapes' curvature error after the ball has slid
+/// 0.1 mm and pressed on (further than the robots move in a refined step), including a
+/// contact that only begins after the anchor.
+#[test]
+fn anchored_contacts_follow_the_exact_ones() {
+    let m = model("rv4f.urdf");
+    let body = CollisionBody::from_model(&m, 0.04);
+    let q = rac_sim::RV4F_START;
+    let mut kin = Data::new(&m);
+    forward_kinematics_with_velocity(&m, &mut kin, &q, &[0.0; 6]).expect("fk");
+    let tcp = m.frame_id("tcp").expect("tcp");
+    let x = *kin.world_from_frame(tcp);
+    let centre = x.transform_point(&Vector3::new(0.0, 0.0, -0.03));
+    let ball = obstacle(0.02);
+    let ball_kin = {
+        let mut k = Data::new(&ball);
+        forward_kinematics_with_velocity(&ball, &mut k, &[], &[]).expect("fk");
+        k
+    };
+    let ball_body = CollisionBody::from_model(&ball, 0.0);
+    let cfg = ContactConfig::default();
+    let place = |depth: f64, slide: f64| {
+        Se3::new(
+            nalgebra::Matrix3::identity(),
+            centre + Vector3::new(slide, 0.03 + 0.02 - depth, 0.5 * slide),
+        )
+    };
+    let forces = |at: &Se3, anchors: Option<(&mut ContactAnchors, bool)>| {
+        let placed = ball_body.placed(&ball_kin, at);
+        let other = OtherRobot {
+            model: &ball,
+            kin: &ball_kin,
+            world_from_base: at,
+            body: &ball_body,
+            placed: &placed,
+        };
+        let mut out = vec![Force::zero(); 6];
+        let r = match anchors {
+            None => contact_forces(&m, &kin, &body, &other, &cfg, &mut out),
+            Some((a, true)) => contact_forces_anchoring(&m, &kin, &body, &other, &cfg, a, &mut out),
+            Some((a, false)) => {
+                contact_forces_from_anchors(&m, &kin, &body, &other, &cfg, a, &mut out)
+            }
+        };
+        (r, out)
+    };
+    let mut anchors = ContactAnchors::with_capacity(body.shapes.len() * ball_body.shapes.len());
+    // (depth at the anchor, then depth and slide later): pressing on and sliding 0.1 mm, and
+    // a contact that begins after an anchor 0.4 mm apart.
+    for (d0, d1, slide) in [
+        (0.003, 0.0032, 1e-4),
+        (0.001, 0.0009, -1e-4),
+        (-4e-4, 1e-4, 5e-5),
+    ] {
+        let (exact0, out_exact0) = forces(&place(d0, 0.0), None);
+        let (anch0, out_anch0) = forces(&place(d0, 0.0), Some((&mut anchors, true)));
+        assert_eq!(exact0, anch0, "the anchoring stage is the exact one");
+        assert_eq!(out_exact0, out_anch0);
+        assert!(!anchors.is_empty(), "a pair within the margin is anchored");
+        // At the anchor's own placement the moved witnesses give parry's depth back.
+        let (same, _) = forces(&place(d0, 0.0), Some((&mut anchors, false)));
+        assert!(
+            (same.depth - exact0.depth).abs() < 1e-12,
+            "{same:?} vs {exact0:?}"
+        );
+        assert!((same.force - exact0.force).abs() < 1e-9 * exact0.force.max(1.0));
+        // Later in the step.
+        let (exact1, out_exact1) = forces(&place(d1, slide), None);
+        let (moved, out_moved) = forces(&place(d1, slide), Some((&mut anchors, false)));
+        assert!(exact1.force > 0.0, "still in contact");
+        // A slide `d` over the ball's 2 cm radius `R` moves the true contact off the anchored
+        // witnesses by a second-order `d²/2R`; allowed: twice that.
+        let d2 = slide * slide * 1.25;
+        assert!(
+            (moved.depth - exact1.depth).abs() <= d2 / 0.02,
+            "depth {} vs exact {} (anchored at {d0})",
+            moved.depth,
+            exact1.depth
+        );
+        assert!(
+            (moved.force - exact1.force).abs() < 1e-3 * exact1.force,
+            "force {} vs exact {}",
+            moved.force,
+            exact1.force
+        );
+        // The normal stays with the cylinder, while sliding over the ball turns the true one by
+        // `d/R`: a first-order error in the force's direction, `d/R` of the force.
+        for (a, b) in out_moved.iter().zip(&out_exact1) {
+            assert!(
+                (a.to_vector() - b.to_vector()).norm() <= d2.sqrt() / 0.02 * exact1.force,
+                "joint force {a:?} vs {b:?}"
+            );
+        }
+    }
+}
+
 fn quick_scenario(law: Law, period: f64, duration: f64, seed: u64) -> Scenario {
     let truth = model("rv4f.urdf");
     let cyc = paper_cycle(&truth, "tcp").expect("cycle");

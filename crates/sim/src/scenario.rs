@@ -882,8 +882,10 @@ impl Simulation {
                     // switching along a cylinder's edge): RK4 across those is first-order.
                     let pieces = if self.near { CONTACT_REFINEMENT } else { 1 };
                     let h = self.plant.config().dt / pieces as f64;
-                    // In a refined step parry runs at the first stage only; the later stages
-                    // move its contacts with the bodies (`contact_forces_from_anchors`).
+                    // In a refined step parry runs at the first and the last RK4 stage (the
+                    // plant passes the step's own `h` as the last one's time); the two middle
+                    // stages move the first one's contacts with the bodies
+                    // (`contact_forces_from_anchors`).
                     let refined = pieces > 1;
                     let anchors = &mut self.anchors;
                     let mut stepped = Ok(());

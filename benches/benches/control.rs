@@ -61,7 +61,17 @@ fn control(c: &mut Criterion) {
     // The settings the controller's estimator runs with (rac-experiment's documented ones).
     let pcfg = rac_experiment::estimators::payload(tcp, 1e-3);
     let mut payload = PhysicalEstimator::new(model, &pcfg).expect("payload");
-    let tau = [1.0, 20.0, 5.0, 0.1, 0.5, 0.01];
+    // The joint torques of the robot carrying the runs' 2 kg payload at this state, so that
+    // the estimate is a real payload (a zero-mass estimate would skip its projection onto
+    // physical inertias, an eigen-decomposition, and time a tick that never happens).
+    let loaded = model
+        .clone()
+        .with_payload(tcp, &rac_experiment::payload_inertia(2.0))
+        .expect("loaded model");
+    let mut loaded_data = rac_dynamics::Data::new(&loaded);
+    let tau_loaded =
+        rac_dynamics::rnea(&loaded, &mut loaded_data, &q, &v, &[0.0; 6]).expect("rnea");
+    let tau: [f64; 6] = std::array::from_fn(|i| tau_loaded[i]);
     let mut wrench = PhysicalEstimator::new(
         model,
         &rac_experiment::estimators::payload_with_wrench(tcp, 1e-3),

@@ -510,7 +510,8 @@ pub fn contact_forces_from_anchors(
         let (pa, pb) = (xa.transform_point(&an.pa), xb.transform_point(&an.pb));
         let n = xa.rotation * an.n;
         let dist = (pb - pa).dot(&n);
-        if dist >= 0.0 {
+        // Apart, or not a number (a diverging state): no force.
+        if dist >= 0.0 || dist.is_nan() {
             continue;
         }
         penalty(

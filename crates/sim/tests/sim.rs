@@ -240,6 +240,17 @@ fn anchored_contacts_follow_the_exact_ones() {
             );
         }
     }
+    // A placement that is not a number (a diverging run) gives no force, not a NaN one.
+    let nan = Se3::new(
+        nalgebra::Matrix3::identity(),
+        Vector3::from_element(f64::NAN),
+    );
+    let (r, out) = forces(&nan, Some((&mut anchors, false)));
+    assert_eq!(r.pairs, 0);
+    assert!(
+        out.iter()
+            .all(|f| f.to_vector() == nalgebra::Vector6::zeros())
+    );
 }
 
 fn quick_scenario(law: Law, period: f64, duration: f64, seed: u64) -> Scenario {

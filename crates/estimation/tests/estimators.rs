@@ -700,7 +700,7 @@ fn a_tiny_mass_with_a_first_moment_does_not_become_a_huge_inertia() {
     assert_eq!(zero.mass, 0.0);
 }
 
-/// A physical inertia comes back as it went in (the projection's shortcut), and one that
+/// A physical inertia comes back as it went in, and one that
 /// breaks the triangle inequality or has a negative moment is projected onto the physical
 /// ones: what the eigen-decomposition gives.
 #[test]
@@ -710,20 +710,7 @@ fn the_projection_keeps_physical_inertias_and_repairs_the_others() {
     let ic = nalgebra::Matrix3::new(
         0.02, 0.001, -0.002, 0.001, 0.015, 0.0005, -0.002, 0.0005, 0.012,
     );
-    let io: nalgebra::Matrix3<f64> =
-        ic + (nalgebra::Matrix3::identity() * c.norm_squared() - c * c.transpose()) * m;
-    let p = [
-        m,
-        m * c.x,
-        m * c.y,
-        m * c.z,
-        io[(0, 0)],
-        io[(0, 1)],
-        io[(1, 1)],
-        io[(0, 2)],
-        io[(1, 2)],
-        io[(2, 2)],
-    ];
+    let p = Inertia::new(m, c, ic).to_parameters();
     let kept = rac_estimation::physical_inertia(&p, 0.15);
     assert_eq!(kept.mass, m);
     assert!((kept.com - c).norm() < 1e-15);
@@ -735,20 +722,7 @@ fn the_projection_keeps_physical_inertias_and_repairs_the_others() {
     // Triangle inequality broken (0.03 > 0.01 + 0.01), then a negative moment: projected.
     for diag in [[0.03, 0.01, 0.01], [0.02, -0.005, 0.012]] {
         let ic = nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::from(diag));
-        let io: nalgebra::Matrix3<f64> =
-            ic + (nalgebra::Matrix3::identity() * c.norm_squared() - c * c.transpose()) * m;
-        let p = [
-            m,
-            m * c.x,
-            m * c.y,
-            m * c.z,
-            io[(0, 0)],
-            io[(0, 1)],
-            io[(1, 1)],
-            io[(0, 2)],
-            io[(1, 2)],
-            io[(2, 2)],
-        ];
+        let p = Inertia::new(m, c, ic).to_parameters();
         let r = rac_estimation::physical_inertia(&p, 0.15).rot_inertia;
         let d = r.symmetric_eigenvalues();
         for k in 0..3 {

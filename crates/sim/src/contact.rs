@@ -43,6 +43,15 @@ impl LinkShape {
     }
 }
 
+impl LinkShape {
+    /// The shape's placement in the robot's base frame at the placements `kin`.
+    #[inline]
+    fn pose(&self, kin: &rac_kinematics::Data) -> Se3 {
+        kin.world_from_frame(self.frame)
+            .compose(&self.frame_from_shape)
+    }
+}
+
 impl std::fmt::Debug for LinkShape {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("LinkShape")
@@ -202,10 +211,7 @@ impl CollisionBody {
     ) {
         out.poses.clear();
         for s in &self.shapes {
-            out.poses.push(
-                world_from_base
-                    .compose(&kin.world_from_frame(s.frame).compose(&s.frame_from_shape)),
-            );
+            out.poses.push(world_from_base.compose(&s.pose(kin)));
         }
         let n = out.poses.len().max(1) as f64;
         out.centre = out
@@ -344,7 +350,7 @@ fn exact_contacts(
         if (sa.centre(kin) - placed.centre).norm() > sa.bound + placed.radius + margin {
             continue;
         }
-        let xa = kin.world_from_frame(sa.frame).compose(&sa.frame_from_shape);
+        let xa = sa.pose(kin);
         for (ib, (sb, xb)) in other.body.shapes.iter().zip(&placed.poses).enumerate() {
             if (xa.translation - xb.translation).norm() > sa.bound + sb.bound + margin {
                 continue;
@@ -506,7 +512,7 @@ pub fn contact_forces_from_anchors(
         let Some(ja) = model.frame(sa.frame).parent else {
             continue;
         };
-        let xa = kin.world_from_frame(sa.frame).compose(&sa.frame_from_shape);
+        let xa = sa.pose(kin);
         let (pa, pb) = (xa.transform_point(&an.pa), xb.transform_point(&an.pb));
         let n = xa.rotation * an.n;
         let dist = (pb - pa).dot(&n);

@@ -80,24 +80,55 @@ fn obstacle(radius: f64) -> Model {
     .expect("obstacle")
 }
 
-#[test]
-fn contact_force_grows_with_penetration_along_the_normal() {
+/// The RV-4F at its start pose, at rest, and a 2 cm ball of its own (a kinematic "robot"
+/// without joints) to press against the side of its gripper cylinder.
+struct BallAtGripper {
+    m: Model,
+    body: CollisionBody,
+    kin: Data,
+    /// A point on the gripper cylinder's axis (the tool z axis), 3 cm behind the tool point.
+    centre: Vector3<f64>,
+    ball: Model,
+    ball_kin: Data,
+    ball_body: CollisionBody,
+}
+
+fn ball_at_gripper() -> BallAtGripper {
     let m = model("rv4f.urdf");
     let body = CollisionBody::from_model(&m, 0.04);
-    let q = rac_sim::RV4F_START;
     let mut kin = Data::new(&m);
-    forward_kinematics_with_velocity(&m, &mut kin, &q, &[0.0; 6]).expect("fk");
+    forward_kinematics_with_velocity(&m, &mut kin, &rac_sim::RV4F_START, &[0.0; 6]).expect("fk");
     let tcp = m.frame_id("tcp").expect("tcp");
-    let x = *kin.world_from_frame(tcp);
-    // The gripper cylinder's axis is the tool z axis; approach it sideways along world +y.
-    let centre = x.transform_point(&Vector3::new(0.0, 0.0, -0.03));
+    let centre = kin
+        .world_from_frame(tcp)
+        .transform_point(&Vector3::new(0.0, 0.0, -0.03));
     let ball = obstacle(0.02);
-    let ball_kin = {
-        let mut k = Data::new(&ball);
-        forward_kinematics_with_velocity(&ball, &mut k, &[], &[]).expect("fk");
-        k
-    };
+    let mut ball_kin = Data::new(&ball);
+    forward_kinematics_with_velocity(&ball, &mut ball_kin, &[], &[]).expect("fk");
     let ball_body = CollisionBody::from_model(&ball, 0.0);
+    BallAtGripper {
+        m,
+        body,
+        kin,
+        centre,
+        ball,
+        ball_kin,
+        ball_body,
+    }
+}
+
+#[test]
+fn contact_force_grows_with_penetration_along_the_normal() {
+    let BallAtGripper {
+        m,
+        body,
+        kin,
+        centre,
+        ball,
+        ball_kin,
+        ball_body,
+    } = ball_at_gripper();
+    // Approach the gripper cylinder sideways along world +y.
     let cfg = ContactConfig::default();
     let mut last = 0.0;
     for depth in [-0.005, 0.001, 0.003, 0.006] {
@@ -151,21 +182,15 @@ fn contact_force_grows_with_penetration_along_the_normal() {
 /// contact that only begins after the anchor.
 #[test]
 fn anchored_contacts_follow_the_exact_ones() {
-    let m = model("rv4f.urdf");
-    let body = CollisionBody::from_model(&m, 0.04);
-    let q = rac_sim::RV4F_START;
-    let mut kin = Data::new(&m);
-    forward_kinematics_with_velocity(&m, &mut kin, &q, &[0.0; 6]).expect("fk");
-    let tcp = m.frame_id("tcp").expect("tcp");
-    let x = *kin.world_from_frame(tcp);
-    let centre = x.transform_point(&Vector3::new(0.0, 0.0, -0.03));
-    let ball = obstacle(0.02);
-    let ball_kin = {
-        let mut k = Data::new(&ball);
-        forward_kinematics_with_velocity(&ball, &mut k, &[], &[]).expect("fk");
-        k
-    };
-    let ball_body = CollisionBody::from_model(&ball, 0.0);
+    let BallAtGripper {
+        m,
+        body,
+        kin,
+        centre,
+        ball,
+        ball_kin,
+        ball_body,
+    } = ball_at_gripper();
     let cfg = ContactConfig::default();
     let place = |depth: f64, slide: f64| {
         Se3::new(

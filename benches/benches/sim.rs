@@ -1,5 +1,5 @@
 //! Simulated seconds per wall second: the paper's 12 s pick-and-place cycle on the RV-4F as
-//! `cargo xtask verify` runs it (plant RK4 at 0.5 ms, control at 1 kHz, payload, sensors,
+//! `cargo xtask verify` runs it (the Rosenbrock–W plant at 1 ms, control at 1 kHz, payload, sensors,
 //! the second robot's contacts, the controller's estimator). Criterion's throughput line
 //! ("elem/s") is simulated seconds per second.
 

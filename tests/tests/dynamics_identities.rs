@@ -4,9 +4,9 @@
 use nalgebra::{DMatrix, DVector, Matrix6};
 use rac_dynamics::{
     Data, TaskSpaceConfig, aba, aba_with_external_forces, body_torque_regressor, coriolis_matrix,
-    crba, energy, gravity, inertial_parameters, joint_torque_regressor, mass_matrix_inverse,
-    model_with_parameters, nonlinear_effects, rnea, rnea_with_external_forces, task_space,
-    world_force_in_joint_frame,
+    crba, energy, factorize_mass_matrix_plus_diagonal, gravity, inertial_parameters,
+    joint_torque_regressor, mass_matrix_inverse, model_with_parameters, nonlinear_effects, rnea,
+    rnea_with_external_forces, solve_mass_matrix, task_space, world_force_in_joint_frame,
 };
 use rac_kinematics::{Force, Inertia, Model};
 use rac_tests::{bundled_models, model_path, random_q, random_vec};
@@ -134,6 +134,52 @@ fn joint_space_identities_hold_on_every_model() {
                 1e-12,
             );
         }
+    }
+}
+
+#[test]
+fn the_mass_matrix_plus_a_diagonal_solves_as_the_dense_matrix_does() {
+    // The Rosenbrock plant's `M + γh D + γ²h² K`: the diagonal keeps the tree's sparsity
+    // (a branching tree among the bundled models).
+    for (name, model) in bundled_models() {
+        let mut d = Data::new(&model);
+        let n = model.nv();
+        for (k, (q, v, a)) in states(&model, 5).into_iter().enumerate() {
+            let m = crba(&model, &mut d, &q).expect("crba").clone();
+            let shift: Vec<f64> = v
+                .iter()
+                .map(|x| x.abs() * 10.0_f64.powi(k as i32 - 2))
+                .collect();
+            factorize_mass_matrix_plus_diagonal(&model, &mut d, &shift).expect("factorise");
+            let mut x = dv(&a);
+            solve_mass_matrix(&model, &d, &mut x).expect("solve");
+            let w = &m + DMatrix::from_diagonal(&dv(&shift));
+            close(
+                &format!("{name}: (M + diag) x = b"),
+                &dm(&w * &x),
+                &dm(dv(&a)),
+                1e-11,
+            );
+        }
+        // A shift of the wrong length or not finite is refused before anything is touched:
+        // the last factorisation still solves.
+        let mut before = DVector::from_element(n, 1.0);
+        solve_mass_matrix(&model, &d, &mut before).expect("solve");
+        for bad in [vec![0.0; n + 1], vec![f64::NAN; n]] {
+            assert!(factorize_mass_matrix_plus_diagonal(&model, &mut d, &bad).is_err());
+            let mut after = DVector::from_element(n, 1.0);
+            solve_mass_matrix(&model, &d, &mut after).expect("solve");
+            assert_eq!(
+                before, after,
+                "{name}: a refused shift changed the factorisation"
+            );
+        }
+        // A shift that makes the matrix indefinite is an error, and nothing is left factorised.
+        let q = vec![0.0; model.nq()];
+        crba(&model, &mut d, &q).expect("crba");
+        let negative = vec![-1e6; n];
+        assert!(factorize_mass_matrix_plus_diagonal(&model, &mut d, &negative).is_err());
+        assert!(solve_mass_matrix(&model, &d, &mut DVector::zeros(n)).is_err());
     }
 }
 

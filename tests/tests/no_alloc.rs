@@ -2,9 +2,9 @@
 
 use nalgebra::Matrix6xX;
 use rac_dynamics::{
-    TaskSpaceConfig, aba, coriolis_matrix, crba, factorize_mass_matrix, gravity,
-    joint_torque_regressor, mass_matrix_inverse, nonlinear_effects, rnea, solve_mass_matrix,
-    task_space,
+    TaskSpaceConfig, aba, coriolis_matrix, crba, factorize_mass_matrix,
+    factorize_mass_matrix_plus_diagonal, gravity, joint_torque_regressor, mass_matrix_inverse,
+    nonlinear_effects, rnea, solve_mass_matrix, task_space,
 };
 use rac_kinematics::{
     Data, Model, forward_kinematics, forward_kinematics_with_velocity, frame_acceleration_bias,
@@ -53,6 +53,7 @@ fn dynamics_does_not_allocate() {
         let v: Vec<f64> = (0..n).map(|i| 0.3 - 0.1 * i as f64).collect();
         let a: Vec<f64> = (0..n).map(|i| -0.2 + 0.15 * i as f64).collect();
         let mut b = nalgebra::DVector::from_element(n, 1.0);
+        let shift: Vec<f64> = v.iter().map(|x| x.abs()).collect();
         let cfg = TaskSpaceConfig::default();
         let exact = TaskSpaceConfig {
             exact_singular_values: true,
@@ -69,6 +70,7 @@ fn dynamics_does_not_allocate() {
                 factorize_mass_matrix(&model, &mut d).expect("ltdl");
                 b.fill(1.0);
                 solve_mass_matrix(&model, &d, &mut b).expect("solve");
+                factorize_mass_matrix_plus_diagonal(&model, &mut d, &shift).expect("shifted");
                 mass_matrix_inverse(&model, &mut d, &q).expect("minv");
                 coriolis_matrix(&model, &mut d, &q, &v).expect("C");
                 aba(&model, &mut d, &q, &v, &a).expect("aba");

@@ -84,10 +84,35 @@ pub fn crba<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> Result<&'d DMat
 /// Factorises the last mass matrix as `M = Lᵀ D L`, `L` unit lower triangular with the
 /// sparsity of the kinematic tree (Featherstone's LTDL). Fails when a pivot is not positive.
 pub fn factorize_mass_matrix(model: &Model, data: &mut Data) -> Result<(), Error> {
+    data.ltdl.as_mut_slice().copy_from_slice(data.m.as_slice());
+    factorize_in_place(model, data)
+}
+
+/// Factorises `M + diag(shift)` (the last mass matrix plus a diagonal, e.g. the `h D + h² K`
+/// of a linearly implicit integrator's damping `D` and stiffness `K`) as
+/// [`factorize_mass_matrix`] does; [`solve_mass_matrix`] then solves with that matrix.
+/// The diagonal keeps the tree's sparsity. Fails when `shift` does not have length nv or
+/// is not finite, or when a pivot is not positive (nothing factorised then).
+pub fn factorize_mass_matrix_plus_diagonal(
+    model: &Model,
+    data: &mut Data,
+    shift: &[f64],
+) -> Result<(), Error> {
+    check_vector("shift", shift, model.nv())?;
+    data.check(model)?;
+    let n = model.nv();
+    data.ltdl.as_mut_slice().copy_from_slice(data.m.as_slice());
+    for (k, s) in shift.iter().enumerate() {
+        data.ltdl[k + k * n] += s;
+    }
+    factorize_in_place(model, data)
+}
+
+/// The `LᵀDL` factorisation of `data.ltdl` in place.
+fn factorize_in_place(model: &Model, data: &mut Data) -> Result<(), Error> {
     let n = model.nv();
     let h = &mut data.ltdl;
     let d_inv = &mut data.d_inv;
-    h.as_mut_slice().copy_from_slice(data.m.as_slice());
     for k in (0..n).rev() {
         let hkk = h[(k, k)];
         if !(hkk > 0.0 && hkk.is_finite()) {

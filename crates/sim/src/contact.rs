@@ -9,8 +9,8 @@
 //! receives `−f n` at the contact point and the other robot (position-controlled, kinematic)
 //! is not affected. parry speaks glam: poses are converted at this boundary only.
 //!
-//! Within a refined plant step the simulator queries parry at the first and the last RK4
-//! stage only: [`contact_forces_anchoring`] records each pair's witness points and normal,
+//! Within a refined plant step the simulator queries parry at the first and the last
+//! integrator stage only: [`contact_forces_anchoring`] records each pair's witness points and normal,
 //! and [`contact_forces_from_anchors`] moves them with the bodies for the two middle stages
 //! (first-order in the motion over an eighth of a millisecond; parry's EPA on a cylinder's
 //! curved side was most of a contact step's cost).
@@ -244,9 +244,28 @@ impl CollisionBody {
 pub const NEAR_MARGIN: f64 = 0.05;
 
 /// While the robots are near each other (within [`NEAR_MARGIN`]), each plant step is taken
-/// as this many shorter RK4 steps: the penalty force jumps when a contact begins (`c δ̇` at
-/// `δ = 0`) and has kinks while in contact, and RK4 across those is first-order accurate.
+/// as shorter steps of at most this length (s): the penalty force jumps when a contact begins
+/// (`c δ̇` at `δ = 0`) and has kinks while in contact, and an integrator across those is
+/// first-order accurate; neither integrator's Jacobian holds the contact's stiffness.
+/// A quarter of RK4's 0.5 ms step, with which it was chosen; the Rosenbrock–W plant's 1 ms
+/// step is refined into eight (four made it 2.2 µm off the 10× finer run at 7.1 ms).
+pub const CONTACT_STEP: f64 = 1.25e-4;
+
+/// The least number of refined steps a plant step near a contact is split into, however
+/// short it is: a plant step ten times finer than the default is refined ten times finer too.
 pub const CONTACT_REFINEMENT: usize = 4;
+
+/// The number of refined steps for a plant step of `dt` near a contact: at least
+/// [`CONTACT_REFINEMENT`], and enough for each to be at most [`CONTACT_STEP`] long (a step
+/// within a part per million of a multiple of it takes that multiple).
+pub fn contact_pieces(dt: f64) -> usize {
+    let pieces = ((dt / CONTACT_STEP) * (1.0 - 1e-6)).ceil();
+    if pieces.is_finite() && pieces > CONTACT_REFINEMENT as f64 {
+        pieces as usize
+    } else {
+        CONTACT_REFINEMENT
+    }
+}
 
 /// Whether any shape of `body` (at the placements `kin` of `model`) is within `margin` of a
 /// shape of the other robot (`other`, placed as `placed`), by bounding spheres: a

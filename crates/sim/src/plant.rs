@@ -1,11 +1,25 @@
 //! The true robot: its own model (with or without the payload), friction, joint-limit stops,
-//! contact forces, integrated by RK4 or semi-implicit Euler with ABA.
+//! contact forces, integrated with ABA by a Rosenbrock–W method (the default), RK4 or
+//! semi-implicit Euler.
 //!
 //! Friction per joint: `τ_f = −(b q̇ + F_c tanh(q̇ / v_s))` with the URDF `<dynamics damping
 //! friction>` values and `v_s` = 0.02 rad/s (a smooth Coulomb law: continuous, so the
 //! integrator needs no event handling; it dissipates power for every `q̇ ≠ 0`). Joint limits:
 //! outside `[lower, upper]` a spring–damper `τ = −k_l δ − d_l q̇` (k_l = 2e4 N·m/rad,
 //! d_l = 200 N·m·s/rad) pushes back — the state is never clamped.
+//!
+//! **Why a linearly implicit integrator.** The smooth Coulomb law is steep at rest: its slope
+//! `F_c / v_s` is 40–400 N·m·s/rad on the RV-4F, and `M⁻¹ D` has eigenvalues up to about
+//! 3600 /s. RK4 is stable for `h λ < 2.79` only, so it needs steps under 0.77 ms, and at
+//! 0.5 ms (`h λ = 1.8`) it damps that mode wrongly by a factor of almost two per step.
+//! [`Integrator::RosenbrockW`] (ROS34PW2) treats the passive torques' Jacobian implicitly:
+//! with `y = (q, q̇)`, `f = (q̇, a)` and `J = [[0, I], [−M⁻¹K, −M⁻¹D]]` (`D = ∂(−τ_f)/∂q̇`
+//! per joint, the limit stops' `K` and `d_l` when beyond a limit), each stage solves
+//! `(I − γhJ) u = r`, which is `(M + γh D + γ²h² K) z = M r_v − γh K r_q` for a 6-vector: one
+//! CRBA and one `LᵀDL` factorisation per step, four ABA calls and four solves. A W-method
+//! keeps its order (3) with this approximate Jacobian (the inertial, Coriolis, gravity and
+//! contact terms are left out of `J`, and the time dependence of the contact forces with it);
+//! `crates/sim/tests/sim.rs` measures the order and the stability.
 
 use nalgebra::DVector;
 use rac_dynamics::{Data, aba_with_external_forces_from_placements, energy};
@@ -15,7 +29,8 @@ use crate::Error;
 
 /// External forces on the bodies, evaluated at every integrator stage from the model, its
 /// kinematics (placements and velocities at the stage state) and the stage's time since the
-/// start of the step (s: 0, dt/2, dt/2, dt for RK4; 0 for Euler, always 0 first); written
+/// start of the step (s: 0, dt/2, dt/2, dt for RK4; 0, 0.872 dt, 0.732 dt, dt for the
+/// Rosenbrock–W method, so `dt` last for both; 0 for Euler); written
 /// into the per-joint spatial forces (joint frames, pre-zeroed).
 pub type ExternalForces<'a> = dyn FnMut(&Model, &rac_kinematics::Data, f64, &mut [Force]) + 'a;
 
@@ -26,12 +41,19 @@ pub enum Integrator {
     Rk4,
     /// Semi-implicit (symplectic) Euler: `v += a dt; q += v dt`.
     SemiImplicitEuler,
+    /// The four-stage, third-order, L-stable Rosenbrock–W method ROS34PW2 (Rang and
+    /// Angermann 2005) with the passive torques' Jacobian: friction's slope `D = ∂τ_f/∂q̇`
+    /// and the limit stops' stiffness and damping, through `M + γh D + γ²h² K` (module doc).
+    /// A W-method keeps its order with an approximate Jacobian (here: no inertial, Coriolis,
+    /// gravity or contact terms), and it is stable at steps where RK4 is not.
+    RosenbrockW,
 }
 
 /// Friction and limit-stop settings.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PlantConfig {
-    /// Integration step (s); default 0.5 ms (two per 1 ms control period).
+    /// Integration step (s); default 1 ms (one per 1 ms control period; the simulator
+    /// divides the control period into equal steps of at most this).
     pub dt: f64,
     /// Scheme.
     pub integrator: Integrator,
@@ -48,8 +70,8 @@ pub struct PlantConfig {
 impl Default for PlantConfig {
     fn default() -> Self {
         Self {
-            dt: 5e-4,
-            integrator: Integrator::Rk4,
+            dt: 1e-3,
+            integrator: Integrator::RosenbrockW,
             friction: true,
             coulomb_speed: rac_dynamics::COULOMB_SPEED,
             limit_stiffness: 2e4,
@@ -75,7 +97,103 @@ pub struct Plant {
     tmp_v: DVector<f64>,
     tau_total: DVector<f64>,
     forces: Vec<Force>,
+    /// Rosenbrock: the diagonal `γh D + γ²h² K` and the stiffness `K` of the step.
+    shift: Vec<f64>,
+    stiffness: Vec<f64>,
+    acc: DVector<f64>,
 }
+
+/// Stages of [`Integrator::RosenbrockW`].
+const STAGES: usize = 4;
+
+/// A Rosenbrock–W tableau in the transformed variables `uᵢ = Σⱼ Γᵢⱼ kⱼ`: `a = α Γ⁻¹`,
+/// `c = diag(1/γ) − Γ⁻¹` (strictly lower), `mᵀ = bᵀ Γ⁻¹`, and the stage times `αᵢ = Σⱼ αᵢⱼ`.
+struct Tableau {
+    gamma: f64,
+    alpha: [f64; STAGES],
+    a: [[f64; STAGES]; STAGES],
+    c: [[f64; STAGES]; STAGES],
+    m: [f64; STAGES],
+}
+
+impl Tableau {
+    /// The transformed tableau of `(α, Γ, b)` (`Γ` lower triangular with `γ` on its diagonal).
+    fn transformed(
+        alpha: [[f64; STAGES]; STAGES],
+        gamma: [[f64; STAGES]; STAGES],
+        b: [f64; STAGES],
+    ) -> Self {
+        // Γ⁻¹ by forward substitution, column by column.
+        let mut inv = [[0.0; STAGES]; STAGES];
+        for col in 0..STAGES {
+            for i in 0..STAGES {
+                let mut x = if i == col { 1.0 } else { 0.0 };
+                for (j, row) in inv.iter().enumerate().take(i) {
+                    x -= gamma[i][j] * row[col];
+                }
+                inv[i][col] = x / gamma[i][i];
+            }
+        }
+        let mut a = [[0.0; STAGES]; STAGES];
+        let mut c = [[0.0; STAGES]; STAGES];
+        let mut m = [0.0; STAGES];
+        let mut times = [0.0; STAGES];
+        for i in 0..STAGES {
+            for j in 0..STAGES {
+                a[i][j] = (0..STAGES).map(|k| alpha[i][k] * inv[k][j]).sum();
+                if j < i {
+                    c[i][j] = -inv[i][j];
+                }
+            }
+            m[i] = (0..STAGES).map(|k| b[k] * inv[k][i]).sum();
+            times[i] = alpha[i].iter().sum();
+        }
+        Self {
+            gamma: gamma[0][0],
+            alpha: times,
+            a,
+            c,
+            m,
+        }
+    }
+}
+
+/// ROS34PW2 (Rang and Angermann, BIT 45, 2005): order 3 for any Jacobian, L-stable,
+/// stiffly accurate. The coefficients as published, to 17 digits.
+#[allow(clippy::excessive_precision)]
+static ROS34PW2: std::sync::LazyLock<Tableau> = std::sync::LazyLock::new(|| {
+    let g = 4.358_665_215_084_590e-1;
+    Tableau::transformed(
+        [
+            [0.0; 4],
+            [8.717_330_430_169_180e-1, 0.0, 0.0, 0.0],
+            [
+                8.445_706_001_536_942e-1,
+                -1.129_906_423_648_418e-1,
+                0.0,
+                0.0,
+            ],
+            [0.0, 0.0, 1.0, 0.0],
+        ],
+        [
+            [g, 0.0, 0.0, 0.0],
+            [-8.717_330_430_169_180e-1, g, 0.0, 0.0],
+            [-9.033_805_701_304_408e-1, 5.418_067_238_809_533e-2, g, 0.0],
+            [
+                2.421_238_070_609_535e-1,
+                -1.223_250_583_904_515,
+                5.452_602_553_351_021e-1,
+                g,
+            ],
+        ],
+        [
+            2.421_238_070_609_535e-1,
+            -1.223_250_583_904_515,
+            1.545_260_255_335_102,
+            g,
+        ],
+    )
+});
 
 impl Plant {
     /// A plant of `model` (the truth) that may carry `loaded` (the same robot with the
@@ -107,6 +225,9 @@ impl Plant {
             tmp_v: z(),
             tau_total: z(),
             forces: vec![Force::zero(); n],
+            shift: vec![0.0; n],
+            stiffness: vec![0.0; n],
+            acc: z(),
         })
     }
 
@@ -154,6 +275,40 @@ impl Plant {
                 t -= cfg.limit_stiffness * (q[i] - hi) + cfg.limit_damping * v[i].max(0.0);
             }
             out[i] += t;
+        }
+    }
+
+    /// The passive torques' Jacobian at `(q, q̇)`, negated: damping `D = −∂τ/∂q̇` and
+    /// stiffness `K = −∂τ/∂q` per joint (both diagonal, both non-negative).
+    fn passive_jacobian(
+        model: &Model,
+        cfg: &PlantConfig,
+        q: &DVector<f64>,
+        v: &DVector<f64>,
+        damping: &mut [f64],
+        stiffness: &mut [f64],
+    ) {
+        for (i, j) in model.joints().iter().enumerate() {
+            let mut d = 0.0;
+            let mut k = 0.0;
+            if cfg.friction {
+                let c = (v[i] / cfg.coulomb_speed).cosh();
+                d += j.damping + j.friction / (cfg.coulomb_speed * c * c);
+            }
+            let (lo, hi) = (j.limits.lower, j.limits.upper);
+            if q[i] < lo {
+                k += cfg.limit_stiffness;
+                if v[i] < 0.0 {
+                    d += cfg.limit_damping;
+                }
+            } else if q[i] > hi {
+                k += cfg.limit_stiffness;
+                if v[i] > 0.0 {
+                    d += cfg.limit_damping;
+                }
+            }
+            damping[i] = d;
+            stiffness[i] = k;
         }
     }
 
@@ -219,6 +374,68 @@ impl Plant {
                 )?;
                 self.v.axpy(dt, a, 1.0);
                 self.q.axpy(dt, &self.v, 1.0);
+            }
+            Integrator::RosenbrockW => {
+                // y = (q, v), f = (v, a), J = [[0, I], [−M⁻¹K, −M⁻¹D]] (module doc). In the
+                // transformed variables (Hairer–Wanner IV.7), stage i solves
+                // (1/(γh) − J) uᵢ = f(yₙ + Σ aᵢⱼ uⱼ) + Σ (cᵢⱼ/h) uⱼ, and yₙ₊₁ = yₙ + Σ mⱼ uⱼ.
+                // (1/(γh) − J)(uq, uv) = (rq, rv) is uq = γh (rq + uv) with
+                // (M + γh D + γ²h² K) z = M rv − γh K rq and uv = γh z.
+                let tab = &*ROS34PW2;
+                let gh = tab.gamma * dt;
+                rac_dynamics::crba(model, &mut self.data, self.q.as_slice())?;
+                Self::passive_jacobian(
+                    model,
+                    &self.cfg,
+                    &self.q,
+                    &self.v,
+                    &mut self.shift,
+                    &mut self.stiffness,
+                );
+                for (s, k) in self.shift.iter_mut().zip(&self.stiffness) {
+                    *s = gh * *s + gh * gh * k;
+                }
+                rac_dynamics::factorize_mass_matrix_plus_diagonal(
+                    model,
+                    &mut self.data,
+                    &self.shift,
+                )?;
+                let (uq, uv) = self.k.split_at_mut(STAGES);
+                for i in 0..STAGES {
+                    self.tmp_q.copy_from(&self.q);
+                    self.tmp_v.copy_from(&self.v);
+                    for j in 0..i {
+                        self.tmp_q.axpy(tab.a[i][j], &uq[j], 1.0);
+                        self.tmp_v.axpy(tab.a[i][j], &uv[j], 1.0);
+                    }
+                    accel(
+                        &mut self.data,
+                        tab.alpha[i] * dt,
+                        &self.tmp_q,
+                        &self.tmp_v,
+                        &mut self.tau_total,
+                        &mut self.acc,
+                    )?;
+                    // The residual (rq, rv) in (tmp_v, acc).
+                    for j in 0..i {
+                        self.tmp_v.axpy(tab.c[i][j] / dt, &uq[j], 1.0);
+                        self.acc.axpy(tab.c[i][j] / dt, &uv[j], 1.0);
+                    }
+                    let (kq, kv) = (&mut uq[i], &mut uv[i]);
+                    self.data.mass_matrix().mul_to(&self.acc, kv);
+                    for ((x, k), r) in kv.iter_mut().zip(&self.stiffness).zip(self.tmp_v.iter()) {
+                        *x -= gh * k * r;
+                    }
+                    rac_dynamics::solve_mass_matrix(model, &self.data, kv)?;
+                    *kv *= gh;
+                    kq.copy_from(&self.tmp_v);
+                    *kq += &*kv;
+                    *kq *= gh;
+                }
+                for j in 0..STAGES {
+                    self.q.axpy(tab.m[j], &uq[j], 1.0);
+                    self.v.axpy(tab.m[j], &uv[j], 1.0);
+                }
             }
             Integrator::Rk4 => {
                 let [a1, a2, a3, a4, v2, v3, v4, _] = &mut self.k;

@@ -17,8 +17,9 @@ use rac_kinematics::{Data, FrameId, Inertia, Model, Se3, forward_kinematics_with
 
 use crate::Error;
 use crate::contact::{
-    CONTACT_REFINEMENT, CollisionBody, ContactAnchors, ContactConfig, NEAR_MARGIN, OtherRobot,
-    PlacedShapes, contact_forces, contact_forces_anchoring, contact_forces_from_anchors, may_touch,
+    CollisionBody, ContactAnchors, ContactConfig, NEAR_MARGIN, OtherRobot, PlacedShapes,
+    contact_forces, contact_forces_anchoring, contact_forces_from_anchors, contact_pieces,
+    may_touch,
 };
 use crate::faults::Fault;
 use crate::plant::{Plant, PlantConfig};
@@ -876,13 +877,17 @@ impl Simulation {
                     let cfg = intr.contact;
                     let body = &self.body;
                     let mut last = crate::contact::ContactReport::default();
-                    // Near (at the previous step): CONTACT_REFINEMENT shorter steps, because
+                    // Near (at the previous step): steps of at most CONTACT_STEP, because
                     // the penalty force jumps at the instant a contact begins (k·0 + c·δ̇),
                     // and in contact it has kinks (the clip at zero, parry's contact feature
-                    // switching along a cylinder's edge): RK4 across those is first-order.
-                    let pieces = if self.near { CONTACT_REFINEMENT } else { 1 };
+                    // switching along a cylinder's edge): an integrator across those is first-order.
+                    let pieces = if self.near {
+                        contact_pieces(self.plant.config().dt)
+                    } else {
+                        1
+                    };
                     let h = self.plant.config().dt / pieces as f64;
-                    // In a refined step parry runs at the first and the last RK4 stage (the
+                    // In a refined step parry runs at the first and the last stage (the
                     // plant passes the step's own `h` as the last one's time); the two middle
                     // stages move the first one's contacts with the bodies
                     // (`contact_forces_from_anchors`).

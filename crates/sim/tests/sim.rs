@@ -51,10 +51,64 @@ fn energy_drift_with_rk4_is_below_1e_6_joule_per_second() {
     }
 }
 
+/// The RV-4F from `q = 0.3` under a constant torque of 0.5 N·m per joint for 0.2 s: the
+/// final state `(q, q̇)` at step `dt`.
+fn pushed_state(m: &Model, integrator: Integrator, dt: f64, coulomb_speed: f64) -> DVector<f64> {
+    let cfg = PlantConfig {
+        dt,
+        integrator,
+        coulomb_speed,
+        ..Default::default()
+    };
+    let mut p = Plant::new(m, m, &[0.3; 6], cfg).expect("plant");
+    let tau = DVector::from_element(6, 0.5);
+    for _ in 0..(0.2 / dt).round() as usize {
+        p.step(&tau, &mut |_, _, _, _| {}).expect("step");
+    }
+    DVector::from_iterator(12, p.q.iter().chain(p.v.iter()).copied())
+}
+
+#[test]
+fn the_rosenbrock_plant_is_third_order_and_stable_where_rk4_is_not() {
+    let m = model("rv4f.urdf");
+    // A mild Coulomb slope (v_s = 0.5 rad/s) and the plant's own (0.02 rad/s, where M⁻¹D
+    // reaches about 3600 /s at rest).
+    for vs in [0.5, rac_dynamics::COULOMB_SPEED] {
+        let truth = pushed_state(&m, Integrator::Rk4, 1e-6, vs);
+        let err = |integ, dt| (pushed_state(&m, integ, dt, vs) - &truth).norm();
+        // Halving the step divides the error by 2³ = 8 (measured 7.97–8.62).
+        let errors: Vec<f64> = [1e-3, 5e-4, 2.5e-4]
+            .iter()
+            .map(|&dt| err(Integrator::RosenbrockW, dt))
+            .collect();
+        for w in errors.windows(2) {
+            let ratio = w[0] / w[1];
+            assert!(
+                (7.0..10.0).contains(&ratio),
+                "v_s {vs}: error ratio {ratio} for a halved step (errors {errors:?})"
+            );
+        }
+        if vs == rac_dynamics::COULOMB_SPEED {
+            // At 2 ms, h λ ≈ 7: RK4 is unstable there (its error was 1.4e-2, bounded only by
+            // the tanh), the L-stable method is not (4.7e-5).
+            let rk4 = err(Integrator::Rk4, 2e-3);
+            let rosw = err(Integrator::RosenbrockW, 2e-3);
+            assert!(
+                rk4 > 1e-3 && rosw < 1e-4,
+                "at 2 ms: RK4 {rk4:e}, ROS34PW2 {rosw:e}"
+            );
+        }
+    }
+}
+
 #[test]
 fn friction_never_increases_energy() {
     let m = model("rv4f.urdf");
-    for integ in [Integrator::Rk4, Integrator::SemiImplicitEuler] {
+    for integ in [
+        Integrator::Rk4,
+        Integrator::SemiImplicitEuler,
+        Integrator::RosenbrockW,
+    ] {
         let mut p = free_plant(&m, &[0.2, 0.4, 1.2, 0.3, 0.8, 0.1], integ, true);
         let zero = DVector::zeros(6);
         let mut e = p.energy().expect("energy");

@@ -159,7 +159,9 @@ impl Tableau {
 }
 
 /// ROS34PW2 (Rang and Angermann, BIT 45, 2005): order 3 for any Jacobian, L-stable,
-/// stiffly accurate. The coefficients as published, to 17 digits.
+/// stiffly accurate. The published 17-digit coefficients, rounded to 16. Its last stage's
+/// time is `α₄ = 0 + 0 + 1`, exactly the step's end, which the simulator's contact handling
+/// reads as the step's last stage (`stage == dt`).
 #[allow(clippy::excessive_precision)]
 static ROS34PW2: std::sync::LazyLock<Tableau> = std::sync::LazyLock::new(|| {
     let g = 4.358_665_215_084_590e-1;

@@ -244,11 +244,14 @@ impl CollisionBody {
 pub const NEAR_MARGIN: f64 = 0.05;
 
 /// While the robots are near each other (within [`NEAR_MARGIN`]), each plant step is taken
-/// as shorter steps of at most this length (s): the penalty force jumps when a contact begins
+/// as steps of at most this length (s), RK4 steps for a Rosenbrock–W plant: the penalty force jumps when a contact begins
 /// (`c δ̇` at `δ = 0`) and has kinks while in contact, and an integrator across those is
-/// first-order accurate; neither integrator's Jacobian holds the contact's stiffness.
-/// A quarter of RK4's 0.5 ms step, with which it was chosen; the Rosenbrock–W plant's 1 ms
-/// step is refined into eight (four made it 2.2 µm off the 10× finer run at 7.1 ms).
+/// first-order accurate; neither integrator's Jacobian holds the contact's stiffness. RK4
+/// because its error across the jump is the smaller: against a 10× finer run with ideal
+/// sensors, over seeds 1–6 of the paper cycle at 1 and 7.1 ms, the tool path deviated by at
+/// most 0.573 µm with RK4 pieces and 1.829 µm with Rosenbrock–W pieces of the same length
+/// (RK4 is stable here: `hλ ≈ 0.45` for the friction's fastest mode). A quarter of the
+/// former 0.5 ms RK4 plant step, eight pieces of the 1 ms Rosenbrock–W step.
 pub const CONTACT_STEP: f64 = 1.25e-4;
 
 /// The least number of refined steps a plant step near a contact is split into, however

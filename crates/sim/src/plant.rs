@@ -328,6 +328,18 @@ impl Plant {
         tau: &DVector<f64>,
         fext: &mut ExternalForces<'_>,
     ) -> Result<(), Error> {
+        self.step_with(self.cfg.integrator, dt, tau, fext)
+    }
+
+    /// [`Plant::step_by`] with `integrator` instead of the configured one (the simulator
+    /// takes the refined steps near a contact with RK4: see [`crate::CONTACT_STEP`]).
+    pub fn step_with(
+        &mut self,
+        integrator: Integrator,
+        dt: f64,
+        tau: &DVector<f64>,
+        fext: &mut ExternalForces<'_>,
+    ) -> Result<(), Error> {
         if !(dt > 0.0 && dt.is_finite()) {
             return Err(Error::Config(format!("plant step {dt} must be positive")));
         }
@@ -363,7 +375,7 @@ impl Plant {
             out.copy_from(a);
             Ok(())
         };
-        match self.cfg.integrator {
+        match integrator {
             Integrator::SemiImplicitEuler => {
                 let [a, ..] = &mut self.k;
                 accel(

@@ -898,9 +898,17 @@ impl Simulation {
                     for piece in 0..pieces {
                         let t0 = ts + piece as f64 * h;
                         place(t0, okin, placed);
-                        stepped = self
-                            .plant
-                            .step_by(h, applied, &mut |model, kin, stage, out| {
+                        // A Rosenbrock–W plant takes its refined steps with RK4
+                        // (`CONTACT_STEP`); the other integrators keep their own.
+                        let integrator = match self.plant.config().integrator {
+                            crate::Integrator::RosenbrockW if refined => crate::Integrator::Rk4,
+                            other => other,
+                        };
+                        stepped = self.plant.step_with(
+                            integrator,
+                            h,
+                            applied,
+                            &mut |model, kin, stage, out| {
                                 if stage == 0.0 {
                                     // Apart by more than NEAR_MARGIN at the start of the step: no
                                     // contact can begin within it; no stage needs the other robot.
@@ -932,7 +940,8 @@ impl Simulation {
                                         model, kin, body, &o, &cfg, anchors, out,
                                     )
                                 };
-                            });
+                            },
+                        );
                         if stepped.is_err() {
                             break;
                         }

@@ -8,7 +8,7 @@
 //! tick earlier or later now and then, and the loop answers each such flip: with the
 //! default sensors the two runs then differ by whole counts at moments set by where the
 //! counts happen to flip, not by the integration. Measured on seeds 1–6 at 1 and 7.1 ms
-//! with the default sensors: 0.63–1.75 µm with this plant; 0.70–1.79 µm with the RK4 plant
+//! with the default sensors: 0.64–1.82 µm with this plant; 0.70–1.79 µm with the RK4 plant
 //! at 0.5 ms this one replaced (which held 1 µm on three of the six seeds; this test used
 //! to ask it of seed 1 alone).
 //! Ideal sensors measure what this test is about: the integration.

@@ -179,6 +179,9 @@ pub struct ContactReport {
     pub depth: f64,
     /// Number of touching pairs.
     pub pairs: usize,
+    /// Number of touching pairs whose force is positive (the penalty law clips to zero a
+    /// pair that separates faster than its depth pushes).
+    pub pushing: usize,
     /// Total contact force on the last body (the tool), world axes (N): what a load cell
     /// between flange and tool would read.
     pub tool_force: Vector3<f64>,
@@ -441,6 +444,7 @@ fn penalty(
         * point_velocity(other.model, other.kin, frame_b, &p_b_local);
     let f = (cfg.stiffness * depth + cfg.damping * (va - vb).dot(n)).max(0.0);
     if f > 0.0 {
+        report.pushing += 1;
         out[ja.0] += world_force_in_joint_frame(kin, ja.0, &(-n * f), p);
         if ja.0 + 1 == model.nv() {
             report.tool_force -= n * f;

@@ -380,6 +380,10 @@ pub struct Simulation {
     near: bool,
     /// The contacts of a refined step's first stage, for its later stages.
     anchors: ContactAnchors,
+    /// The plant's state before a whole step tried near the other robot (restored when the
+    /// step is taken again refined).
+    q_save: DVector<f64>,
+    v_save: DVector<f64>,
     /// Fault injection: the encoder reading with a glitch, the torque of the previous tick
     /// (held under jitter), the jitter's draws.
     q_glitch: Vec<f64>,
@@ -594,6 +598,8 @@ impl Simulation {
             rv_ref: Vector3::zeros(),
             near: false,
             anchors: ContactAnchors::with_capacity(anchor_pairs),
+            q_save: DVector::zeros(n),
+            v_save: DVector::zeros(n),
             q_glitch: vec![0.0; n],
             tau_prev: DVector::zeros(n),
             fault_rng: rand::SeedableRng::seed_from_u64(sc.seed ^ 0xFA17),
@@ -877,77 +883,111 @@ impl Simulation {
                     let cfg = intr.contact;
                     let body = &self.body;
                     let mut last = crate::contact::ContactReport::default();
-                    // Near (at the previous step): steps of at most CONTACT_STEP, because
-                    // the penalty force jumps at the instant a contact begins (k·0 + c·δ̇),
-                    // and in contact it has kinks (the clip at zero, parry's contact feature
-                    // switching along a cylinder's edge): an integrator across those is first-order.
-                    let pieces = if self.near {
-                        contact_pieces(self.plant.config().dt)
+                    // Near (at the previous step): the whole step is tried first, with parry
+                    // at every stage, and kept when no contact begins or ends within it
+                    // (`ContactEvents::smooth`). Else it is taken again from the same state
+                    // as RK4 steps of at most CONTACT_STEP, because the penalty force jumps
+                    // at the instant a contact begins (k·0 + c·δ̇) and has kinks (the clip at
+                    // zero): an integrator across those is first-order. In a refined step
+                    // parry runs at the first and the last stage (the plant passes the step's
+                    // own `h` as the last one's time); the two middle stages move the first
+                    // one's contacts with the bodies (`contact_forces_from_anchors`).
+                    let dt = self.plant.config().dt;
+                    let tries: &[usize] = if self.near {
+                        &[1, contact_pieces(dt)]
                     } else {
-                        1
+                        &[1]
                     };
-                    let h = self.plant.config().dt / pieces as f64;
-                    // In a refined step parry runs at the first and the last stage (the
-                    // plant passes the step's own `h` as the last one's time); the two middle
-                    // stages move the first one's contacts with the bodies
-                    // (`contact_forces_from_anchors`).
-                    let refined = pieces > 1;
                     let anchors = &mut self.anchors;
                     let mut stepped = Ok(());
                     let mut near = false;
-                    for piece in 0..pieces {
-                        let t0 = ts + piece as f64 * h;
-                        place(t0, okin, placed);
-                        // A Rosenbrock–W plant takes its refined steps with RK4
-                        // (`CONTACT_STEP`); the other integrators keep their own.
-                        let integrator = match self.plant.config().integrator {
-                            crate::Integrator::RosenbrockW if refined => crate::Integrator::Rk4,
-                            other => other,
-                        };
-                        stepped = self.plant.step_with(
-                            integrator,
-                            h,
-                            applied,
-                            &mut |model, kin, stage, out| {
-                                if stage == 0.0 {
-                                    // Apart by more than NEAR_MARGIN at the start of the step: no
-                                    // contact can begin within it; no stage needs the other robot.
-                                    near = may_touch(model, kin, body, obody, placed, NEAR_MARGIN);
-                                } else if near {
-                                    // The other robot where it is at this stage's time, not held
-                                    // at the step's start.
-                                    place(t0 + stage, okin, placed);
-                                }
-                                if !near {
-                                    last = crate::contact::ContactReport::default();
-                                    return;
-                                }
-                                let o = OtherRobot {
-                                    model: &intr.model,
-                                    kin: okin,
-                                    world_from_base: &intr.world_from_base,
-                                    body: obody,
-                                    placed,
-                                };
-                                last = if !refined || stage == h {
-                                    contact_forces(model, kin, body, &o, &cfg, out)
-                                } else if stage == 0.0 {
-                                    contact_forces_anchoring(
-                                        model, kin, body, &o, &cfg, anchors, out,
-                                    )
-                                } else {
-                                    contact_forces_from_anchors(
-                                        model, kin, body, &o, &cfg, anchors, out,
-                                    )
-                                };
-                            },
-                        );
-                        if stepped.is_err() {
+                    for (attempt, &pieces) in tries.iter().enumerate() {
+                        let last_try = attempt + 1 == tries.len();
+                        // A tried whole step near the other robot: parry at every stage, the
+                        // first one recording which pairs are within ANCHOR_MARGIN.
+                        let whole = self.near && pieces == 1;
+                        if !last_try {
+                            self.q_save.copy_from(&self.plant.q);
+                            self.v_save.copy_from(&self.plant.v);
+                        }
+                        let h = dt / pieces as f64;
+                        let refined = pieces > 1;
+                        let mut events = ContactEvents::default();
+                        // The strongest contact of this attempt (the period's report takes the
+                        // kept attempt's).
+                        let mut strongest = crate::contact::ContactReport::default();
+                        for piece in 0..pieces {
+                            let t0 = ts + piece as f64 * h;
+                            place(t0, okin, placed);
+                            // A Rosenbrock–W plant takes its refined steps with RK4
+                            // (`CONTACT_STEP`); the other integrators keep their own.
+                            let integrator = match self.plant.config().integrator {
+                                crate::Integrator::RosenbrockW if refined => crate::Integrator::Rk4,
+                                other => other,
+                            };
+                            stepped = self.plant.step_with(
+                                integrator,
+                                h,
+                                applied,
+                                &mut |model, kin, stage, out| {
+                                    if stage == 0.0 {
+                                        // Apart by more than NEAR_MARGIN at the start of the
+                                        // step: no contact can begin within it; no stage
+                                        // needs the other robot.
+                                        near =
+                                            may_touch(model, kin, body, obody, placed, NEAR_MARGIN);
+                                    } else if near {
+                                        // The other robot where it is at this stage's time,
+                                        // not held at the step's start.
+                                        place(t0 + stage, okin, placed);
+                                    }
+                                    if !near {
+                                        last = crate::contact::ContactReport::default();
+                                        return;
+                                    }
+                                    let o = OtherRobot {
+                                        model: &intr.model,
+                                        kin: okin,
+                                        world_from_base: &intr.world_from_base,
+                                        body: obody,
+                                        placed,
+                                    };
+                                    last = if (!refined && !whole)
+                                        || stage == h
+                                        || (whole && stage != 0.0)
+                                    {
+                                        contact_forces(model, kin, body, &o, &cfg, out)
+                                    } else if stage == 0.0 {
+                                        let r = contact_forces_anchoring(
+                                            model, kin, body, &o, &cfg, anchors, out,
+                                        );
+                                        events.anchored = anchors.len();
+                                        r
+                                    } else {
+                                        contact_forces_from_anchors(
+                                            model, kin, body, &o, &cfg, anchors, out,
+                                        )
+                                    };
+                                    events.see(stage, h, &last);
+                                },
+                            );
+                            if stepped.is_err() {
+                                break;
+                            }
+                            if last.force > strongest.force {
+                                strongest = last;
+                            }
+                        }
+                        // Kept: the last try, or a whole step that began apart by more than
+                        // NEAR_MARGIN or in which no contact began or ended.
+                        if last_try || (stepped.is_ok() && (!near || events.smooth())) {
+                            if strongest.force > report.force {
+                                report = strongest;
+                            }
                             break;
                         }
-                        if last.force > report.force {
-                            report = last;
-                        }
+                        self.plant.q.copy_from(&self.q_save);
+                        self.plant.v.copy_from(&self.v_save);
                     }
                     self.near = near;
                     if let Err(e) = stepped {
@@ -1088,6 +1128,36 @@ impl Simulation {
             return Ok(StepStatus::Finished);
         }
         Ok(StepStatus::Running)
+    }
+}
+
+/// What the contacts did over one plant step tried whole near the other robot.
+#[derive(Default)]
+struct ContactEvents {
+    /// Pairs within `ANCHOR_MARGIN` at the first stage.
+    anchored: usize,
+    /// Pushing pairs (positive force) at the first stage.
+    first: usize,
+    /// Whether a later stage had another number of pushing pairs, or the last one another
+    /// number of touching pairs.
+    changed: bool,
+}
+
+impl ContactEvents {
+    /// Notes the contacts of the stage at `stage` (s into a step of `h`).
+    fn see(&mut self, stage: f64, h: f64, r: &crate::contact::ContactReport) {
+        if stage == 0.0 {
+            self.first = r.pushing;
+        } else if r.pushing != self.first || (stage == h && r.pairs != self.first) {
+            self.changed = true;
+        }
+    }
+    /// No contact began or ended within the step: every pair within `ANCHOR_MARGIN` at its
+    /// start was pushing then, and as many pushed at every stage and touched at its end.
+    /// (Counts, not the pairs themselves: one pair ending as another begins within the same
+    /// step would pass; the shapes move far less than their sizes in a step.)
+    fn smooth(&self) -> bool {
+        self.anchored == self.first && !self.changed
     }
 }
 

@@ -246,8 +246,9 @@ impl CollisionBody {
 /// taken unrefined).
 pub const NEAR_MARGIN: f64 = 0.05;
 
-/// While the robots are near each other (within [`NEAR_MARGIN`]), each plant step is taken
-/// as steps of at most this length (s), RK4 steps for a Rosenbrock–W plant: the penalty force jumps when a contact begins
+/// While the robots are near each other (within [`NEAR_MARGIN`]), a plant step in which a
+/// contact begins or ends (the simulator tries each such step whole first) is taken again as
+/// steps of at most this length (s), RK4 steps for a Rosenbrock–W plant: the penalty force jumps when a contact begins
 /// (`c δ̇` at `δ = 0`) and has kinks while in contact, and an integrator across those is
 /// first-order accurate; neither integrator's Jacobian holds the contact's stiffness. RK4
 /// because its error across the jump is the smaller: against a 10× finer run with ideal

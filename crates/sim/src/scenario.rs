@@ -1155,7 +1155,10 @@ impl ContactEvents {
     /// No contact began or ended within the step: every pair within `ANCHOR_MARGIN` at its
     /// start was pushing then, and as many pushed at every stage and touched at its end.
     /// (Counts, not the pairs themselves: one pair ending as another begins within the same
-    /// step would pass; the shapes move far less than their sizes in a step.)
+    /// step would pass; the shapes move far less than their sizes in a step. Every stage
+    /// queries parry exactly, so a contact that begins after the first stage shows at a later
+    /// one; one that began and ended between two stages, about 0.27 ms apart, would need the
+    /// shapes to close and part again by more than ANCHOR_MARGIN, some 4 m/s.)
     fn smooth(&self) -> bool {
         self.anchored == self.first && !self.changed
     }

@@ -1,6 +1,6 @@
 //! Simulated seconds per wall second: the paper's 12 s pick-and-place cycle on the RV-4F as
-//! `cargo xtask verify` runs it (the Rosenbrock–W plant at 1 ms, control at 1 kHz, payload, sensors,
-//! the second robot's contacts, the controller's estimator). Criterion's throughput line
+//! `cargo xtask verify` runs it (the Rosenbrock–W plant at 1 ms, control at 1 kHz, payload,
+//! sensors, the second robot's contacts, the controller's estimator). Criterion's throughput line
 //! ("elem/s") is simulated seconds per second.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};

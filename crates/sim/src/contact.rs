@@ -10,10 +10,11 @@
 //! is not affected. parry speaks glam: poses are converted at this boundary only.
 //!
 //! Within a refined plant step the simulator queries parry at the first and the last
-//! integrator stage only: [`contact_forces_anchoring`] records each pair's witness points and normal,
-//! and [`contact_forces_from_anchors`] moves them with the bodies for the two middle stages
-//! (first-order in the motion over an eighth of a millisecond; parry's EPA on a cylinder's
-//! curved side was most of a contact step's cost).
+//! integrator stage only: [`contact_forces_anchoring`] records each pair's witness points and
+//! normal, and [`contact_forces_from_anchors`] moves them with the bodies for the two middle
+//! stages (first-order in the motion over an eighth of a millisecond; parry's EPA on a
+//! cylinder's curved side was most of a contact step's cost). A plant step tried whole near
+//! the other robot queries parry at every stage.
 
 use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use parry3d_f64::shape::{Ball, Capsule, Cuboid, Cylinder, SharedShape};
@@ -248,14 +249,14 @@ pub const NEAR_MARGIN: f64 = 0.05;
 
 /// While the robots are near each other (within [`NEAR_MARGIN`]), a plant step in which a
 /// contact begins or ends (the simulator tries each such step whole first) is taken again as
-/// steps of at most this length (s), RK4 steps for a Rosenbrock–W plant: the penalty force jumps when a contact begins
-/// (`c δ̇` at `δ = 0`) and has kinks while in contact, and an integrator across those is
-/// first-order accurate; neither integrator's Jacobian holds the contact's stiffness. RK4
-/// because its error across the jump is the smaller: against a 10× finer run with ideal
-/// sensors, over seeds 1–6 of the paper cycle at 1 and 7.1 ms, the tool path deviated by at
-/// most 0.573 µm with RK4 pieces and 1.829 µm with Rosenbrock–W pieces of the same length
-/// (RK4 is stable here: `hλ ≈ 0.45` for the friction's fastest mode). A quarter of the
-/// former 0.5 ms RK4 plant step, eight pieces of the 1 ms Rosenbrock–W step.
+/// steps of at most this length (s), RK4 steps for a Rosenbrock–W plant: the penalty force
+/// jumps when a contact begins (`c δ̇` at `δ = 0`) and has kinks while in contact, and an
+/// integrator across those is first-order accurate; neither integrator's Jacobian holds the
+/// contact's stiffness. RK4 because its error across the jump is the smaller: against a 10×
+/// finer run with ideal sensors, over seeds 1–6 of the paper cycle at 1 and 7.1 ms, the tool
+/// path deviated by at most 0.573 µm with RK4 pieces and 1.829 µm with Rosenbrock–W pieces of
+/// the same length (RK4 is stable here: `hλ ≈ 0.45` for the friction's fastest mode). A
+/// quarter of the former 0.5 ms RK4 plant step, eight pieces of the 1 ms Rosenbrock–W step.
 pub const CONTACT_STEP: f64 = 1.25e-4;
 
 /// The least number of refined steps a plant step near a contact is split into, however

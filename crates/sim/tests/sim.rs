@@ -872,3 +872,24 @@ fn an_intruder_move_that_does_not_fit_its_robot_is_a_config_error() {
     sc.intruder = Some(backwards);
     assert!(matches!(Simulation::new(&sc), Err(Error::Config(_))));
 }
+
+#[test]
+fn refined_steps_are_at_most_the_contact_step_and_at_least_four() {
+    // The Rosenbrock–W plant's 1 ms step: eight pieces; RK4's former 0.5 ms: four (as before);
+    // the 7.1 ms period's 0.8875 ms steps: eight of 0.111 ms; a step ten times finer keeps
+    // four, ten times finer pieces.
+    for (dt, pieces) in [
+        (1e-3, 8),
+        (5e-4, 4),
+        (7.1e-3 / 8.0, 8),
+        (1e-4, 4),
+        (2e-3, 16),
+    ] {
+        assert_eq!(contact_pieces(dt), pieces, "dt {dt}");
+        assert!(dt / pieces as f64 <= CONTACT_STEP * (1.0 + 1e-9));
+    }
+    // Not a number or not positive: the least refinement, never a panic or zero pieces.
+    for dt in [f64::NAN, 0.0, -1.0, f64::INFINITY] {
+        assert_eq!(contact_pieces(dt), CONTACT_REFINEMENT, "dt {dt}");
+    }
+}

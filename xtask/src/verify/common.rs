@@ -1,9 +1,20 @@
 //! What the closed-loop scenarios share: parallel runs with a progress bar, number
 //! formatting for people, means and spreads over seeds.
 
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use rac_experiment::{PaperSetup, Record, RunResult, RunSpec};
 use rayon::prelude::*;
+
+/// The progress bars of the scenarios that run side by side, drawn together.
+fn bars() -> &'static MultiProgress {
+    static BARS: std::sync::OnceLock<MultiProgress> = std::sync::OnceLock::new();
+    BARS.get_or_init(MultiProgress::new)
+}
+
+/// Prints with `f` above the running scenarios' progress bars (which are redrawn after).
+pub fn above_bars(f: impl FnOnce()) {
+    bars().suspend(f);
+}
 
 /// Maps `f` over `specs` on the worker pool with a progress bar; keeps the order.
 fn par_with_bar<T: Send>(
@@ -11,7 +22,7 @@ fn par_with_bar<T: Send>(
     label: &str,
     f: impl Fn(&RunSpec) -> Result<T, rac_experiment::Error> + Sync,
 ) -> anyhow::Result<Vec<T>> {
-    let bar = ProgressBar::new(specs.len() as u64);
+    let bar = bars().add(ProgressBar::new(specs.len() as u64));
     bar.set_style(
         ProgressStyle::with_template("{msg:>12} [{bar:40}] {pos}/{len} runs ({elapsed})")
             .unwrap_or_else(|_| ProgressStyle::default_bar())
@@ -27,6 +38,7 @@ fn par_with_bar<T: Send>(
         })
         .collect();
     bar.finish_and_clear();
+    bars().remove(&bar);
     out.into_iter().collect()
 }
 

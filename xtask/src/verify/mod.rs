@@ -14,6 +14,7 @@ mod robustness;
 use std::path::PathBuf;
 
 use anyhow::{Context, bail};
+use rayon::prelude::*;
 
 /// Arguments of `cargo xtask verify`.
 #[derive(clap::Args, Debug, Clone)]
@@ -192,43 +193,47 @@ fn run_on_pool(args: &Args) -> anyhow::Result<bool> {
         None => SCENARIOS.to_vec(),
     };
     println!(
-        "running {} on {} worker thread(s)",
+        "running {} side by side on {} worker thread(s)",
         selected.join(", "),
         rayon::current_num_threads()
     );
     let stage = staging(&final_out)?;
     let out = stage.clone();
-    let mut outcomes = Vec::new();
-    for name in selected {
-        let dir = out.join(name);
-        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-        let started = std::time::Instant::now();
-        let outcome = match name {
-            "paper" => paper::run(args, &dir)?,
-            "period" => period::run(args, &dir)?,
-            "estimation" => estimation::run(args, &dir)?,
-            "robustness" => robustness::run(args, &dir)?,
-            "faults" => faults::run(args, &dir)?,
-            "models" => models::run(args)?,
-            _ => unreachable!("scenario list and dispatch agree"),
-        };
-        println!(
-            "scenario `{name}` done in {:.1} s",
-            started.elapsed().as_secs_f64()
-        );
-        let mut md = format!("# Scenario `{}`\n\n", outcome.name);
-        md += &format!(
-            "Command: `cargo xtask verify{}` (seed {}).\n\n",
-            if args.quick { " --quick" } else { "" },
-            args.seed
-        );
-        md += &checks_table(&outcome.checks);
-        md += "\n";
-        md += &outcome.report;
-        std::fs::write(dir.join("report.md"), md)
-            .with_context(|| format!("writing report in {}", dir.display()))?;
-        outcomes.push(outcome);
-    }
+    // The scenarios run side by side on the worker pool (each one's runs in parallel too), so
+    // one scenario's sequential parts — its few long runs, its figures — overlap another's
+    // runs. Each scenario's numbers depend only on its runs' specs, not on the schedule.
+    let finished: Vec<anyhow::Result<Outcome>> = selected
+        .par_iter()
+        .map(|&name| -> anyhow::Result<Outcome> {
+            let dir = out.join(name);
+            std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+            let started = std::time::Instant::now();
+            let outcome = match name {
+                "paper" => paper::run(args, &dir)?,
+                "period" => period::run(args, &dir)?,
+                "estimation" => estimation::run(args, &dir)?,
+                "robustness" => robustness::run(args, &dir)?,
+                "faults" => faults::run(args, &dir)?,
+                "models" => models::run(args)?,
+                _ => unreachable!("scenario list and dispatch agree"),
+            };
+            let secs = started.elapsed().as_secs_f64();
+            common::above_bars(|| println!("scenario `{name}` done in {secs:.1} s"));
+            let mut md = format!("# Scenario `{}`\n\n", outcome.name);
+            md += &format!(
+                "Command: `cargo xtask verify{}` (seed {}).\n\n",
+                if args.quick { " --quick" } else { "" },
+                args.seed
+            );
+            md += &checks_table(&outcome.checks);
+            md += "\n";
+            md += &outcome.report;
+            std::fs::write(dir.join("report.md"), md)
+                .with_context(|| format!("writing report in {}", dir.display()))?;
+            Ok(outcome)
+        })
+        .collect();
+    let outcomes = finished.into_iter().collect::<anyhow::Result<Vec<_>>>()?;
     // The top-level report last, then the whole folder at once.
     std::fs::write(out.join("report.md"), top_report(args, &outcomes))?;
     publish(&stage, &final_out)?;

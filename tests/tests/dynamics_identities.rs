@@ -146,6 +146,10 @@ fn the_mass_matrix_plus_a_diagonal_solves_as_the_dense_matrix_does() {
         let n = model.nv();
         for (k, (q, v, a)) in states(&model, 5).into_iter().enumerate() {
             let m = crba(&model, &mut d, &q).expect("crba").clone();
+            // The same M from placements already made (the plant's first stage's).
+            rac_kinematics::forward_kinematics(&model, &mut d.kin, &q).expect("fk");
+            let again = rac_dynamics::crba_from_placements(&model, &mut d).expect("crba");
+            assert_eq!(&m, again, "{name}: crba_from_placements");
             let shift: Vec<f64> = v
                 .iter()
                 .map(|x| x.abs() * 10.0_f64.powi(k as i32 - 2))

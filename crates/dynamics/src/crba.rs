@@ -81,6 +81,19 @@ pub fn crba<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> Result<&'d DMat
     Ok(&data.m)
 }
 
+/// [`crba`] on the placements already in `data.kin`, for a caller that has just placed the
+/// joints at the same `q` (the plant, whose first stage's kinematics serve its CRBA), as
+/// [`crate::aba_with_external_forces_from_placements`] does for ABA. Placements from another
+/// `q` give another configuration's `M`: the caller guarantees they match.
+pub fn crba_from_placements<'d>(
+    model: &Model,
+    data: &'d mut Data,
+) -> Result<&'d DMatrix<f64>, Error> {
+    data.check(model)?;
+    crba_passes(model, data);
+    Ok(&data.m)
+}
+
 /// Factorises the last mass matrix as `M = Lᵀ D L`, `L` unit lower triangular with the
 /// sparsity of the kinematic tree (Featherstone's LTDL). Fails when a pivot is not positive.
 pub fn factorize_mass_matrix(model: &Model, data: &mut Data) -> Result<(), Error> {

@@ -397,7 +397,16 @@ impl Plant {
                 // (M + γh D + γ²h² K) z = M rv − γh K rq and uv = γh z.
                 let tab = &*ROS34PW2;
                 let gh = tab.gamma * dt;
-                rac_dynamics::crba(model, &mut self.data, self.q.as_slice())?;
+                // The first stage at yₙ places the joints; its placements serve the CRBA.
+                accel(
+                    &mut self.data,
+                    0.0,
+                    &self.q,
+                    &self.v,
+                    &mut self.tau_total,
+                    &mut self.acc,
+                )?;
+                rac_dynamics::crba_from_placements(model, &mut self.data)?;
                 Self::passive_jacobian(
                     model,
                     &self.cfg,
@@ -422,14 +431,16 @@ impl Plant {
                         self.tmp_q.axpy(tab.a[i][j], &uq[j], 1.0);
                         self.tmp_v.axpy(tab.a[i][j], &uv[j], 1.0);
                     }
-                    accel(
-                        &mut self.data,
-                        tab.alpha[i] * dt,
-                        &self.tmp_q,
-                        &self.tmp_v,
-                        &mut self.tau_total,
-                        &mut self.acc,
-                    )?;
+                    if i > 0 {
+                        accel(
+                            &mut self.data,
+                            tab.alpha[i] * dt,
+                            &self.tmp_q,
+                            &self.tmp_v,
+                            &mut self.tau_total,
+                            &mut self.acc,
+                        )?;
+                    }
                     // The residual (rq, rv) in (tmp_v, acc).
                     for j in 0..i {
                         self.tmp_v.axpy(tab.c[i][j] / dt, &uq[j], 1.0);

@@ -916,15 +916,15 @@ impl Simulation {
                         // The strongest contact of this attempt (the period's report takes the
                         // kept attempt's).
                         let mut strongest = crate::contact::ContactReport::default();
+                        // A Rosenbrock–W plant takes its refined steps with RK4
+                        // (`CONTACT_STEP`); the other integrators keep their own.
+                        let integrator = match self.plant.config().integrator {
+                            crate::Integrator::RosenbrockW if refined => crate::Integrator::Rk4,
+                            other => other,
+                        };
                         for piece in 0..pieces {
                             let t0 = ts + piece as f64 * h;
                             place(t0, okin, placed);
-                            // A Rosenbrock–W plant takes its refined steps with RK4
-                            // (`CONTACT_STEP`); the other integrators keep their own.
-                            let integrator = match self.plant.config().integrator {
-                                crate::Integrator::RosenbrockW if refined => crate::Integrator::Rk4,
-                                other => other,
-                            };
                             stepped = self.plant.step_with(
                                 integrator,
                                 h,
@@ -952,21 +952,22 @@ impl Simulation {
                                         body: obody,
                                         placed,
                                     };
-                                    last = if (!refined && !whole)
-                                        || stage == h
-                                        || (whole && stage != 0.0)
-                                    {
-                                        contact_forces(model, kin, body, &o, &cfg, out)
-                                    } else if stage == 0.0 {
+                                    // Anchors are recorded at the first stage of a tried
+                                    // or refined step and read by a refined step's middle
+                                    // stages; every other stage asks parry.
+                                    let first = stage == 0.0;
+                                    last = if (refined || whole) && first {
                                         let r = contact_forces_anchoring(
                                             model, kin, body, &o, &cfg, anchors, out,
                                         );
                                         events.anchored = anchors.len();
                                         r
-                                    } else {
+                                    } else if refined && stage != h {
                                         contact_forces_from_anchors(
                                             model, kin, body, &o, &cfg, anchors, out,
                                         )
+                                    } else {
+                                        contact_forces(model, kin, body, &o, &cfg, out)
                                     };
                                     events.see(stage, h, &last);
                                 },

@@ -24,7 +24,7 @@ use crate::contact::{
 use crate::faults::Fault;
 use crate::plant::{Plant, PlantConfig};
 use crate::sensors::{SensorConfig, Sensors};
-use crate::trajectory::{CartesianPath, FourierTrajectory, JointQuintic, inverse_kinematics};
+use crate::trajectory::{CartesianPath, FourierTrajectory, IkWorkspace, JointQuintic};
 
 /// The default control period (s).
 pub const DEFAULT_PERIOD: f64 = 1e-3;
@@ -306,9 +306,10 @@ pub fn joint_reference(
 ) -> Result<Vec<f64>, Error> {
     let mut out = Vec::with_capacity(ticks * model.nv());
     let mut q = q0.to_vec();
+    let mut ik = IkWorkspace::new(model);
     for k in 0..ticks {
         let r = path.sample((k + 1) as f64 * period);
-        q = inverse_kinematics(model, tip, &r.pose, &q, 1e-9)?;
+        ik.solve(model, tip, &r.pose, &mut q, 1e-9)?;
         out.extend_from_slice(&q);
     }
     Ok(out)

@@ -2,7 +2,7 @@
 //! orientation through waypoints (the paper's pick-and-place), joint-space quintic moves, a
 //! finite-Fourier-series exciting trajectory, and damped least-squares inverse kinematics.
 
-use nalgebra::{Matrix6xX, Vector3, Vector6};
+use nalgebra::{DVector, Matrix6, Matrix6xX, MatrixXx6, Vector3, Vector6};
 use rac_control::{TaskReference, pose_error};
 use rac_kinematics::{Data, FrameId, Model, Se3, forward_kinematics, frame_jacobian};
 
@@ -217,26 +217,58 @@ pub fn inverse_kinematics(
     seed: &[f64],
     tol: f64,
 ) -> Result<Vec<f64>, Error> {
-    let n = model.nv();
     let mut q = seed.to_vec();
-    let mut data = Data::new(model);
-    let mut j = Matrix6xX::zeros(n);
-    let lambda2 = 1e-4;
-    let mut err = f64::INFINITY;
-    for _ in 0..200 {
-        forward_kinematics(model, &mut data, &q)?;
-        let e = pose_error(target, data.world_from_frame(tip));
-        err = e.norm();
-        if err < tol {
-            return Ok(q);
-        }
-        frame_jacobian(model, &data, tip, &mut j)?;
-        let jjt = &j * j.transpose() + nalgebra::Matrix6::identity() * lambda2;
-        let Some(chol) = jjt.cholesky() else { break };
-        let dq = j.transpose() * chol.solve(&e);
-        for (i, joint) in model.joints().iter().enumerate() {
-            q[i] = (q[i] + dq[i]).clamp(joint.limits.lower, joint.limits.upper);
+    let mut ws = IkWorkspace::new(model);
+    ws.solve(model, tip, target, &mut q, tol)?;
+    Ok(q)
+}
+
+/// The buffers of [`inverse_kinematics`], kept for a sequence of solves (a joint reference
+/// solves once per tick of a path): the same iteration, no allocation per solve.
+pub(crate) struct IkWorkspace {
+    data: Data,
+    j: Matrix6xX<f64>,
+    jt: MatrixXx6<f64>,
+    dq: DVector<f64>,
+}
+
+impl IkWorkspace {
+    pub(crate) fn new(model: &Model) -> Self {
+        Self {
+            data: Data::new(model),
+            j: Matrix6xX::zeros(model.nv()),
+            jt: MatrixXx6::zeros(model.nv()),
+            dq: DVector::zeros(model.nv()),
         }
     }
-    Err(Error::Unreachable { error: err })
+
+    /// [`inverse_kinematics`] from `q` in place; on an error `q` holds the last iterate.
+    pub(crate) fn solve(
+        &mut self,
+        model: &Model,
+        tip: FrameId,
+        target: &Se3,
+        q: &mut [f64],
+        tol: f64,
+    ) -> Result<(), Error> {
+        let lambda2 = 1e-4;
+        let mut err = f64::INFINITY;
+        for _ in 0..200 {
+            forward_kinematics(model, &mut self.data, q)?;
+            let e = pose_error(target, self.data.world_from_frame(tip));
+            err = e.norm();
+            if err < tol {
+                return Ok(());
+            }
+            frame_jacobian(model, &self.data, tip, &mut self.j)?;
+            self.j.transpose_to(&mut self.jt);
+            let jjt = &self.j * &self.jt + Matrix6::identity() * lambda2;
+            let Some(chol) = jjt.cholesky() else { break };
+            self.jt.mul_to(&chol.solve(&e), &mut self.dq);
+            for (i, joint) in model.joints().iter().enumerate() {
+                q[i] = (q[i] + self.dq[i]).clamp(joint.limits.lower, joint.limits.upper);
+            }
+        }
+        Err(Error::Unreachable { error: err })
+    }
 }

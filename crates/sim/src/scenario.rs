@@ -4,6 +4,8 @@
 //! Model/Data shape); [`run`] is the loop over `step` and returns the preallocated
 //! time-series [`Record`].
 
+use std::fmt::Write as _;
+
 use nalgebra::{DVector, Vector3, Vector6};
 use rac_control::{
     ControllerConfig, JointComputedTorque, Law, ModelSource, StateEstimate, TaskController,
@@ -238,8 +240,16 @@ impl Record {
         );
         h.extend((0..self.n_est).map(|k| format!("est{k}")));
         let mut out = h.join(",") + "\n";
+        // About 13 bytes a value (`-1.234567e-3,`).
+        out.reserve(self.len() * h.len() * 13);
+        // Written in place (no String per value): a record is tens of thousands of rows.
+        // `fmt::Write` into a String cannot fail.
+        let put = |out: &mut String, args: std::fmt::Arguments<'_>| {
+            out.push(',');
+            let _ = out.write_fmt(args);
+        };
         for r in 0..self.len() {
-            let mut row = vec![format!("{:.6}", self.t[r])];
+            let _ = write!(out, "{:.6}", self.t[r]);
             for (v, w) in [
                 (&self.q, n),
                 (&self.q_ref, n),
@@ -251,29 +261,28 @@ impl Record {
                 (&self.s, 6),
                 (&self.load_cell, 6),
             ] {
-                row.extend(v[r * w..(r + 1) * w].iter().map(|x| format!("{x:.6e}")));
+                for x in &v[r * w..(r + 1) * w] {
+                    put(&mut out, format_args!("{x:.6e}"));
+                }
             }
-            row.push(format!("{:.4}", self.pos_err_mm[r]));
-            row.push(format!("{:.4}", self.rot_err_deg[r]));
-            row.push(format!("{:.6e}", self.lyapunov[r]));
-            row.push(self.torque_saturated[r].to_string());
-            row.push(self.robust_saturated[r].to_string());
-            row.push(format!("{:.4}", self.contact_force[r]));
-            row.push(format!("{:.6e}", self.contact_depth[r]));
-            row.push(format!("{:.5}", self.sigma_min[r]));
-            row.push(u8::from(self.carrying[r]).to_string());
-            row.push(format!(
-                "{:.6e}",
-                self.excitation.get(r).copied().unwrap_or(0.0)
-            ));
+            put(&mut out, format_args!("{:.4}", self.pos_err_mm[r]));
+            put(&mut out, format_args!("{:.4}", self.rot_err_deg[r]));
+            put(&mut out, format_args!("{:.6e}", self.lyapunov[r]));
+            put(&mut out, format_args!("{}", self.torque_saturated[r]));
+            put(&mut out, format_args!("{}", self.robust_saturated[r]));
+            put(&mut out, format_args!("{:.4}", self.contact_force[r]));
+            put(&mut out, format_args!("{:.6e}", self.contact_depth[r]));
+            put(&mut out, format_args!("{:.5}", self.sigma_min[r]));
+            put(&mut out, format_args!("{}", u8::from(self.carrying[r])));
+            put(
+                &mut out,
+                format_args!("{:.6e}", self.excitation.get(r).copied().unwrap_or(0.0)),
+            );
             if self.n_est > 0 {
-                row.extend(
-                    self.estimates[r * self.n_est..(r + 1) * self.n_est]
-                        .iter()
-                        .map(|x| format!("{x:.6e}")),
-                );
+                for x in &self.estimates[r * self.n_est..(r + 1) * self.n_est] {
+                    put(&mut out, format_args!("{x:.6e}"));
+                }
             }
-            out += &row.join(",");
             out.push('\n');
         }
         out

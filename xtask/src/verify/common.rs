@@ -42,22 +42,89 @@ fn par_with_bar<T: Send>(
     out.into_iter().collect()
 }
 
+/// The bundled RV-4F's setup, built once per process and shared by the scenarios, with the
+/// results of the runs made on it so far.
+///
+/// Scenarios that run the same spec share its result: the period sweep's suited design at 1
+/// and 7.1 ms is the paper ablation's 2 kg rows (36 runs of 12 s in the full run). A run
+/// depends on nothing but its spec and the setup, so the shared result is the one the
+/// scenario would have computed; two scenarios that reach a spec at the same time both run
+/// it and get the same numbers.
+pub struct Shared {
+    /// The setup every run uses.
+    pub setup: PaperSetup,
+    /// Results by spec (its JSON).
+    done: std::sync::Mutex<std::collections::HashMap<String, RunResult>>,
+}
+
+/// The process's [`Shared`] setup (built on first use).
+pub fn rv4f() -> anyhow::Result<&'static Shared> {
+    static SHARED: std::sync::OnceLock<Shared> = std::sync::OnceLock::new();
+    if let Some(s) = SHARED.get() {
+        return Ok(s);
+    }
+    let built = Shared {
+        setup: PaperSetup::rv4f()?,
+        done: Default::default(),
+    };
+    Ok(SHARED.get_or_init(|| built))
+}
+
+impl Shared {
+    fn key(spec: &RunSpec) -> Option<String> {
+        serde_json::to_string(spec).ok()
+    }
+
+    fn known(&self, key: &Option<String>) -> Option<RunResult> {
+        let key = key.as_ref()?;
+        self.done.lock().ok()?.get(key).cloned()
+    }
+
+    fn remember(&self, key: Option<String>, result: &RunResult) {
+        if let (Some(key), Ok(mut done)) = (key, self.done.lock()) {
+            done.entry(key).or_insert_with(|| result.clone());
+        }
+    }
+
+    /// `spec`'s result: the one already computed, or a new run.
+    fn run(&self, spec: &RunSpec) -> Result<RunResult, rac_experiment::Error> {
+        let key = Self::key(spec);
+        if let Some(r) = self.known(&key) {
+            return Ok(r);
+        }
+        let r = self.setup.run(spec)?;
+        self.remember(key, &r);
+        Ok(r)
+    }
+
+    /// `spec`'s result and record (always a new run: records are not kept).
+    fn run_with_record(
+        &self,
+        spec: &RunSpec,
+    ) -> Result<(RunResult, Record), rac_experiment::Error> {
+        let (r, rec) = self.setup.run_with_record(spec)?;
+        self.remember(Self::key(spec), &r);
+        Ok((r, rec))
+    }
+}
+
 /// Runs every spec with its record.
 pub fn run_all(
-    setup: &PaperSetup,
+    shared: &Shared,
     specs: &[RunSpec],
     label: &str,
 ) -> anyhow::Result<Vec<(RunResult, Record)>> {
-    par_with_bar(specs, label, |s| setup.run_with_record(s))
+    par_with_bar(specs, label, |s| shared.run_with_record(s))
 }
 
-/// Runs every spec, keeping only the results (records dropped as soon as summarised).
+/// Every spec's result (records dropped as soon as summarised; a spec another scenario ran
+/// already is not run again).
 pub fn results_of(
-    setup: &PaperSetup,
+    shared: &Shared,
     specs: &[RunSpec],
     label: &str,
 ) -> anyhow::Result<Vec<RunResult>> {
-    par_with_bar(specs, label, |s| setup.run(s))
+    par_with_bar(specs, label, |s| shared.run(s))
 }
 
 /// `x` with `digits` significant digits, plain notation where it reads well (`0.2635`,
@@ -115,6 +182,8 @@ pub fn quantile(v: &[f64], p: f64) -> f64 {
 
 #[cfg(test)]
 mod tests {
+    use rac_experiment::Controller;
+
     use super::*;
 
     #[test]
@@ -127,5 +196,35 @@ mod tests {
         assert_eq!(sig(f64::INFINITY, 3), "∞");
         assert_eq!(mean_spread(&[1.0, 2.0, 3.0]), "2.000 (1.00–3.00)");
         assert_eq!(quantile(&[3.0, 1.0, 2.0], 0.5), 2.0);
+    }
+
+    fn short(seed: u64) -> RunSpec {
+        RunSpec {
+            duration: 0.2,
+            ..RunSpec::paper_cycle(Controller::RaPhysical, 1e-3, seed)
+        }
+    }
+
+    #[test]
+    fn a_shared_result_is_the_run_it_stands_for_and_only_that_one() {
+        let shared = rv4f().unwrap();
+        let (a, b) = (short(7), short(8));
+        assert_eq!(shared.known(&Shared::key(&a)), None);
+        let first = results_of(shared, std::slice::from_ref(&a), "test").unwrap();
+        // Remembered, and what a fresh run of the spec gives.
+        assert_eq!(shared.known(&Shared::key(&a)), Some(first[0].clone()));
+        assert_eq!(first[0], shared.setup.run(&a).unwrap());
+        let again = results_of(shared, std::slice::from_ref(&a), "test").unwrap();
+        assert_eq!(again, first);
+        // Another seed is another run.
+        assert_eq!(shared.known(&Shared::key(&b)), None);
+        let other = results_of(shared, &[b], "test").unwrap();
+        assert_ne!(other[0], first[0]);
+        // A run with its record is remembered too, with the same result.
+        let c = short(9);
+        let (r, _) = run_all(shared, std::slice::from_ref(&c), "test")
+            .unwrap()
+            .remove(0);
+        assert_eq!(shared.known(&Shared::key(&c)), Some(r));
     }
 }

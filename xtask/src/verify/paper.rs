@@ -9,7 +9,7 @@ use rac_experiment::{
     Controller, PaperSetup, Preset, RECOVERY_BAND_MM, Record, RunResult, RunSpec, T_HIT, metrics,
 };
 
-use super::common::{mean, mean_spread, opt, results_of, run_all, sig};
+use super::common::{self, Shared, mean, mean_spread, opt, results_of, run_all, sig};
 use super::plot::{Chart, Series, save};
 use super::{Args, Check, Outcome, Verdict};
 
@@ -84,14 +84,15 @@ fn recovery(r: &RunResult) -> f64 {
 
 /// Runs the scenario.
 pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
-    let setup = PaperSetup::rv4f()?;
+    let shared = common::rv4f()?;
+    let setup = &shared.setup;
     let seeds: Vec<u64> = if args.quick {
         vec![args.seed]
     } else {
         (0..3).map(|k| args.seed + k).collect()
     };
     let specs = ablation_specs(&seeds);
-    let runs = run_all(&setup, &specs, "paper")?;
+    let runs = run_all(shared, &specs, "paper")?;
     let (results, records): (Vec<RunResult>, Vec<Record>) = runs.into_iter().unzip();
     let rows = Rows { results: &results };
     let mut report = String::new();
@@ -449,10 +450,10 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
         holds: ra_rms < 0.99 * ad,
     });
 
-    chatter(&setup, &seeds, &rows, &mut report, &mut verdicts)?;
+    chatter(shared, &seeds, &rows, &mut report, &mut verdicts)?;
     verdicts.push(rac_goal);
-    table1(&setup, &seeds, &mut report)?;
-    figures(out, &setup, &specs, &records, seeds[0], &mut report)?;
+    table1(shared, &seeds, &mut report)?;
+    figures(out, setup, &specs, &records, seeds[0], &mut report)?;
     std::fs::write(
         out.join("results.json"),
         serde_json::to_string_pretty(&results)?,
@@ -475,7 +476,7 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
 /// the tables above), every controller at its equal-feedback budget, 1 ms with the payload.
 /// The smoothness gates are in `run`; this is the evidence and a verdict.
 fn chatter(
-    setup: &PaperSetup,
+    shared: &Shared,
     seeds: &[u64],
     rows: &Rows<'_>,
     report: &mut String,
@@ -491,7 +492,8 @@ fn chatter(
             });
         }
     }
-    let res = results_of(setup, &specs, "chatter")?;
+    let res = results_of(shared, &specs, "chatter")?;
+    let setup = &shared.setup;
     let per_axis_budget = setup.budget(&specs[0])?;
     let coupled = setup.budget(&RunSpec {
         preset: Preset::Suited,
@@ -581,7 +583,7 @@ fn chatter(
 }
 
 /// Table 1's gains on this model, and PD at the same (equal-feedback) budget: a finding.
-fn table1(setup: &PaperSetup, seeds: &[u64], report: &mut String) -> anyhow::Result<()> {
+fn table1(shared: &Shared, seeds: &[u64], report: &mut String) -> anyhow::Result<()> {
     writeln!(
         report,
         "## Table 1's gains on this model (finding, not a gate)\n"
@@ -603,7 +605,7 @@ fn table1(setup: &PaperSetup, seeds: &[u64], report: &mut String) -> anyhow::Res
             ..RunSpec::paper_cycle(Controller::RaPaper, period, seeds[0])
         });
     }
-    let res = results_of(setup, &specs, "table 1")?;
+    let res = results_of(shared, &specs, "table 1")?;
     writeln!(
         report,
         "| period | controller | RMS mm | max deg | saturated % | s sign changes/s | diverged |\n|---|---|---|---|---|---|---|"

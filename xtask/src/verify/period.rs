@@ -56,7 +56,8 @@ fn loop_rates(setup: &PaperSetup, design: Preset, p: f64) -> anyhow::Result<(f64
 
 /// Runs the scenario.
 pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
-    let setup = PaperSetup::rv4f()?;
+    let shared = super::common::rv4f()?;
+    let setup = &shared.setup;
     let periods: &[f64] = if args.quick { &QUICK_PERIODS } else { &PERIODS };
     let seeds: Vec<u64> = if args.quick {
         vec![args.seed]
@@ -76,7 +77,7 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
             }
         }
     }
-    let results = results_of(&setup, &specs, "period")?;
+    let results = results_of(shared, &specs, "period")?;
     let pick = |design: Preset, ctl: Controller, p: f64| -> Vec<&RunResult> {
         results
             .iter()
@@ -113,7 +114,7 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
     for &p in &PERIODS {
         let mut row = format!("| {} |", ms(p));
         for (i, &design) in DESIGNS.iter().enumerate() {
-            let (w, lim) = loop_rates(&setup, design, p)?;
+            let (w, lim) = loop_rates(setup, design, p)?;
             unstable += usize::from(w >= lim);
             write!(row, " {} | {} |", sig(w, 4), sig(lim, 4))?;
             if i > 0 {

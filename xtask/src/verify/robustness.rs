@@ -5,7 +5,7 @@
 
 use std::fmt::Write as _;
 
-use rac_experiment::{Controller, MonteCarlo, PaperSetup, RunResult};
+use rac_experiment::{Controller, MonteCarlo, RunResult};
 
 use super::common::{quantile, results_of, sig};
 use super::{Args, Check, Outcome, Verdict};
@@ -22,11 +22,11 @@ const CONTROLLERS: [Controller; 4] = [
 
 /// Runs the scenario.
 pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
-    let setup = PaperSetup::rv4f()?;
+    let shared = super::common::rv4f()?;
     let draws = if args.quick { 16 } else { 200 };
     let mc = MonteCarlo::default();
     let specs = mc.sample(draws, args.seed, &CONTROLLERS);
-    let results = results_of(&setup, &specs, "robustness")?;
+    let results = results_of(shared, &specs, "robustness")?;
     let of = |ctl: Controller| -> Vec<&RunResult> {
         results
             .iter()

@@ -206,25 +206,25 @@ mod tests {
     }
 
     #[test]
-    fn a_shared_result_is_the_run_it_stands_for_and_only_that_one() {
-        let shared = rv4f().unwrap();
+    fn a_shared_result_is_the_run_it_stands_for_and_only_that_one() -> anyhow::Result<()> {
+        let shared = rv4f()?;
         let (a, b) = (short(7), short(8));
         assert_eq!(shared.known(&Shared::key(&a)), None);
-        let first = results_of(shared, std::slice::from_ref(&a), "test").unwrap();
+        let first = results_of(shared, std::slice::from_ref(&a), "test")?;
         // Remembered, and what a fresh run of the spec gives.
         assert_eq!(shared.known(&Shared::key(&a)), Some(first[0].clone()));
-        assert_eq!(first[0], shared.setup.run(&a).unwrap());
-        let again = results_of(shared, std::slice::from_ref(&a), "test").unwrap();
+        assert_eq!(first[0], shared.setup.run(&a)?);
+        let again = results_of(shared, std::slice::from_ref(&a), "test")?;
         assert_eq!(again, first);
         // Another seed is another run.
         assert_eq!(shared.known(&Shared::key(&b)), None);
-        let other = results_of(shared, &[b], "test").unwrap();
+        let other = results_of(shared, &[b], "test")?;
         assert_ne!(other[0], first[0]);
         // A run with its record is remembered too, with the same result.
         let c = short(9);
-        let (r, _) = run_all(shared, std::slice::from_ref(&c), "test")
-            .unwrap()
-            .remove(0);
+        let mut with_record = run_all(shared, std::slice::from_ref(&c), "test")?;
+        let (r, _) = with_record.remove(0);
         assert_eq!(shared.known(&Shared::key(&c)), Some(r));
+        Ok(())
     }
 }

@@ -1,7 +1,9 @@
 //! Simulated seconds per wall second: the paper's 12 s pick-and-place cycle on the RV-4F as
 //! `cargo xtask verify` runs it (the Rosenbrock–W plant at 1 ms, control at 1 kHz, payload,
 //! sensors, the second robot's contacts, the controller's estimator). Criterion's throughput line
-//! ("elem/s") is simulated seconds per second.
+//! ("elem/s") is simulated seconds per second. The scenario carries its joint reference (the
+//! IK of the path at every tick, computed once by `PaperSetup` and shared by every run that
+//! follows the path, as in `cargo xtask verify`), so an iteration is the closed loop alone.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rac_experiment::{Controller, PaperSetup, RunSpec};

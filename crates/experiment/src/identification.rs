@@ -197,6 +197,7 @@ fn scenario(setup: &PaperSetup, spec: &IdentificationSpec) -> Result<Scenario, E
         duration: spec.duration,
         seed: spec.seed,
         faults: Vec::new(),
+        joint_reference: None,
     })
 }
 

@@ -1,8 +1,11 @@
 //! The bundled RV-4F, embedded in the library (no file path needed), and the paper's set-up
 //! on it: the true robot and the pick-and-place cycle.
 
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+
 use rac_kinematics::Model;
-use rac_sim::{PaperCycle, paper_cycle};
+use rac_sim::{JointReference, PaperCycle, Scenario, paper_cycle};
 
 use crate::Error;
 
@@ -20,12 +23,19 @@ pub fn rv4f() -> Result<Model, Error> {
 }
 
 /// The fixed parts of the paper experiment, built once and shared by every run.
+///
+/// Every run follows the cycle's path on the true robot, so its joint reference (the IK of
+/// the path at the control ticks) depends only on the control period and the duration: the
+/// set-up computes each one once and puts it in the scenarios it builds
+/// ([`rac_sim::JointReference`]); clones share them.
 #[derive(Clone, Debug)]
 pub struct PaperSetup {
     /// The true robot (the plant), without payload.
     pub truth: Model,
     /// The pick-and-place cycle on it.
     pub cycle: PaperCycle,
+    /// The joint references computed so far, by control period (its bits) and ticks.
+    references: Arc<Mutex<HashMap<(u64, usize), JointReference>>>,
 }
 
 impl PaperSetup {
@@ -33,7 +43,38 @@ impl PaperSetup {
     pub fn rv4f() -> Result<Self, Error> {
         let truth = rv4f()?;
         let cycle = paper_cycle(&truth, TOOL)?;
-        Ok(Self { truth, cycle })
+        Ok(Self {
+            truth,
+            cycle,
+            references: Arc::default(),
+        })
+    }
+
+    /// The joint reference of `sc` (a scenario of this set-up's): the one computed before
+    /// for the same period and duration when it still belongs to `sc`
+    /// ([`JointReference::belongs_to`]: `truth` or `cycle` may have been changed since),
+    /// else computed now and kept. Two threads asking at once may both compute it; they
+    /// get the same numbers.
+    pub fn joint_reference(&self, sc: &Scenario) -> Result<JointReference, Error> {
+        let key = (
+            sc.control_period.to_bits(),
+            (sc.duration / sc.control_period).round() as usize,
+        );
+        let known = self.lock_references().get(&key).cloned();
+        if let Some(r) = known.filter(|r| r.belongs_to(sc).is_ok()) {
+            return Ok(r);
+        }
+        let r = JointReference::of(sc)?;
+        self.lock_references().insert(key, r.clone());
+        Ok(r)
+    }
+
+    /// The references' map (a panic elsewhere while it was held leaves it whole: every
+    /// entry is inserted complete).
+    fn lock_references(&self) -> std::sync::MutexGuard<'_, HashMap<(u64, usize), JointReference>> {
+        self.references
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
     }
 
     /// Effort limits of the true robot (N·m), for Eq. 31.

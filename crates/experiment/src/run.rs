@@ -100,7 +100,7 @@ impl PaperSetup {
             counts_per_rev: base.counts_per_rev / spec.noise.max(1e-3),
             ..base
         };
-        let scenario = Scenario {
+        let mut scenario = Scenario {
             truth: self.truth.clone(),
             tip: TOOL.into(),
             controller_model: ctl_model,
@@ -127,7 +127,9 @@ impl PaperSetup {
             duration: spec.duration,
             seed: spec.seed,
             faults: spec.faults.clone(),
+            joint_reference: None,
         };
+        scenario.joint_reference = Some(self.joint_reference(&scenario)?);
         Ok((scenario, budget))
     }
 

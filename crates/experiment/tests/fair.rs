@@ -367,3 +367,44 @@ fn tuning_stays_below_the_budget_and_is_refused_where_it_cannot_apply() {
         assert!(setup.run(&spec).is_err());
     }
 }
+
+/// The set-up's runs share one joint reference per period and duration (the IK of the
+/// cycle's path is solved once), and a run with it records what a run that solves the IK
+/// itself records.
+#[test]
+fn runs_of_one_period_and_duration_share_one_joint_reference() {
+    let setup = PaperSetup::rv4f().expect("setup");
+    let spec = |ctl, seed| RunSpec {
+        duration: 0.5,
+        ..RunSpec::paper_cycle(ctl, 1e-3, seed)
+    };
+    let a = setup.scenario(&spec(Controller::RaPaper, 1)).expect("a");
+    let b = setup.scenario(&spec(Controller::PdGravity, 2)).expect("b");
+    let (ra, rb) = (
+        a.joint_reference.as_ref().expect("a's reference"),
+        b.joint_reference.as_ref().expect("b's reference"),
+    );
+    assert!(std::ptr::eq(
+        ra.positions().as_ptr(),
+        rb.positions().as_ptr()
+    ));
+    let other = setup
+        .scenario(&RunSpec {
+            period: 2e-3,
+            ..spec(Controller::RaPaper, 1)
+        })
+        .expect("other period");
+    let ro = other.joint_reference.as_ref().expect("its reference");
+    assert_eq!(ro.ticks(), 250);
+    assert!(!std::ptr::eq(
+        ra.positions().as_ptr(),
+        ro.positions().as_ptr()
+    ));
+    let shared = rac_sim::run(&a).expect("shared");
+    let solved = rac_sim::run(&rac_sim::Scenario {
+        joint_reference: None,
+        ..a.clone()
+    })
+    .expect("solved");
+    assert_eq!(shared.to_csv(), solved.to_csv());
+}

@@ -37,8 +37,8 @@ pub use paper::{PaperCycle, RV4F_START, paper_cycle, paper_intruder};
 pub use perturb::{Perturbation, perturbed};
 pub use plant::{ExternalForces, Integrator, Plant, PlantConfig};
 pub use scenario::{
-    DEFAULT_PERIOD, EstimatorChoice, Intruder, RV4F_CYCLE, Record, Scenario, Simulation,
-    StepStatus, Tracking, joint_reference, physical_model_source, run,
+    DEFAULT_PERIOD, EstimatorChoice, Intruder, JointReference, RV4F_CYCLE, Record, Scenario,
+    Simulation, StepStatus, Tracking, joint_reference, physical_model_source, run,
 };
 pub use sensors::{SensorConfig, Sensors};
 

@@ -132,6 +132,11 @@ pub struct Scenario {
     pub seed: u64,
     /// Faults to inject (none in a healthy run).
     pub faults: Vec<Fault>,
+    /// The tool path's joint reference, computed ahead ([`JointReference::of`]) and shared by
+    /// the runs that follow the same path; `None`: computed at the run's start. Refused
+    /// (an error, nothing run) when it belongs to another path, start, period, duration or
+    /// robot, or when the scenario tracks a joint trajectory.
+    pub joint_reference: Option<JointReference>,
 }
 
 /// The time series of a run, one row per control tick (columns preallocated).
@@ -324,6 +329,142 @@ pub fn joint_reference(
     Ok(out)
 }
 
+/// The joint reference of a tool path, computed once ([`joint_reference`]) and shared by
+/// every run that follows the same path with the same robot kinematics, start, control
+/// period and duration: the runs of a Monte Carlo study or of a sweep over controllers. Put
+/// it in [`Scenario::joint_reference`] and [`Simulation::new`] copies it instead of solving
+/// the IK again (one solve per control tick), after checking that it belongs to the
+/// scenario; the record is the same bit for bit. Cloning shares the positions.
+#[derive(Clone)]
+pub struct JointReference {
+    path: CartesianPath,
+    q0: Vec<f64>,
+    period: f64,
+    ticks: usize,
+    q: std::sync::Arc<[f64]>,
+}
+
+/// How far (m, rad) a joint reference's tool pose may be from its path's at the rows
+/// [`Simulation::new`] checks: the IK converges to 1e-9, another robot's kinematics miss by
+/// millimetres.
+const REFERENCE_POSE_TOLERANCE: f64 = 1e-6;
+
+impl JointReference {
+    /// The reference of `sc`'s tool path on its true robot, at its control ticks.
+    pub fn of(sc: &Scenario) -> Result<Self, Error> {
+        let Tracking::Tool { path, .. } = &sc.tracking else {
+            return Err(Error::Config(
+                "a joint reference is the IK of a tool path: this scenario tracks joints".into(),
+            ));
+        };
+        if !(sc.control_period > 0.0
+            && sc.control_period.is_finite()
+            && sc.duration > 0.0
+            && sc.duration.is_finite())
+        {
+            return Err(Error::Config(
+                "control period and duration must be positive".into(),
+            ));
+        }
+        let tip = sc.truth.frame_id(&sc.tip)?;
+        let ticks = (sc.duration / sc.control_period).round() as usize;
+        let q = joint_reference(&sc.truth, tip, path, &sc.q0, sc.control_period, ticks)?;
+        Ok(Self {
+            path: path.clone(),
+            q0: sc.q0.clone(),
+            period: sc.control_period,
+            ticks,
+            q: q.into(),
+        })
+    }
+
+    /// The joint positions, `nv` per control tick (the reference at the end of each period).
+    pub fn positions(&self) -> &[f64] {
+        &self.q
+    }
+
+    /// Number of control ticks.
+    pub fn ticks(&self) -> usize {
+        self.ticks
+    }
+
+    /// Whether this is the joint reference of `sc` (what [`Simulation::new`] checks): the
+    /// same tool path, start, control period and number of ticks, and its first, middle
+    /// and last rows put `sc`'s true robot's tool where the path does (the kinematics are
+    /// the reference's). An error names what differs.
+    pub fn belongs_to(&self, sc: &Scenario) -> Result<(), Error> {
+        let Tracking::Tool { path, .. } = &sc.tracking else {
+            return Err(Error::Config(
+                "a joint reference was given, but the scenario tracks a joint trajectory".into(),
+            ));
+        };
+        let tip = sc.truth.frame_id(&sc.tip)?;
+        let ticks = (sc.duration / sc.control_period).round() as usize;
+        self.check(&sc.truth, tip, path, &sc.q0, sc.control_period, ticks)
+    }
+
+    fn check(
+        &self,
+        model: &Model,
+        tip: FrameId,
+        path: &CartesianPath,
+        q0: &[f64],
+        period: f64,
+        ticks: usize,
+    ) -> Result<(), Error> {
+        let n = model.nv();
+        let why = if self.period.to_bits() != period.to_bits() {
+            Some(format!("period {} s, not {period} s", self.period))
+        } else if self.ticks != ticks {
+            Some(format!("{} ticks, not {ticks}", self.ticks))
+        } else if self.q0 != q0 {
+            Some("another start q0".into())
+        } else if &self.path != path {
+            Some("another tool path".into())
+        } else if self.q.len() != ticks * n {
+            Some(format!("{} joints, not {n}", self.q.len() / ticks.max(1)))
+        } else {
+            None
+        };
+        if let Some(why) = why {
+            return Err(Error::Config(format!(
+                "the scenario's joint reference was computed for {why}"
+            )));
+        }
+        let mut kin = Data::new(model);
+        for k in [0, ticks / 2, ticks.saturating_sub(1)]
+            .into_iter()
+            .take(ticks)
+        {
+            rac_kinematics::forward_kinematics(model, &mut kin, &self.q[k * n..(k + 1) * n])?;
+            let e = pose_error(
+                &path.sample((k + 1) as f64 * period).pose,
+                kin.world_from_frame(tip),
+            );
+            // NaN-safe: a NaN deviation is refused too.
+            let near = e.norm() <= REFERENCE_POSE_TOLERANCE;
+            if !near {
+                return Err(Error::Config(format!(
+                    "the scenario's joint reference was computed for another robot: tick {k} \
+                     puts the tool {:.3e} from the path",
+                    e.norm()
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl std::fmt::Debug for JointReference {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("JointReference")
+            .field("period", &self.period)
+            .field("ticks", &self.ticks)
+            .field("q0", &self.q0)
+            .finish_non_exhaustive()
+    }
+}
+
 enum Est {
     None,
     Paper(Box<PaperEstimator>),
@@ -428,7 +569,8 @@ pub fn physical_model_source(p: &PhysicalEstimator) -> ModelSource<'_> {
 
 impl Simulation {
     /// Builds the loop: checks the scenario, computes the joint reference (IK along a tool
-    /// path), allocates the plant, sensors, controller, estimator and record.
+    /// path; copied from [`Scenario::joint_reference`] when the scenario carries it),
+    /// allocates the plant, sensors, controller, estimator and record.
     pub fn new(sc: &Scenario) -> Result<Self, Error> {
         let n = sc.truth.nv();
         if sc.q0.len() != n || sc.controller_model.nv() != n {
@@ -552,11 +694,15 @@ impl Simulation {
         rec.excitation = cap(1);
         rec.estimates = cap(n_est);
         rec.load_cell = cap(6);
-        rec.q_ref = match &sc.tracking {
-            Tracking::Tool { path, .. } => {
+        rec.q_ref = match (&sc.tracking, &sc.joint_reference) {
+            (_, Some(r)) => {
+                r.belongs_to(sc)?;
+                r.positions().to_vec()
+            }
+            (Tracking::Tool { path, .. }, None) => {
                 joint_reference(&sc.truth, tip, path, &sc.q0, sc.control_period, ticks)?
             }
-            Tracking::Joint { trajectory, .. } => {
+            (Tracking::Joint { trajectory, .. }, None) => {
                 let mut out = Vec::with_capacity(ticks * n);
                 let (mut q, mut v, mut a) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
                 for k in 0..ticks {

@@ -362,6 +362,7 @@ fn quick_scenario(law: Law, period: f64, duration: f64, seed: u64) -> Scenario {
         duration,
         seed,
         faults: Vec::new(),
+        joint_reference: None,
     }
 }
 
@@ -892,4 +893,85 @@ fn refined_steps_are_at_most_the_contact_step_and_at_least_four() {
     for dt in [f64::NAN, 0.0, -1.0, f64::INFINITY] {
         assert_eq!(contact_pieces(dt), CONTACT_REFINEMENT, "dt {dt}");
     }
+}
+
+/// A tool path's joint reference computed ahead and shared: the run that copies it records
+/// exactly what the run that solves the IK itself records.
+#[test]
+fn a_shared_joint_reference_gives_the_run_bit_for_bit() {
+    let mut sc = quick_scenario(Law::RobustAdaptive(suited(1e-3)), 1e-3, 0.6, 3);
+    let solved = run(&sc).expect("run");
+    let reference = JointReference::of(&sc).expect("reference");
+    assert_eq!(reference.ticks(), 600);
+    assert_eq!(reference.positions(), &solved.q_ref[..]);
+    sc.joint_reference = Some(reference.clone());
+    let copied = run(&sc).expect("run with the reference");
+    assert_eq!(copied.to_csv(), solved.to_csv());
+    // A clone shares the positions (one allocation for every run of a study).
+    assert!(std::ptr::eq(
+        reference.positions().as_ptr(),
+        sc.joint_reference
+            .as_ref()
+            .map_or(std::ptr::null(), |r| r.positions().as_ptr())
+    ));
+}
+
+/// A joint reference that belongs to another scenario is refused with an error that says
+/// what differs, and nothing runs.
+#[test]
+fn a_joint_reference_of_another_scenario_is_refused() {
+    let sc = quick_scenario(Law::RobustAdaptive(suited(1e-3)), 1e-3, 0.3, 3);
+    let reference = JointReference::of(&sc).expect("reference");
+    let refused = |other: &Scenario, what: &str| {
+        let mut other = other.clone();
+        other.joint_reference = Some(reference.clone());
+        let err = Simulation::new(&other).expect_err("refused").to_string();
+        assert!(err.contains(what), "{what}: {err}");
+        assert!(reference.belongs_to(&other).is_err());
+    };
+    refused(
+        &quick_scenario(Law::RobustAdaptive(suited(2e-3)), 2e-3, 0.3, 3),
+        "period",
+    );
+    refused(
+        &quick_scenario(Law::RobustAdaptive(suited(1e-3)), 1e-3, 0.4, 3),
+        "ticks",
+    );
+    let mut moved = sc.clone();
+    moved.q0[0] += 1e-3;
+    refused(&moved, "start");
+    let mut path = sc.clone();
+    if let Tracking::Tool { path, .. } = &mut path.tracking {
+        path.start.x += 1e-3;
+    }
+    refused(&path, "tool path");
+    // The same inputs on a robot whose forearm is 1 mm longer: the tool is elsewhere.
+    let urdf = std::fs::read_to_string(format!(
+        "{}/../../models/rv4f.urdf",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .expect("urdf");
+    let longer = urdf.replacen(
+        r#"<origin xyz="0 0 0.275" rpy="0 0 0"/>"#,
+        r#"<origin xyz="0 0 0.276" rpy="0 0 0"/>"#,
+        1,
+    );
+    assert_ne!(longer, urdf);
+    let mut robot = sc.clone();
+    robot.truth = Model::from_urdf_str(&longer).expect("longer forearm");
+    refused(&robot, "another robot");
+    // Its own scenario takes it, and a joint-tracking scenario takes none.
+    assert!(reference.belongs_to(&sc).is_ok());
+    let mut joint = sc.clone();
+    joint.tracking = Tracking::Joint {
+        trajectory: FourierTrajectory {
+            omega: 1.0,
+            centre: sc.q0.clone(),
+            sin: vec![vec![0.0]; 6],
+            cos: vec![vec![0.0]; 6],
+        },
+        kp: 100.0,
+        kd: 20.0,
+    };
+    refused(&joint, "joint trajectory");
 }

@@ -47,7 +47,9 @@ pub enum Fault {
     },
     /// From `from` to `to`, each tick's torque takes effect late by a uniformly drawn
     /// fraction of a period in `[0, 2·fraction]` (so ±`fraction` around a mean delay of
-    /// `fraction`): the control tick's timing jitter, at the plant's substep resolution.
+    /// `fraction`): the control tick's timing jitter. The simulator splits the period at the
+    /// drawn delay (the previous torque held before it, each part in plant steps of at most
+    /// the configured one), so the delay is exact.
     Jitter {
         /// Start (s).
         from: f64,

@@ -622,11 +622,8 @@ impl Simulation {
         };
         // The plant step divides the control period exactly (≤ the configured step), so the
         // torque is held for exactly one period and every measurement is taken once per period.
-        let mut substeps = ((sc.control_period / sc.plant.dt).ceil() as usize).max(1);
-        // Tick jitter is applied at the substep resolution: at least 20 per period (5 %).
-        if sc.faults.iter().any(|f| matches!(f, Fault::Jitter { .. })) {
-            substeps = substeps.max(20);
-        }
+        // Under tick jitter a period is split at the drawn delay instead ([`Simulation::step`]).
+        let substeps = ((sc.control_period / sc.plant.dt).ceil() as usize).max(1);
         let mut plant_cfg = sc.plant.clone();
         plant_cfg.dt = sc.control_period / substeps as f64;
         let plant = Plant::new(&sc.truth, &loaded, &sc.q0, plant_cfg)?;
@@ -991,24 +988,44 @@ impl Simulation {
         // Plant substeps with the torque held (zero-order hold).
         let mut report = crate::contact::ContactReport::default();
         let mut blew_up: Option<String> = None;
-        // Jitter: the new torque takes effect `late` substeps into the period.
-        let mut late = 0usize;
+        // Jitter: the new torque takes effect `delay` s into the period. The period is then
+        // split there, each part into equal plant steps of at most the configured one (the
+        // previous torque held over the first part), so the delay is exact.
+        let mut delay = 0.0;
         for f in &sc.faults {
             if let Fault::Jitter { from, to, fraction } = *f
                 && t >= from
                 && t < to
             {
                 let u: f64 = rand::Rng::random_range(&mut self.fault_rng, 0.0..=2.0 * fraction);
-                late = ((u * self.substeps as f64).floor() as usize).min(self.substeps - 1);
+                delay = u * period;
             }
         }
-        for sub in 0..self.substeps {
-            let applied = if sub < late {
-                &self.tau_prev
-            } else {
-                &self.tau
+        let step_dt = self.plant.config().dt;
+        let (held, fresh) = if delay > 0.0 {
+            // The number of steps of at most `step_dt` in `span` (a part that is a whole
+            // number of steps up to rounding takes that number).
+            let steps = |span: f64| {
+                if span > 0.0 {
+                    ((span / step_dt - 1e-9).ceil() as usize).max(1)
+                } else {
+                    0
+                }
             };
-            let ts = t + sub as f64 * self.plant.config().dt;
+            (steps(delay), steps(period - delay))
+        } else {
+            (0, self.substeps)
+        };
+        for sub in 0..held + fresh {
+            let (applied, ts, h) = if delay == 0.0 {
+                (&self.tau, t + sub as f64 * step_dt, step_dt)
+            } else if sub < held {
+                let h = delay / held as f64;
+                (&self.tau_prev, t + sub as f64 * h, h)
+            } else {
+                let h = (period - delay) / fresh as f64;
+                (&self.tau, t + delay + (sub - held) as f64 * h, h)
+            };
             match (&mut self.other, &sc.intruder) {
                 (Some((obody, okin, placed)), Some(intr)) => {
                     let (qb, vb, ab) = (&mut self.qb, &mut self.vb, &mut self.ab);
@@ -1048,7 +1065,7 @@ impl Simulation {
                     // parry runs at the first and the last stage (the plant passes the step's
                     // own `h` as the last one's time); the two middle stages move the first
                     // one's contacts with the bodies (`contact_forces_from_anchors`).
-                    let dt = self.plant.config().dt;
+                    let dt = h;
                     let tries: &[usize] = if self.near {
                         &[1, contact_pieces(dt)]
                     } else {
@@ -1153,7 +1170,7 @@ impl Simulation {
                     }
                 }
                 _ => {
-                    if let Err(e) = self.plant.step(applied, &mut |_, _, _, _| {}) {
+                    if let Err(e) = self.plant.step_by(h, applied, &mut |_, _, _, _| {}) {
                         blew_up = Some(e.to_string());
                         break;
                     }

@@ -557,14 +557,17 @@ fn injected_faults_do_what_they_say_and_no_nan_reaches_the_plant() {
     let tcp = truth.frame_id("tcp").expect("tcp");
     let mut sc = quick_scenario(Law::RobustAdaptive(suited(1e-3)), 1e-3, 3.0, 4);
     sc.estimator = payload_estimator(tcp);
-    // A jitter fault runs the plant at ≥ 20 substeps per period from the start; the healthy
-    // reference gets the same resolution (a jitter window past the end).
-    sc.faults = vec![Fault::Jitter {
-        from: 100.0,
-        to: 101.0,
-        fraction: 0.2,
-    }];
     let healthy = run(&sc).expect("healthy");
+    // Jitter splits a period at its delay only where it acts: a window past the end, or no
+    // delay at all, leaves the run as it was, bit for bit.
+    for (from, fraction) in [(100.0, 0.2), (0.0, 0.0)] {
+        sc.faults = vec![Fault::Jitter {
+            from,
+            to: from + 1.0,
+            fraction,
+        }];
+        assert_eq!(run(&sc).expect("no jitter").to_csv(), healthy.to_csv());
+    }
     sc.faults = vec![
         Fault::EncoderGlitch {
             at: 0.5,

@@ -31,13 +31,12 @@ fn aba_impl(
             pa = pa - data.kin.world_from_joint(i).act_force(&fe[i]);
         }
         data.pa[i] = pa.to_vector();
-        data.ic[i] = yi.to_matrix();
+        yi.write_matrix(&mut data.ic[i]);
     }
     for i in (0..n).rev() {
         let joint = &model.joints()[i];
-        let ia = data.ic[i];
         let psi = data.psi[i];
-        let u = ia * psi;
+        let u = data.ic[i] * psi;
         let d = psi.dot(&u) + joint.armature;
         if !(d > 0.0 && d.is_finite()) {
             return Err(Error::MassMatrixNotPositive {
@@ -50,9 +49,28 @@ fn aba_impl(
         data.d[i] = d;
         data.uu[i] = uu;
         if let Some(p) = joint.parent {
-            let ia_art = ia - u * (u.transpose() / d);
-            let pa = data.pa[i] + ia_art * data.c_bias[i] + u * (uu / d);
-            data.ic[p.0] += ia_art;
+            // `I_art = I − u uᵀ/d` added into the parent's and `I_art c` accumulated, column
+            // by column in one pass: the same operations in the same order as the matrix
+            // expressions `ia − u (uᵀ/d)` and `ia_art * c` (nalgebra's product sums the
+            // columns in order), without the two 6×6 temporaries.
+            let (before, from_i) = data.ic.split_at_mut(i);
+            let (ia, ip) = (from_i[0].as_slice(), before[p.0].as_mut_slice());
+            let c = &data.c_bias[i];
+            let us: [f64; 6] = u.into();
+            let mut art_c = [0.0; 6];
+            for (k, (col, pcol)) in ia.chunks_exact(6).zip(ip.chunks_exact_mut(6)).enumerate() {
+                let (w, ck) = (us[k] / d, c[k]);
+                for r in 0..6 {
+                    let art = col[r] - us[r] * w;
+                    pcol[r] += art;
+                    art_c[r] = if k == 0 {
+                        art * ck
+                    } else {
+                        art * ck + art_c[r]
+                    };
+                }
+            }
+            let pa = data.pa[i] + Vector6::from(art_c) + u * (uu / d);
             data.pa[p.0] += pa;
         }
     }

@@ -98,6 +98,9 @@ impl OriginInertia {
         }
     }
 
+    /// The 6×6 matrix (the tests' dense reference; the algorithms use
+    /// [`Self::write_matrix`]).
+    #[cfg(test)]
     pub fn to_matrix(self) -> Matrix6<f64> {
         let mut x = Matrix6::zeros();
         let hx = skew(&self.h);
@@ -107,6 +110,23 @@ impl OriginInertia {
         x.fixed_view_mut::<3, 3>(3, 0).copy_from(&hx);
         x.fixed_view_mut::<3, 3>(3, 3).copy_from(&self.io);
         x
+    }
+
+    /// [`Self::to_matrix`] written into `x`, the same numbers bit for bit (the identity's
+    /// zeros times `m`, the skew block's zeros negated): ABA fills one per body per call, and
+    /// a matrix returned by value is built on the stack and then copied into place.
+    #[inline]
+    pub fn write_matrix(&self, x: &mut Matrix6<f64>) {
+        let hx = skew(&self.h);
+        let zero = 0.0 * self.m;
+        for c in 0..3 {
+            for r in 0..3 {
+                x[(r, c)] = if r == c { self.m } else { zero };
+                x[(r, c + 3)] = -hx[(r, c)];
+                x[(r + 3, c)] = hx[(r, c)];
+                x[(r + 3, c + 3)] = self.io[(r, c)];
+            }
+        }
     }
 }
 
@@ -190,6 +210,29 @@ mod tests {
         x.fixed_view_mut::<3, 3>(3, 0).copy_from(&(-fl));
         x.fixed_view_mut::<3, 3>(3, 3).copy_from(&(-fa));
         x
+    }
+
+    #[test]
+    fn the_matrix_written_in_place_is_the_returned_one_bit_for_bit() {
+        let body = Inertia {
+            mass: 2.3,
+            com: Vector3::new(0.11, 0.0, -0.23),
+            rot_inertia: Matrix3::new(0.05, 0.004, -0.006, 0.004, 0.07, 0.003, -0.006, 0.003, 0.04),
+        };
+        let x = Se3 {
+            rotation: nalgebra::Rotation3::from_euler_angles(0.3, -0.7, 1.1).into_inner(),
+            translation: Vector3::new(0.4, 0.0, -0.3),
+        };
+        for y in [
+            OriginInertia::from_body(&body, &x),
+            OriginInertia::from_body(&body, &Se3::identity()),
+            OriginInertia::zero(),
+        ] {
+            let mut w = Matrix6::from_element(f64::NAN);
+            y.write_matrix(&mut w);
+            let bits = |m: &Matrix6<f64>| m.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&w), bits(&y.to_matrix()));
+        }
     }
 
     #[test]

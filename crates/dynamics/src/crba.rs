@@ -171,12 +171,15 @@ pub fn solve_mass_matrix(model: &Model, data: &Data, b: &mut DVector<f64>) -> Re
 #[inline]
 pub(crate) fn solve_column(model: &Model, h: &DMatrix<f64>, d_inv: &[f64], x: &mut [f64]) {
     let n = model.nv();
+    // `h[(i, p)]` is `hs[i + p n]` (column-major); slices index with one bounds check where
+    // the matrix's `(i, p)` checks both.
+    let hs = h.as_slice();
     // Lᵀ y = b
     for i in (0..n).rev() {
         let s = model.support(JointId(i));
         let xi = x[i];
         for &p in &s[..s.len() - 1] {
-            x[p] -= h[(i, p)] * xi;
+            x[p] -= hs[i + p * n] * xi;
         }
     }
     for (xi, di) in x.iter_mut().zip(d_inv) {
@@ -187,7 +190,7 @@ pub(crate) fn solve_column(model: &Model, h: &DMatrix<f64>, d_inv: &[f64], x: &m
         let s = model.support(JointId(i));
         let mut acc = x[i];
         for &p in &s[..s.len() - 1] {
-            acc -= h[(i, p)] * x[p];
+            acc -= hs[i + p * n] * x[p];
         }
         x[i] = acc;
     }

@@ -22,12 +22,15 @@ pub fn rv4f() -> Result<Model, Error> {
     Ok(Model::from_urdf_str(RV4F_URDF)?.with_sidecar_str(RV4F_SIDECAR)?)
 }
 
+/// How many joint references a [`PaperSetup`] keeps (verify uses fewer than ten).
+const MAX_REFERENCES: usize = 32;
+
 /// The fixed parts of the paper experiment, built once and shared by every run.
 ///
 /// Every run follows the cycle's path on the true robot, so its joint reference (the IK of
 /// the path at the control ticks) depends only on the control period and the duration: the
 /// set-up computes each one once and puts it in the scenarios it builds
-/// ([`rac_sim::JointReference`]); clones share them.
+/// ([`rac_sim::JointReference`]); clones share them. It keeps up to 32, then starts over.
 #[derive(Clone, Debug)]
 pub struct PaperSetup {
     /// The true robot (the plant), without payload.
@@ -65,7 +68,13 @@ impl PaperSetup {
             return Ok(r);
         }
         let r = JointReference::of(sc)?;
-        self.lock_references().insert(key, r.clone());
+        let mut known = self.lock_references();
+        if known.len() >= MAX_REFERENCES {
+            // A sweep over many periods or durations: start over rather than grow without
+            // bound (each reference is 48 bytes a tick: 576 kB for the 12 s cycle at 1 ms).
+            known.clear();
+        }
+        known.insert(key, r.clone());
         Ok(r)
     }
 
@@ -84,5 +93,37 @@ impl PaperSetup {
             .iter()
             .map(|j| j.limits.effort)
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Controller, RunSpec};
+
+    #[test]
+    fn the_set_up_keeps_a_bounded_number_of_joint_references() {
+        let setup = PaperSetup::rv4f().expect("setup");
+        let mut last = None;
+        for k in 1..=MAX_REFERENCES + 3 {
+            let spec = RunSpec {
+                duration: 0.002 * k as f64,
+                ..RunSpec::paper_cycle(Controller::PdGravity, 1e-3, 1)
+            };
+            let sc = setup.scenario(&spec).expect("scenario");
+            let r = sc.joint_reference.expect("its reference");
+            assert_eq!(r.ticks(), 2 * k);
+            last = Some((sc.control_period, r));
+        }
+        let known = setup.lock_references();
+        assert!(known.len() <= MAX_REFERENCES && !known.is_empty());
+        let (period, r) = last.expect("ran");
+        let kept = known
+            .get(&(period.to_bits(), r.ticks()))
+            .expect("the last is kept");
+        assert!(std::ptr::eq(
+            kept.positions().as_ptr(),
+            r.positions().as_ptr()
+        ));
     }
 }

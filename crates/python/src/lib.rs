@@ -341,6 +341,18 @@ fn paper_cycle_json(controller: &str, period: f64, seed: u64) -> PyResult<String
     serde_json::to_string(&spec).map_err(value_error)
 }
 
+/// The paper set-up, built on the first run and shared by every later one in the process (a
+/// Ray worker's runs too): its joint references are computed once per period and duration
+/// instead of once per run. Building it twice at once is harmless (one is kept).
+fn setup() -> Result<&'static rac_experiment::PaperSetup, rac_experiment::Error> {
+    static SETUP: std::sync::OnceLock<rac_experiment::PaperSetup> = std::sync::OnceLock::new();
+    if let Some(s) = SETUP.get() {
+        return Ok(s);
+    }
+    let built = rac_experiment::PaperSetup::rv4f()?;
+    Ok(SETUP.get_or_init(|| built))
+}
+
 /// Runs one closed loop from a JSON spec (the GIL released meanwhile): returns the result
 /// (spec, ρ, Λ_g, summary) as JSON text and the time series as a dict of NumPy arrays.
 #[pyfunction]
@@ -348,10 +360,7 @@ fn run_json<'py>(py: Python<'py>, spec: &str) -> PyResult<(String, Bound<'py, Py
     let spec: rac_experiment::RunSpec =
         serde_json::from_str(spec).map_err(|e| PyValueError::new_err(format!("spec: {e}")))?;
     let (result, rec) = py
-        .detach(|| {
-            let setup = rac_experiment::PaperSetup::rv4f()?;
-            setup.run_with_record(&spec)
-        })
+        .detach(|| setup()?.run_with_record(&spec))
         .map_err(value_error)?;
     let json = serde_json::to_string(&result).map_err(value_error)?;
     let series = PyDict::new(py);

@@ -476,7 +476,7 @@ impl TaskController {
         if let ModelSource::Estimated {
             wrench: Some(w), ..
         } = source
-            && !w.iter().all(|x| x.is_finite())
+            && !w.as_slice().iter().all(|x| x.is_finite())
         {
             return Err(self.safe_output(q, "model wrench (6 finite values)"));
         }
@@ -484,8 +484,8 @@ impl TaskController {
             && !b.iter().all(|i| {
                 i.mass.is_finite()
                     && i.mass >= 0.0
-                    && i.com.iter().all(|x| x.is_finite())
-                    && i.rot_inertia.iter().all(|x| x.is_finite())
+                    && i.com.as_slice().iter().all(|x| x.is_finite())
+                    && i.rot_inertia.as_slice().iter().all(|x| x.is_finite())
             })
         {
             return Err(self.safe_output(q, "model inertias"));
@@ -669,7 +669,7 @@ impl TaskController {
             safe_output: false,
             velocity: v_use,
         };
-        if !self.tau.iter().all(|x| x.is_finite()) {
+        if !self.tau.as_slice().iter().all(|x| x.is_finite()) {
             return Err(self.safe_output(q, "computed torque"));
         }
         self.prev_q = Some(measured_q);

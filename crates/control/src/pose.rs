@@ -30,8 +30,9 @@ impl TaskReference {
         self.pose.is_finite()
             && self
                 .twist
+                .as_slice()
                 .iter()
-                .chain(self.accel.iter())
+                .chain(self.accel.as_slice())
                 .all(|x| x.is_finite())
     }
 }

@@ -102,8 +102,9 @@ pub(crate) fn check_fext(model: &Model, fext: &[Force]) -> Result<(), Error> {
     for (i, f) in fext.iter().enumerate() {
         if !f
             .linear
+            .as_slice()
             .iter()
-            .chain(f.angular.iter())
+            .chain(f.angular.as_slice())
             .all(|x| x.is_finite())
         {
             return Err(rac_kinematics::Error::NonFiniteInput {

@@ -199,7 +199,7 @@ fn square_inverse(t: &mut TaskSpace, cfg: &TaskSpaceConfig) {
     let inv = j
         .lu()
         .try_inverse()
-        .filter(|i| i.iter().all(|x| x.is_finite()));
+        .filter(|i| i.as_slice().iter().all(|x| x.is_finite()));
     let sigma = if cfg.exact_singular_values {
         nalgebra::SymmetricEigen::new(j * j.transpose())
             .eigenvalues

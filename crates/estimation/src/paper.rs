@@ -135,9 +135,10 @@ impl PaperEstimator {
     /// forces beyond [`MAX_TASK_FORCE`], are rejected in the status before they touch any
     /// state.
     pub fn update(&mut self, xdot: &Vector6<f64>, force: &Vector6<f64>) -> EstimatorStatus {
-        let finite = xdot.iter().chain(force.iter()).all(|x| x.is_finite());
-        let plausible = xdot.iter().all(|x| x.abs() <= MAX_TASK_SPEED)
-            && force.iter().all(|x| x.abs() <= MAX_TASK_FORCE);
+        let (xdot_s, force_s) = (xdot.as_slice(), force.as_slice());
+        let finite = xdot_s.iter().chain(force_s).all(|x| x.is_finite());
+        let plausible = xdot_s.iter().all(|x| x.abs() <= MAX_TASK_SPEED)
+            && force_s.iter().all(|x| x.abs() <= MAX_TASK_FORCE);
         if !(finite && plausible) {
             // Checked before any filter sees the sample: a rejected sample changes nothing.
             let mut s = EstimatorStatus {

@@ -155,8 +155,9 @@ impl Se3 {
     /// True when every entry is finite.
     pub fn is_finite(&self) -> bool {
         self.rotation
+            .as_slice()
             .iter()
-            .chain(self.translation.iter())
+            .chain(self.translation.as_slice())
             .all(|x| x.is_finite())
     }
 }

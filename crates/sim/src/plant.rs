@@ -448,7 +448,8 @@ impl Plant {
                     }
                     let (kq, kv) = (&mut uq[i], &mut uv[i]);
                     self.data.mass_matrix().mul_to(&self.acc, kv);
-                    for ((x, k), r) in kv.iter_mut().zip(&self.stiffness).zip(self.tmp_v.iter()) {
+                    let r = self.tmp_v.as_slice();
+                    for ((x, k), r) in kv.as_mut_slice().iter_mut().zip(&self.stiffness).zip(r) {
                         *x -= gh * k * r;
                     }
                     rac_dynamics::solve_mass_matrix(model, &self.data, kv)?;
@@ -517,7 +518,13 @@ impl Plant {
                 self.v.axpy(dt / 6.0, &self.tmp_v, 1.0);
             }
         }
-        if !self.q.iter().chain(self.v.iter()).all(|x| x.is_finite()) {
+        if !self
+            .q
+            .as_slice()
+            .iter()
+            .chain(self.v.as_slice())
+            .all(|x| x.is_finite())
+        {
             return Err(Error::Diverged("plant state is not finite".into()));
         }
         Ok(())

@@ -552,8 +552,15 @@ fn bad_inputs_give_typed_errors() {
     assert!(aba_with_external_forces(&model, &mut d, &z, &z, &z, &bad_f[..2]).is_err());
 }
 
+/// Whether `a` and `b` agree to `tol` of their scale (entrywise, relative to `b`'s largest
+/// entry).
+fn close_to_scale(a: &[f64], b: &[f64], tol: f64) -> bool {
+    let scale = b.iter().fold(1e-300_f64, |m, x| m.max(x.abs()));
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() <= tol * scale)
+}
+
 #[test]
-fn task_space_pair_equals_the_two_bundles_bit_for_bit() {
+fn task_space_pair_equals_the_two_bundles() {
     let mut models = bundled_models();
     let panda = rac_tests::repo_root().join("tests/reference/urdf/panda.urdf");
     models.push((
@@ -568,60 +575,108 @@ fn task_space_pair_equals_the_two_bundles_bit_for_bit() {
             .rposition(|f| f.parent.is_some())
             .map(rac_kinematics::FrameId)
             .expect("a frame on a body");
-        // An estimate: the last body heavier, its centre of mass moved, its inertia scaled.
+        // An estimate: the last body heavier, its centre of mass moved, its inertia scaled
+        // (a payload estimate: one body's share added to the nominal M, C, g, equal to the
+        // separate sweep to rounding); the same with the first body changed too (the
+        // separate sweep: bit for bit); and no change (the nominal ones: bit for bit).
         let mut bodies = model.body_inertias().to_vec();
         let last = bodies.len() - 1;
         bodies[last].mass = bodies[last].mass * 1.5 + 0.3;
         bodies[last].com += nalgebra::Vector3::new(0.01, -0.02, 0.03);
         bodies[last].rot_inertia *= 1.7;
+        let mut two = bodies.clone();
+        two[0].mass *= 1.1;
+        let none = model.body_inertias().to_vec();
         let (mut nominal, mut estimated) = (Data::new(&model), Data::new(&model));
         let (mut alone, mut alone_est) = (Data::new(&model), Data::new(&model));
-        for (q, v, _) in states(&model, 31) {
-            rac_dynamics::task_space_pair(
-                &model,
-                &bodies,
-                &mut nominal,
-                &mut estimated,
-                tip,
-                &q,
-                &v,
-                &cfg,
-            )
-            .expect("pair");
-            let a = task_space(&model, &mut alone, tip, &q, &v, &cfg).expect("nominal");
-            let b = rac_dynamics::task_space_with_inertias(
-                &model,
-                &bodies,
-                &mut alone_est,
-                tip,
-                &q,
-                &v,
-                &cfg,
-            )
-            .expect("estimated");
-            for (what, pair, single) in [
-                ("nominal", nominal.task_space(), a),
-                ("estimated", estimated.task_space(), b),
-            ] {
-                assert_eq!(pair.model(), single.model(), "{name} {what}: Λ, μ, p");
-                assert_eq!(pair.jacobian, single.jacobian, "{name} {what}: J");
-                assert_eq!(pair.j_inv, single.j_inv, "{name} {what}: J⁻¹");
-                assert_eq!(pair.placement, single.placement, "{name} {what}: pose");
-                assert_eq!(pair.velocity, single.velocity, "{name} {what}: twist");
-                assert_eq!(pair.damping, single.damping, "{name} {what}: damping");
+        for (bodies, exact) in [(&bodies, false), (&two, true), (&none, true)] {
+            for (q, v, _) in states(&model, 31) {
+                rac_dynamics::task_space_pair(
+                    &model,
+                    bodies,
+                    &mut nominal,
+                    &mut estimated,
+                    tip,
+                    &q,
+                    &v,
+                    &cfg,
+                )
+                .expect("pair");
+                let a = task_space(&model, &mut alone, tip, &q, &v, &cfg).expect("nominal");
+                let b = rac_dynamics::task_space_with_inertias(
+                    &model,
+                    bodies,
+                    &mut alone_est,
+                    tip,
+                    &q,
+                    &v,
+                    &cfg,
+                )
+                .expect("estimated");
+                for (what, pair, single) in [
+                    ("nominal", nominal.task_space(), a),
+                    ("estimated", estimated.task_space(), b),
+                ] {
+                    let (pm, sm) = (pair.model(), single.model());
+                    if exact || what == "nominal" {
+                        assert_eq!(pm, sm, "{name} {what}: Λ, μ, p");
+                    } else {
+                        // One body's share: rounding only (1e-12 of each term's scale).
+                        assert!(
+                            close_to_scale(pm.lambda.as_slice(), sm.lambda.as_slice(), 1e-12),
+                            "{name}: Λ̂"
+                        );
+                        assert!(
+                            close_to_scale(pm.mu.as_slice(), sm.mu.as_slice(), 1e-12),
+                            "{name}: μ̂"
+                        );
+                        assert!(
+                            close_to_scale(pm.p.as_slice(), sm.p.as_slice(), 1e-12),
+                            "{name}: p̂"
+                        );
+                    }
+                    assert_eq!(pair.jacobian, single.jacobian, "{name} {what}: J");
+                    assert_eq!(pair.j_inv, single.j_inv, "{name} {what}: J⁻¹");
+                    assert_eq!(pair.placement, single.placement, "{name} {what}: pose");
+                    assert_eq!(pair.velocity, single.velocity, "{name} {what}: twist");
+                    assert_eq!(pair.damping, single.damping, "{name} {what}: damping");
+                }
+                if bodies != &none {
+                    assert_ne!(
+                        estimated.task_space().lambda,
+                        nominal.task_space().lambda,
+                        "{name}: the estimate must change Λ"
+                    );
+                }
+                let (em, ec, eg) = (
+                    estimated.mass_matrix(),
+                    estimated.coriolis(),
+                    estimated.gravity(),
+                );
+                let (am, ac, ag) = (
+                    alone_est.mass_matrix(),
+                    alone_est.coriolis(),
+                    alone_est.gravity(),
+                );
+                if exact {
+                    assert_eq!(em, am, "{name}: M̂");
+                    assert_eq!(ec, ac, "{name}: Ĉ");
+                    assert_eq!(eg, ag, "{name}: ĝ");
+                } else {
+                    assert!(
+                        close_to_scale(em.as_slice(), am.as_slice(), 1e-12),
+                        "{name}: M̂"
+                    );
+                    assert!(
+                        close_to_scale(ec.as_slice(), ac.as_slice(), 1e-12),
+                        "{name}: Ĉ"
+                    );
+                    assert!(
+                        close_to_scale(eg.as_slice(), ag.as_slice(), 1e-12),
+                        "{name}: ĝ"
+                    );
+                }
             }
-            assert_ne!(
-                estimated.task_space().lambda,
-                nominal.task_space().lambda,
-                "{name}: the estimate must change Λ"
-            );
-            assert_eq!(
-                estimated.mass_matrix(),
-                alone_est.mass_matrix(),
-                "{name}: M̂"
-            );
-            assert_eq!(estimated.coriolis(), alone_est.coriolis(), "{name}: Ĉ");
-            assert_eq!(estimated.gravity(), alone_est.gravity(), "{name}: ĝ");
         }
         // Refusals before anything runs: the nominal bundle is left as it was.
         let before = nominal.task_space().clone();

@@ -62,6 +62,46 @@ pub(crate) fn mass_coriolis_gravity_sweep(model: &Model, data: &mut Data, v: &[f
     data.factorized = false;
 }
 
+/// `M`, `C` and `g` of `estimated` as `nominal`'s plus the share of body `k`, whose inertia
+/// (world, about the origin) differs from the one `nominal` was swept with by `dy`. The
+/// sweep is linear in the inertias, and body `k` enters only the composites of the joints
+/// that support it, so its share is the sweep's terms for `j ∈ support(k)` with every
+/// composite equal to `dy` (and its Coriolis block `B(dy, v_k)`, linear in `dy` too).
+/// `nominal` holds a finished sweep at the same state (axes, their derivatives, the bodies'
+/// velocities); `estimated` gets only `M`, `C` and `g`.
+pub(crate) fn mass_coriolis_gravity_one_body(
+    model: &Model,
+    nominal: &Data,
+    estimated: &mut Data,
+    k: usize,
+    dy: &crate::inertia::OriginInertia,
+) {
+    estimated.m.copy_from(&nominal.m);
+    estimated.c.copy_from(&nominal.c);
+    estimated.g.copy_from(&nominal.g);
+    let bc = CoriolisBlock::new(dy, &nominal.ov[k]);
+    let a0 = Motion::new(-model.gravity(), Vector3::zeros());
+    let dy_a0 = dy.mul(&a0).to_vector();
+    for &j in model.support(JointId(k)) {
+        let psi_j = nominal.psi[j];
+        let f1 = dy.mul(&motion(&nominal.psi_dot[j])).to_vector() + bc.mul(&psi_j);
+        let f2 = dy.mul(&motion(&psi_j)).to_vector();
+        let f3 = bc.tr_mul(&psi_j);
+        estimated.c[(j, j)] += psi_j.dot(&f1);
+        estimated.m[(j, j)] += psi_j.dot(&f2);
+        estimated.g[j] += psi_j.dot(&dy_a0);
+        let support = model.support(JointId(j));
+        for &i in &support[..support.len() - 1] {
+            estimated.c[(i, j)] += nominal.psi[i].dot(&f1);
+            estimated.c[(j, i)] += nominal.psi_dot[i].dot(&f2) + nominal.psi[i].dot(&f3);
+            let mij = nominal.psi[i].dot(&f2);
+            estimated.m[(i, j)] += mij;
+            estimated.m[(j, i)] += mij;
+        }
+    }
+    estimated.factorized = false;
+}
+
 /// The Coriolis matrix `C(q, q̇)` (nv × nv) such that `C q̇ + g = h(q, q̇)` and `Ṁ − 2C`
 /// is skew-symmetric, in [`Data::coriolis`]. Also leaves `M(q)` and `g(q)` in `data`.
 pub fn coriolis_matrix<'d>(

@@ -82,6 +82,17 @@ impl OriginInertia {
         )
     }
 
+    /// `self − o`, field by field (inertias about the origin add and subtract as their
+    /// fields do).
+    #[inline]
+    pub fn minus(&self, o: &OriginInertia) -> OriginInertia {
+        OriginInertia {
+            m: self.m - o.m,
+            h: self.h - o.h,
+            io: self.io - o.io,
+        }
+    }
+
     #[inline]
     pub fn add_assign(&mut self, o: &OriginInertia) {
         self.m += o.m;

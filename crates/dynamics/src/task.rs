@@ -7,7 +7,9 @@ use rac_kinematics::{
     frame_jacobian_time_variation_unchecked, frame_jacobian_unchecked, velocities_unchecked,
 };
 
-use crate::coriolis::{mass_coriolis_gravity_passes, mass_coriolis_gravity_sweep};
+use crate::coriolis::{
+    mass_coriolis_gravity_one_body, mass_coriolis_gravity_passes, mass_coriolis_gravity_sweep,
+};
 use crate::crba::{factorize_mass_matrix, solve_column};
 use crate::data::Data;
 use crate::error::Error;
@@ -137,12 +139,19 @@ pub fn task_space_with_inertias<'d>(
 /// [`task_space`] into `nominal` and [`task_space_with_inertias`] with `bodies` into
 /// `estimated`, for the same frame and state, sharing everything that does not depend on
 /// the inertias: the second bundle reuses the first's kinematics, axes, Jacobians and (for
-/// a 6-joint arm) the Jacobian's inverse, and computes only its `M`, `C`, `g` sweep and the
-/// task-space reduction. Both results equal the two separate calls bit for bit. A
-/// controller whose feedback uses the nominal model and whose feed-forward uses an estimate
-/// needs exactly this pair. `estimated`'s kinematic workspace (`estimated.kin`) is not
-/// touched. Errors are the two calls' errors; `estimated` is checked before anything runs,
-/// and `nominal` is filled even when the estimated reduction then fails.
+/// a 6-joint arm) the Jacobian's inverse, and computes only its `M`, `C`, `g` and the
+/// task-space reduction. A controller whose feedback uses the nominal model and whose
+/// feed-forward uses an estimate needs exactly this pair. `estimated`'s kinematic workspace
+/// (`estimated.kin`) is not touched. Errors are the two calls' errors; `estimated` is
+/// checked before anything runs, and `nominal` is filled even when the estimated reduction
+/// then fails.
+///
+/// `M`, `C` and `g` are linear in the inertias, so when `bodies` differs from the model's
+/// own in one body only (a payload estimate) they are the nominal ones plus that body's
+/// share ([`mass_coriolis_gravity_one_body`]): equal to the separate call to rounding
+/// (`tests/tests/dynamics_identities.rs` holds them to 1e-12 of their scale), and a
+/// quarter of the separate sweep's work. With no body different they are the nominal ones,
+/// and with two or more the separate sweep runs: both equal the separate call bit for bit.
 #[allow(clippy::too_many_arguments)]
 pub fn task_space_pair(
     model: &Model,
@@ -158,10 +167,28 @@ pub fn task_space_pair(
     estimated.check(model)?;
     task_space(model, nominal, frame, q, v, cfg)?;
     estimated.psi.copy_from_slice(&nominal.psi);
-    for (i, (y, b)) in estimated.ycrb.iter_mut().zip(bodies).enumerate() {
-        *y = OriginInertia::from_body(b, nominal.kin.world_from_joint(i));
+    let own = model.body_inertias();
+    let mut changed = (0..bodies.len()).filter(|&i| bodies[i] != own[i]);
+    match (changed.next(), changed.next()) {
+        (None, _) => {
+            estimated.m.copy_from(&nominal.m);
+            estimated.c.copy_from(&nominal.c);
+            estimated.g.copy_from(&nominal.g);
+            estimated.factorized = false;
+        }
+        (Some(k), None) => {
+            let x = nominal.kin.world_from_joint(k);
+            let dy = OriginInertia::from_body(&bodies[k], x)
+                .minus(&OriginInertia::from_body(&own[k], x));
+            mass_coriolis_gravity_one_body(model, nominal, estimated, k, &dy);
+        }
+        _ => {
+            for (i, (y, b)) in estimated.ycrb.iter_mut().zip(bodies).enumerate() {
+                *y = OriginInertia::from_body(b, nominal.kin.world_from_joint(i));
+            }
+            mass_coriolis_gravity_sweep(model, estimated, v);
+        }
     }
-    mass_coriolis_gravity_sweep(model, estimated, v);
     estimated.task.copy_kinematics_from(&nominal.task);
     if model.nv() == 6 {
         square_task_space(estimated);

@@ -59,10 +59,7 @@ impl PaperSetup {
     /// else computed now and kept. Two threads asking at once may both compute it; they
     /// get the same numbers.
     pub fn joint_reference(&self, sc: &Scenario) -> Result<JointReference, Error> {
-        let key = (
-            sc.control_period.to_bits(),
-            (sc.duration / sc.control_period).round() as usize,
-        );
+        let key = (sc.control_period.to_bits(), sc.ticks());
         let known = self.lock_references().get(&key).cloned();
         if let Some(r) = known.filter(|r| r.belongs_to(sc).is_ok()) {
             return Ok(r);

@@ -139,6 +139,14 @@ pub struct Scenario {
     pub joint_reference: Option<JointReference>,
 }
 
+impl Scenario {
+    /// Number of control ticks of the run: the duration in whole control periods (rounded),
+    /// the length of its record and of its joint reference.
+    pub fn ticks(&self) -> usize {
+        (self.duration / self.control_period).round() as usize
+    }
+}
+
 /// The time series of a run, one row per control tick (columns preallocated).
 #[derive(Clone, Debug, Default)]
 pub struct Record {
@@ -367,7 +375,7 @@ impl JointReference {
             ));
         }
         let tip = sc.truth.frame_id(&sc.tip)?;
-        let ticks = (sc.duration / sc.control_period).round() as usize;
+        let ticks = sc.ticks();
         let q = joint_reference(&sc.truth, tip, path, &sc.q0, sc.control_period, ticks)?;
         Ok(Self {
             path: path.clone(),
@@ -399,7 +407,7 @@ impl JointReference {
             ));
         };
         let tip = sc.truth.frame_id(&sc.tip)?;
-        let ticks = (sc.duration / sc.control_period).round() as usize;
+        let ticks = sc.ticks();
         self.check(&sc.truth, tip, path, &sc.q0, sc.control_period, ticks)
     }
 
@@ -665,7 +673,7 @@ impl Simulation {
             Est::Paper(_) => 18,
             Est::Physical(p) => p.parameters().len(),
         };
-        let ticks = (sc.duration / sc.control_period).round() as usize;
+        let ticks = sc.ticks();
         let mut rec = Record {
             nv: n,
             n_est,

@@ -124,26 +124,21 @@ fn sparse_gamma_g(
     nz: &mut Vec<usize>,
     always: bool,
 ) -> bool {
-    nz.clear();
-    nz.extend(
-        g.as_slice()
-            .iter()
-            .enumerate()
-            .filter(|(_, v)| **v != 0.0)
-            .map(|(j, _)| j),
-    );
-    let nnz = nz.len();
-    if !always && nnz == g.len() {
+    let gs = g.as_slice();
+    let nnz = gs.iter().filter(|v| **v != 0.0).count();
+    if !always && nnz == gs.len() {
         gamma.mul_to(g, out);
         return false;
     }
     out.as_mut_slice().fill(0.0);
     let rows = gamma.nrows();
     let (o, m) = (out.as_mut_slice(), gamma.as_slice());
-    for &j in nz.iter() {
-        let gj = g[j];
+    for (gj, col) in gs.iter().zip(m.chunks_exact(rows)) {
+        if *gj == 0.0 {
+            continue;
+        }
         // Column j of Γ, contiguous (column-major): a loop the compiler vectorises.
-        for (oi, x) in o.iter_mut().zip(&m[j * rows..(j + 1) * rows]) {
+        for (oi, x) in o.iter_mut().zip(col) {
             *oi += x * gj;
         }
     }
@@ -514,7 +509,7 @@ impl LeastSquares {
     /// `u_j = Γ_j g_j`, need no further product with Γ: `u_j = applied·U₀_j − Σ_{k<j} u_k
     /// (u_kᵀ g_j) / s_k`. Γ is then downdated once by all of them, every entry as
     /// `Γ_ab − Σ_j w_ja w_jb` (`w_j = u_j / √s_j`) in the same order for (a, b) and (b, a):
-    /// exactly symmetric. The same pass first scales Γ by the forgetting factor `applied`
+    /// exactly symmetric, so only the lower triangle is computed and the upper one copied. The same pass first scales Γ by the forgetting factor `applied`
     /// (not yet applied to Γ itself) and sums the absolute values of the rows: returns
     /// Gershgorin's bound of the new Γ, as [`gershgorin`] computes it.
     fn recursive_step(&mut self, gamma_t: &DMatrix<f64>, f: &[f64], c: f64, applied: f64) -> f64 {
@@ -552,27 +547,37 @@ impl LeastSquares {
         let sums = &mut self.row_sums[..p];
         sums.fill(0.0);
         let w = &self.u_all[..m * p];
-        for (b, col) in gamma.chunks_exact_mut(p).enumerate() {
+        for b in 0..p {
+            let (before, rest) = gamma.split_at_mut(b * p);
+            let col = &mut rest[..p];
+            // Above the diagonal, the entries are those of row b in the columns before, final
+            // already: the same numbers the products below would give, since each entry's
+            // operations are its mirror's with the factors of each product swapped.
+            for (r, x) in col[..b].iter_mut().enumerate() {
+                *x = before[r * p + b];
+            }
+            let lower = &mut col[b..];
             if applied != 1.0 {
-                for x in col.iter_mut() {
+                for x in lower.iter_mut() {
                     *x *= applied;
                 }
             }
             // Four rows at a time held across the outputs (the same operations per entry, in
             // output order).
-            let (c4, cr) = col.as_chunks_mut::<4>();
+            let (c4, cr) = lower.as_chunks_mut::<4>();
             for (r, xs) in c4.iter_mut().enumerate() {
                 let mut acc = *xs;
+                let at = b + 4 * r;
                 for wj in w.chunks_exact(p) {
                     let wb = wj[b];
-                    let wa = &wj[4 * r..4 * r + 4];
+                    let wa = &wj[at..at + 4];
                     for k in 0..4 {
                         acc[k] = (-wa[k]).mul_add(wb, acc[k]);
                     }
                 }
                 *xs = acc;
             }
-            let r0 = 4 * c4.len();
+            let r0 = b + 4 * c4.len();
             for (i, x) in cr.iter_mut().enumerate() {
                 for wj in w.chunks_exact(p) {
                     *x = (-wj[r0 + i]).mul_add(wj[b], *x);

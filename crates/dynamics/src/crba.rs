@@ -172,14 +172,23 @@ pub fn solve_mass_matrix(model: &Model, data: &Data, b: &mut DVector<f64>) -> Re
 pub(crate) fn solve_column(model: &Model, h: &DMatrix<f64>, d_inv: &[f64], x: &mut [f64]) {
     let n = model.nv();
     // `h[(i, p)]` is `hs[i + p n]` (column-major); slices index with one bounds check where
-    // the matrix's `(i, p)` checks both.
-    let hs = h.as_slice();
+    // the matrix's `(i, p)` checks both. A joint whose support is `0..=i` (every joint of a
+    // chain) walks row i of `h` with a stride instead of its support's index list: the same
+    // operations in the same order.
+    let hs = &h.as_slice()[..n * n];
+    let x = &mut x[..n];
     // Lᵀ y = b
     for i in (0..n).rev() {
         let s = model.support(JointId(i));
         let xi = x[i];
-        for &p in &s[..s.len() - 1] {
-            x[p] -= hs[i + p * n] * xi;
+        if s.len() == i + 1 {
+            for p in 0..i {
+                x[p] -= hs[i + p * n] * xi;
+            }
+        } else {
+            for &p in &s[..s.len() - 1] {
+                x[p] -= hs[i + p * n] * xi;
+            }
         }
     }
     for (xi, di) in x.iter_mut().zip(d_inv) {
@@ -189,8 +198,14 @@ pub(crate) fn solve_column(model: &Model, h: &DMatrix<f64>, d_inv: &[f64], x: &m
     for i in 0..n {
         let s = model.support(JointId(i));
         let mut acc = x[i];
-        for &p in &s[..s.len() - 1] {
-            acc -= hs[i + p * n] * x[p];
+        if s.len() == i + 1 {
+            for p in 0..i {
+                acc -= hs[i + p * n] * x[p];
+            }
+        } else {
+            for &p in &s[..s.len() - 1] {
+                acc -= hs[i + p * n] * x[p];
+            }
         }
         x[i] = acc;
     }

@@ -204,9 +204,7 @@ fn a_control_tick_with_estimation_does_not_allocate() {
 #[test]
 fn a_simulation_step_does_not_allocate() {
     // The paper cycle with the physical estimator and the payload: warm up past the pick,
-    // then count. The second robot is left out: while two shapes touch, parry's contact query
-    // (GJK/EPA) allocates its own buffers (~120 allocations per tick, measured); everything of
-    // ours — plant, sensors, controller, estimator, record — does not.
+    // then count. The second robot is left out here (the test below has it).
     use rac_experiment::{Controller, PaperSetup, RunSpec, Simulation};
     let setup = PaperSetup::rv4f().expect("setup");
     // The physical estimator alone and with its wrench estimate.
@@ -231,4 +229,42 @@ fn a_simulation_step_does_not_allocate() {
         );
         assert_eq!(n, 0, "{ctl:?}: 1500 simulation ticks allocated {n} times");
     }
+}
+
+#[test]
+fn a_simulation_step_in_contact_does_not_allocate() {
+    // The collision of the paper cycle (from about 4.08 s): parry's queries run in the
+    // simulation's kept scratch (`rac_sim::NarrowPhase`), whose buffers have mostly grown by
+    // the contact's first 0.1 s; the rest of the contact is counted.
+    use rac_experiment::{Controller, PaperSetup, RunSpec, Simulation};
+    let setup = PaperSetup::rv4f().expect("setup");
+    let spec = RunSpec {
+        duration: 5.0,
+        ..RunSpec::paper_cycle(Controller::RaPhysical, 1e-3, 1)
+    };
+    let mut sim = Simulation::new(&setup.scenario(&spec).expect("scenario")).expect("sim");
+    while sim.time() < 4.2 {
+        sim.step().expect("warm-up");
+    }
+    let n = allocations_in(|| {
+        while !sim.is_done() {
+            sim.step().expect("step");
+        }
+    });
+    let touching = sim
+        .record()
+        .contact_force
+        .iter()
+        .zip(&sim.record().t)
+        .filter(|(f, t)| **f > 0.0 && **t > 4.2)
+        .count();
+    assert!(touching > 100, "the contact is counted ({touching} ticks)");
+    // EPA's buffers (vertices, faces, silhouette, heap) double when they grow, so after the
+    // warm-up only a query larger than every one before it allocates, a few times at most
+    // (measured: once in these 800 ticks). parry's own query, with a new EPA each time,
+    // allocated about 120 times a tick in contact.
+    assert!(
+        n <= 8,
+        "800 ticks with {touching} in contact allocated {n} times"
+    );
 }

@@ -14,10 +14,16 @@
 //! normal, and [`contact_forces_from_anchors`] moves them with the bodies for the two middle
 //! stages (first-order in the motion over an eighth of a millisecond; parry's EPA on a
 //! cylinder's curved side was most of a contact step's cost). A plant step tried whole near
-//! the other robot queries parry at every stage.
+//! the other robot queries parry at every stage. Every exact query runs on one kept
+//! [`NarrowPhase`] (GJK's simplex and EPA's polytope), so a contact allocates nothing once its
+//! buffers have grown.
 
 use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion, Vector3};
-use parry3d_f64::shape::{Ball, Capsule, Cuboid, Cylinder, SharedShape};
+use parry3d_f64::math::Pose;
+use parry3d_f64::query::Contact;
+use parry3d_f64::query::epa::EPA;
+use parry3d_f64::query::gjk::{self, CsoPoint, GJKResult, VoronoiSimplex};
+use parry3d_f64::shape::{Ball, Capsule, Cuboid, Cylinder, Shape as ParryShape, SharedShape};
 use rac_dynamics::world_force_in_joint_frame;
 use rac_kinematics::{Force, FrameId, JointId, Model, Se3, Shape};
 
@@ -76,6 +82,89 @@ fn to_pose(x: &Se3) -> parry3d_f64::math::Pose {
 
 fn to_vec(v: parry3d_f64::math::Vector) -> Vector3<f64> {
     Vector3::new(v.x, v.y, v.z)
+}
+
+/// The narrow phase's scratch: GJK's simplex and EPA's polytope, kept from one query to the
+/// next. `parry3d_f64::query::contact` builds a fresh EPA for every penetrating pair, whose
+/// vertex, face and heap vectors then grow a dozen times per query (13 % of a contact step's
+/// instructions, callgrind); kept here, they stop allocating once they have grown.
+///
+/// [`NarrowPhase::contact`] gives what `parry3d_f64::query::contact` gives, bit for bit: for
+/// two support-map shapes neither of which is a ball it runs the steps of parry's own
+/// support-map contact (GJK, then EPA on an intersection) with this scratch; every other pair
+/// goes to parry's dispatcher.
+pub struct NarrowPhase {
+    simplex: VoronoiSimplex,
+    epa: EPA,
+}
+
+impl Default for NarrowPhase {
+    fn default() -> Self {
+        Self {
+            simplex: VoronoiSimplex::new(),
+            epa: EPA::new(),
+        }
+    }
+}
+
+impl std::fmt::Debug for NarrowPhase {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("NarrowPhase").finish_non_exhaustive()
+    }
+}
+
+impl Clone for NarrowPhase {
+    /// A fresh scratch: it carries no state from one query to the next.
+    fn clone(&self) -> Self {
+        Self::default()
+    }
+}
+
+impl NarrowPhase {
+    /// The contact between `g1` at `pos1` and `g2` at `pos2` when they are within `prediction`
+    /// of each other (world points and normal, as `parry3d_f64::query::contact`); `None` when
+    /// they are farther apart or parry has no query for the pair.
+    pub fn contact(
+        &mut self,
+        pos1: &Pose,
+        g1: &dyn ParryShape,
+        pos2: &Pose,
+        g2: &dyn ParryShape,
+        prediction: f64,
+    ) -> Option<Contact> {
+        // parry's dispatcher answers pairs with a ball by their own formulas first.
+        let (Some(s1), Some(s2), None, None) = (
+            g1.as_support_map(),
+            g2.as_support_map(),
+            g1.as_ball(),
+            g2.as_ball(),
+        ) else {
+            return parry3d_f64::query::contact(pos1, g1, pos2, g2, prediction)
+                .ok()
+                .flatten();
+        };
+        let pos12 = pos1.inv_mul(pos2);
+        let dir = pos12
+            .translation
+            .try_normalize()
+            .unwrap_or(parry3d_f64::math::Vector::X);
+        self.simplex
+            .reset(CsoPoint::from_shapes(&pos12, s1, s2, dir));
+        let (point1, point2_1, normal1) =
+            match gjk::closest_points(&pos12, s1, s2, prediction, true, &mut self.simplex) {
+                GJKResult::ClosestPoints(p1, p2, n) => (p1, p2, n),
+                GJKResult::Intersection => {
+                    self.epa.closest_points(&pos12, s1, s2, &self.simplex)?
+                }
+                GJKResult::NoIntersection(_) | GJKResult::Proximity(_) => return None,
+            };
+        let dist = (point2_1 - point1).dot(normal1);
+        let point2 = pos12.inverse_transform_point(point2_1);
+        let normal2 = pos12.rotation.inverse() * -normal1;
+        let mut c = Contact::new(point1, point2, normal1, normal2, dist);
+        c.transform_by_mut(pos1, pos2);
+        Some(c)
+    }
 }
 
 impl CollisionBody {
@@ -333,27 +422,31 @@ fn point_velocity(
 }
 
 /// Contact forces on the controlled robot `model` (kinematics with velocity in `kin`, world
-/// = its base) from `other`, added to `out` (one spatial force per joint, joint frames).
+/// = its base) from `other`, added to `out` (one spatial force per joint, joint frames);
+/// parry's queries run in `narrow`.
 pub fn contact_forces(
     model: &Model,
     kin: &rac_kinematics::Data,
     body: &CollisionBody,
     other: &OtherRobot<'_>,
     cfg: &ContactConfig,
+    narrow: &mut NarrowPhase,
     out: &mut [Force],
 ) -> ContactReport {
-    exact_contacts(model, kin, body, other, cfg, None, out)
+    exact_contacts(model, kin, body, other, cfg, narrow, None, out)
 }
 
 /// The narrow phase by parry for every pair the bounding spheres let through, forces into
 /// `out`; with `anchors`, also every pair within [`ANCHOR_MARGIN`] recorded for
 /// [`contact_forces_from_anchors`].
+#[allow(clippy::too_many_arguments)]
 fn exact_contacts(
     model: &Model,
     kin: &rac_kinematics::Data,
     body: &CollisionBody,
     other: &OtherRobot<'_>,
     cfg: &ContactConfig,
+    narrow: &mut NarrowPhase,
     mut anchors: Option<&mut ContactAnchors>,
     out: &mut [Force],
 ) -> ContactReport {
@@ -382,7 +475,7 @@ fn exact_contacts(
             if (xa.translation - xb.translation).norm() > sa.bound + sb.bound + margin {
                 continue;
             }
-            let Ok(Some(c)) = parry3d_f64::query::contact(
+            let Some(c) = narrow.contact(
                 &to_pose(&xa),
                 sa.shape.as_ref(),
                 &to_pose(xb),
@@ -502,16 +595,18 @@ impl ContactAnchors {
 
 /// [`contact_forces`] at the first stage of a plant step (the same forces), which also records
 /// in `anchors` every pair within [`ANCHOR_MARGIN`] for the step's later stages.
+#[allow(clippy::too_many_arguments)]
 pub fn contact_forces_anchoring(
     model: &Model,
     kin: &rac_kinematics::Data,
     body: &CollisionBody,
     other: &OtherRobot<'_>,
     cfg: &ContactConfig,
+    narrow: &mut NarrowPhase,
     anchors: &mut ContactAnchors,
     out: &mut [Force],
 ) -> ContactReport {
-    exact_contacts(model, kin, body, other, cfg, Some(anchors), out)
+    exact_contacts(model, kin, body, other, cfg, narrow, Some(anchors), out)
 }
 
 /// The contact forces at a later stage of the step that `anchors` were recorded at, without a

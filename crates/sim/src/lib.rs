@@ -29,7 +29,7 @@ mod trajectory;
 
 pub use contact::{
     ANCHOR_MARGIN, CONTACT_REFINEMENT, CONTACT_STEP, CollisionBody, ContactAnchors, ContactConfig,
-    ContactReport, LinkShape, NEAR_MARGIN, OtherRobot, PlacedShapes, contact_forces,
+    ContactReport, LinkShape, NEAR_MARGIN, NarrowPhase, OtherRobot, PlacedShapes, contact_forces,
     contact_forces_anchoring, contact_forces_from_anchors, contact_pieces,
 };
 pub use faults::Fault;

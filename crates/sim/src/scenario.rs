@@ -19,9 +19,9 @@ use rac_kinematics::{Data, FrameId, Inertia, Model, Se3, forward_kinematics_with
 
 use crate::Error;
 use crate::contact::{
-    CollisionBody, ContactAnchors, ContactConfig, NEAR_MARGIN, OtherRobot, PlacedShapes,
-    contact_forces, contact_forces_anchoring, contact_forces_from_anchors, contact_pieces,
-    may_touch,
+    CollisionBody, ContactAnchors, ContactConfig, NEAR_MARGIN, NarrowPhase, OtherRobot,
+    PlacedShapes, contact_forces, contact_forces_anchoring, contact_forces_from_anchors,
+    contact_pieces, may_touch,
 };
 use crate::faults::Fault;
 use crate::plant::{Plant, PlantConfig};
@@ -539,6 +539,8 @@ pub struct Simulation {
     near: bool,
     /// The contacts of a refined step's first stage, for its later stages.
     anchors: ContactAnchors,
+    /// parry's scratch for the exact queries.
+    narrow: NarrowPhase,
     /// The plant's state before a whole step tried near the other robot (restored when the
     /// step is taken again refined).
     q_save: DVector<f64>,
@@ -759,6 +761,7 @@ impl Simulation {
             rv_ref: Vector3::zeros(),
             near: false,
             anchors: ContactAnchors::with_capacity(anchor_pairs),
+            narrow: NarrowPhase::default(),
             q_save: DVector::zeros(n),
             v_save: DVector::zeros(n),
             q_glitch: vec![0.0; n],
@@ -1080,6 +1083,7 @@ impl Simulation {
                         &[1]
                     };
                     let anchors = &mut self.anchors;
+                    let narrow = &mut self.narrow;
                     let mut stepped = Ok(());
                     let mut near = false;
                     for (attempt, &pieces) in tries.iter().enumerate() {
@@ -1139,7 +1143,7 @@ impl Simulation {
                                     let first = stage == 0.0;
                                     last = if (refined || whole) && first {
                                         let r = contact_forces_anchoring(
-                                            model, kin, body, &o, &cfg, anchors, out,
+                                            model, kin, body, &o, &cfg, narrow, anchors, out,
                                         );
                                         events.anchored = anchors.len();
                                         r
@@ -1148,7 +1152,7 @@ impl Simulation {
                                             model, kin, body, &o, &cfg, anchors, out,
                                         )
                                     } else {
-                                        contact_forces(model, kin, body, &o, &cfg, out)
+                                        contact_forces(model, kin, body, &o, &cfg, narrow, out)
                                     };
                                     events.see(stage, h, &last);
                                 },

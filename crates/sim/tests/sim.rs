@@ -199,7 +199,15 @@ fn contact_force_grows_with_penetration_along_the_normal() {
             placed: &placed,
         };
         let mut out = vec![Force::zero(); 6];
-        let r = contact_forces(&m, &kin, &body, &other, &cfg, &mut out);
+        let r = contact_forces(
+            &m,
+            &kin,
+            &body,
+            &other,
+            &cfg,
+            &mut NarrowPhase::default(),
+            &mut out,
+        );
         if depth < 0.0 {
             assert_eq!(r.pairs, 0, "no contact → no pair");
             assert!(
@@ -252,7 +260,8 @@ fn anchored_contacts_follow_the_exact_ones() {
             centre + Vector3::new(slide, 0.03 + 0.02 - depth, 0.5 * slide),
         )
     };
-    let forces = |at: &Se3, anchors: Option<(&mut ContactAnchors, bool)>| {
+    let mut narrow = NarrowPhase::default();
+    let mut forces = |at: &Se3, anchors: Option<(&mut ContactAnchors, bool)>| {
         let placed = ball_body.placed(&ball_kin, at);
         let other = OtherRobot {
             model: &ball,
@@ -263,8 +272,10 @@ fn anchored_contacts_follow_the_exact_ones() {
         };
         let mut out = vec![Force::zero(); 6];
         let r = match anchors {
-            None => contact_forces(&m, &kin, &body, &other, &cfg, &mut out),
-            Some((a, true)) => contact_forces_anchoring(&m, &kin, &body, &other, &cfg, a, &mut out),
+            None => contact_forces(&m, &kin, &body, &other, &cfg, &mut narrow, &mut out),
+            Some((a, true)) => {
+                contact_forces_anchoring(&m, &kin, &body, &other, &cfg, &mut narrow, a, &mut out)
+            }
             Some((a, false)) => {
                 contact_forces_from_anchors(&m, &kin, &body, &other, &cfg, a, &mut out)
             }
@@ -977,4 +988,83 @@ fn a_joint_reference_of_another_scenario_is_refused() {
         kd: 20.0,
     };
     refused(&joint, "joint trajectory");
+}
+
+/// The narrow phase's kept scratch answers exactly as parry's own query, which builds a new
+/// EPA every call: for cylinders, boxes and capsules (GJK and EPA with the scratch), balls
+/// (parry's dispatcher), penetrating, touching within the prediction and apart, with one
+/// scratch reused across all of them in an interleaved order.
+#[test]
+fn the_narrow_phase_scratch_gives_parrys_contacts_bit_for_bit() {
+    use parry3d_f64::shape::{Ball, Capsule, Cuboid, Cylinder, SharedShape};
+    let shapes = [
+        SharedShape::new(Cylinder::new(0.04, 0.03)),
+        SharedShape::new(Cylinder::new(0.13, 0.045)),
+        SharedShape::new(Cuboid::new(glamx::DVec3::new(0.02, 0.05, 0.03))),
+        SharedShape::new(Capsule::new_y(0.05, 0.02)),
+        SharedShape::new(Ball::new(0.03)),
+    ];
+    let pose = |x: f64, y: f64, z: f64, angle: f64| -> parry3d_f64::math::Pose {
+        let axis = nalgebra::Unit::new_normalize(Vector3::new(1.0, 2.0, 0.5));
+        nalgebra::Isometry3::from_parts(
+            nalgebra::Translation3::new(x, y, z),
+            nalgebra::UnitQuaternion::from_axis_angle(&axis, angle),
+        )
+        .into()
+    };
+    let bits = |c: &parry3d_f64::query::Contact| {
+        [
+            c.point1.x,
+            c.point1.y,
+            c.point1.z,
+            c.point2.x,
+            c.point2.y,
+            c.point2.z,
+            c.normal1.x,
+            c.normal1.y,
+            c.normal1.z,
+            c.normal2.x,
+            c.normal2.y,
+            c.normal2.z,
+            c.dist,
+        ]
+        .map(f64::to_bits)
+    };
+    let mut narrow = NarrowPhase::default();
+    let (mut penetrating, mut apart, mut none) = (0, 0, 0);
+    for step in 0..400 {
+        let k = step as f64;
+        let (i, j) = (step % shapes.len(), (step / shapes.len()) % shapes.len());
+        let p1 = pose(
+            0.01 * (k * 0.37).sin(),
+            0.0,
+            0.02 * (k * 0.11).cos(),
+            0.3 * k,
+        );
+        // From deep overlap out to beyond the prediction.
+        let gap = 0.12 * ((k * 0.173).sin() + 0.6);
+        let p2 = pose(gap, 0.01 * (k * 0.29).cos(), 0.005 * k.sin(), -0.7 * k);
+        let prediction = if step % 3 == 0 { 0.05 } else { 0.0 };
+        let (g1, g2) = (shapes[i].as_ref(), shapes[j].as_ref());
+        let want =
+            parry3d_f64::query::contact(&p1, g1, &p2, g2, prediction).expect("parry has the pair");
+        let got = narrow.contact(&p1, g1, &p2, g2, prediction);
+        match (&want, &got) {
+            (Some(w), Some(g)) => {
+                assert_eq!(bits(w), bits(g), "step {step}: shapes {i} and {j}");
+                if w.dist < 0.0 {
+                    penetrating += 1;
+                } else {
+                    apart += 1;
+                }
+            }
+            (None, None) => none += 1,
+            _ => panic!("step {step}: parry {want:?}, scratch {got:?}"),
+        }
+    }
+    // Every kind of answer was exercised.
+    assert!(
+        penetrating > 50 && apart > 10 && none > 50,
+        "{penetrating} {apart} {none}"
+    );
 }

@@ -29,8 +29,12 @@ fn par_with_bar<T: Send>(
             .progress_chars("=> "),
     );
     bar.set_message(label.to_string());
+    // One run a job: rayon otherwise hands each worker a few long chunks of runs, and a
+    // worker whose chunk ends first has nothing left to take while the other works through
+    // its own (the full robustness study ran on one core for its last 17 s of 75).
     let out: Vec<anyhow::Result<T>> = specs
         .par_iter()
+        .with_max_len(1)
         .map(|spec| {
             let r = f(spec).map_err(anyhow::Error::from);
             bar.inc(1);

@@ -38,6 +38,7 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
         .collect();
     let runs: Vec<anyhow::Result<(IdentificationResult, Estimators)>> = specs
         .par_iter()
+        .with_max_len(1)
         .map(|s| identify(&setup, s).map_err(anyhow::Error::from))
         .collect();
     let (tests, trained): (Vec<IdentificationResult>, Vec<Estimators>) = runs
@@ -47,6 +48,7 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
         .unzip();
     let cross: Vec<anyhow::Result<Vec<Vec<f64>>>> = (0..tests.len())
         .into_par_iter()
+        .with_max_len(1)
         .map(|k| {
             let next = &specs[(k + 1) % specs.len()];
             cross_validate(&setup, next, &trained[k]).map_err(anyhow::Error::from)

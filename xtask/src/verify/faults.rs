@@ -53,6 +53,7 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
     };
     let records: Vec<anyhow::Result<rac_experiment::Record>> = jobs
         .par_iter()
+        .with_max_len(1) // one run a job (see `common::par_with_bar`)
         .map(|&(p, c, i)| {
             let sc = setup.scenario(&spec_of(p, c, i))?;
             Ok(rac_sim::run(&sc)?)

@@ -204,6 +204,7 @@ fn run_on_pool(args: &Args) -> anyhow::Result<bool> {
     // runs. Each scenario's numbers depend only on its runs' specs, not on the schedule.
     let finished: Vec<anyhow::Result<Outcome>> = selected
         .par_iter()
+        .with_max_len(1)
         .map(|&name| -> anyhow::Result<Outcome> {
             let dir = out.join(name);
             std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;

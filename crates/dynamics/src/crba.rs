@@ -173,7 +173,7 @@ pub(crate) fn solve_column(model: &Model, h: &DMatrix<f64>, d_inv: &[f64], x: &m
     let n = model.nv();
     // `h[(i, p)]` is `hs[i + p n]` (column-major); slices index with one bounds check where
     // the matrix's `(i, p)` checks both. A joint whose support is `0..=i` (every joint of a
-    // chain) walks row i of `h` with a stride instead of its support's index list: the same
+    // chain) counts `p` up to `i` instead of reading its support's index list: the same
     // operations in the same order.
     let hs = &h.as_slice()[..n * n];
     let x = &mut x[..n];

@@ -509,9 +509,10 @@ impl LeastSquares {
     /// `u_j = Γ_j g_j`, need no further product with Γ: `u_j = applied·U₀_j − Σ_{k<j} u_k
     /// (u_kᵀ g_j) / s_k`. Γ is then downdated once by all of them, every entry as
     /// `Γ_ab − Σ_j w_ja w_jb` (`w_j = u_j / √s_j`) in the same order for (a, b) and (b, a):
-    /// exactly symmetric, so only the lower triangle is computed and the upper one copied. The same pass first scales Γ by the forgetting factor `applied`
-    /// (not yet applied to Γ itself) and sums the absolute values of the rows: returns
-    /// Gershgorin's bound of the new Γ, as [`gershgorin`] computes it.
+    /// exactly symmetric, so only the lower triangle is computed and the upper one copied.
+    /// The same pass first scales Γ by the forgetting factor `applied` (not yet applied to Γ
+    /// itself) and sums the absolute values of the rows: returns Gershgorin's bound of the new
+    /// Γ, as [`gershgorin`] computes it.
     fn recursive_step(&mut self, gamma_t: &DMatrix<f64>, f: &[f64], c: f64, applied: f64) -> f64 {
         let p = self.len();
         let m = gamma_t.ncols();

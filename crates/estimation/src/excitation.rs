@@ -241,22 +241,29 @@ impl ExcitationMonitor {
                     *r += x.abs();
                 }
             }
+            self.sparse_product();
             self.row_sums
                 .as_slice()
                 .iter()
                 .fold(0.0, |m: f64, &x| m.max(x))
         } else {
-            let (p, info) = (self.info.nrows(), self.info.as_slice());
-            (0..p)
-                .map(|a| {
-                    self.row(a)
-                        .iter()
-                        .map(|&b| info[a + b * p].abs())
-                        .sum::<f64>()
-                })
-                .fold(0.0, f64::max)
+            // One walk of the pattern for both each row's absolute sum and its share of
+            // `W x`, each summed in the pattern's order from −0 as `Iterator::sum` does
+            // (the numbers of a walk for each).
+            let (p, info, x) = (self.info.nrows(), self.info.as_slice(), self.x.as_slice());
+            let mut sigma = 0.0;
+            for a in 0..p {
+                let (mut bound, mut wx) = (-0.0, -0.0);
+                for &b in &self.pattern[a * p..a * p + self.row_len[a]] {
+                    let v = info[a + b * p];
+                    bound += v.abs();
+                    wx += v * x[b];
+                }
+                self.y[a] = wx;
+                sigma = f64::max(sigma, bound);
+            }
+            sigma
         };
-        self.sparse_product();
         self.step_from_product(sigma);
     }
 

@@ -262,7 +262,7 @@ fn a_simulation_step_in_contact_does_not_allocate() {
     // EPA's buffers (vertices, faces, silhouette, heap) double when they grow, so after the
     // warm-up only a query larger than every one before it allocates, a few times at most
     // (measured: once in these 800 ticks). parry's own query, with a new EPA each time,
-    // allocated about 120 times a tick in contact.
+    // allocates 11 times a penetrating query, about 50 times a tick in contact.
     assert!(
         n <= 8,
         "800 ticks with {touching} in contact allocated {n} times"

@@ -201,11 +201,31 @@ fn a_control_tick_with_estimation_does_not_allocate() {
     assert_eq!(n, 0, "a discrete-design tick allocated {n} times");
 }
 
+/// Runs `spec` of the paper cycle to `warm_up` s, then to its end counting allocations:
+/// the finished simulation and the count.
+fn allocations_after(
+    setup: &rac_experiment::PaperSetup,
+    spec: &rac_experiment::RunSpec,
+    warm_up: f64,
+) -> (rac_experiment::Simulation, usize) {
+    let mut sim =
+        rac_experiment::Simulation::new(&setup.scenario(spec).expect("scenario")).expect("sim");
+    while sim.time() < warm_up {
+        sim.step().expect("warm-up");
+    }
+    let n = allocations_in(|| {
+        while !sim.is_done() {
+            sim.step().expect("step");
+        }
+    });
+    (sim, n)
+}
+
 #[test]
 fn a_simulation_step_does_not_allocate() {
     // The paper cycle with the physical estimator and the payload: warm up past the pick,
     // then count. The second robot is left out here (the test below has it).
-    use rac_experiment::{Controller, PaperSetup, RunSpec, Simulation};
+    use rac_experiment::{Controller, PaperSetup, RunSpec};
     let setup = PaperSetup::rv4f().expect("setup");
     // The physical estimator alone and with its wrench estimate.
     for ctl in [Controller::RaPhysical, Controller::RaWrench] {
@@ -214,15 +234,7 @@ fn a_simulation_step_does_not_allocate() {
             collision: None,
             ..RunSpec::paper_cycle(ctl, 1e-3, 1)
         };
-        let mut sim = Simulation::new(&setup.scenario(&spec).expect("scenario")).expect("sim");
-        while sim.time() < 3.5 {
-            sim.step().expect("warm-up");
-        }
-        let n = allocations_in(|| {
-            while !sim.is_done() {
-                sim.step().expect("step");
-            }
-        });
+        let (sim, n) = allocations_after(&setup, &spec, 3.5);
         assert!(
             sim.record().carrying.iter().any(|c| *c),
             "the payload phase is counted"
@@ -236,21 +248,13 @@ fn a_simulation_step_in_contact_does_not_allocate() {
     // The collision of the paper cycle (from about 4.08 s): parry's queries run in the
     // simulation's kept scratch (`rac_sim::NarrowPhase`), whose buffers have mostly grown by
     // the contact's first 0.1 s; the rest of the contact is counted.
-    use rac_experiment::{Controller, PaperSetup, RunSpec, Simulation};
+    use rac_experiment::{Controller, PaperSetup, RunSpec};
     let setup = PaperSetup::rv4f().expect("setup");
     let spec = RunSpec {
         duration: 5.0,
         ..RunSpec::paper_cycle(Controller::RaPhysical, 1e-3, 1)
     };
-    let mut sim = Simulation::new(&setup.scenario(&spec).expect("scenario")).expect("sim");
-    while sim.time() < 4.2 {
-        sim.step().expect("warm-up");
-    }
-    let n = allocations_in(|| {
-        while !sim.is_done() {
-            sim.step().expect("step");
-        }
-    });
+    let (sim, n) = allocations_after(&setup, &spec, 4.2);
     let touching = sim
         .record()
         .contact_force

@@ -5,9 +5,9 @@
 // wheel's precompiled library).
 //
 // Usage: bench MODEL TIP_FRAME [NAME], MODEL a Pinocchio model saved as text (`saveToText`):
-// run.sh parses the URDF with Pinocchio's own parser in Python and saves it, because the
-// wheel's precompiled parser lays out Eigen's fixed-size types for plain x86-64, and a model
-// it built would not match this -march=native build's 32-byte alignment.
+// run.sh parses the URDF with Pinocchio's own parser in Python and saves it, because a model
+// built by the wheel's precompiled parser (plain x86-64, most likely 16-byte Eigen alignment)
+// crashed this -march=native build (32-byte alignment) at the first call.
 // Prints one line per operation: `NAME/op median_ns min_ns`, each the per-call time of a batch
 // of calls, median and minimum over the batches.
 

@@ -150,9 +150,10 @@ int main(int argc, char ** argv)
   });
 
   // The task-space bundle as a Pinocchio user would assemble what rac's `task_space` returns:
-  // the tip's placement, J and J̇ (one pass), M, C and g, then Λ = (J M⁻¹ Jᵀ)⁻¹,
-  // μ = Λ (J M⁻¹ C − J̇) M⁻¹-weighted pseudo-inverse, p = Λ J M⁻¹ g; for a square J the
-  // same through J⁻¹ (Λ = J⁻ᵀ M J⁻¹, μ = J⁻ᵀ (C − M J⁻¹ J̇) J⁻¹, p = J⁻ᵀ g).
+  // the tip's placement, J and J̇ (one pass), M, C and g, then for a square J
+  // Λ = J⁻ᵀ M J⁻¹, μ = J⁻ᵀ (C − M J⁻¹ J̇) J⁻¹, p = J⁻ᵀ g, and for a redundant one, with the
+  // M⁻¹-weighted pseudo-inverse J̄ = M⁻¹ Jᵀ Λ and Λ = (J M⁻¹ Jᵀ)⁻¹,
+  // μ = J̄ᵀ C J̄ − Λ J̇ J̄, p = J̄ᵀ g.
   Eigen::MatrixXd lambda(6, 6), mu(6, 6);
   Eigen::VectorXd p(6);
   report("task_space_bundle", [&] {

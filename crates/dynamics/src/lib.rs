@@ -45,6 +45,7 @@ mod crba;
 mod data;
 mod error;
 mod inertia;
+mod pair;
 mod regressor;
 mod rnea;
 mod task;

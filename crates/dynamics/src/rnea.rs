@@ -2,12 +2,14 @@
 
 use nalgebra::{DVector, Vector3};
 use rac_kinematics::{
-    Force, Joint, JointType, Model, Motion, Se3, check_vector, joint_placements_unchecked,
+    Axis, Force, Joint, JointType, Model, Motion, Se3, check_vector, joint_placements_unchecked,
     local_placements_unchecked,
 };
 
 use crate::data::Data;
 use crate::error::Error;
+use crate::pair::Pair3;
+use wide::f64x2;
 
 /// The joint's motion subspace in its own frame.
 #[inline]
@@ -16,6 +18,68 @@ pub(crate) fn local_axis(j: &Joint) -> Motion {
     match j.kind {
         JointType::Prismatic => Motion::new(a, Vector3::zeros()),
         _ => Motion::new(Vector3::zeros(), a),
+    }
+}
+
+/// `(v, a) + S (x₀, x₁)` for the joint's motion subspace `S` (in its own frame), the pair
+/// `(lin, ang)` holding the two motions' linear and angular parts: one coordinate changes
+/// for a coordinate axis, as in Pinocchio's joint models. A product with one of `S`'s zeros
+/// is a zero, so this is the generic sum up to the sign of a zero.
+#[inline(always)]
+fn add_subspace(j: &Joint, lin: &mut Pair3, ang: &mut Pair3, x: f64x2) {
+    let part = match j.kind {
+        JointType::Prismatic => lin,
+        _ => ang,
+    };
+    match &j.axis {
+        Axis::X => part.x += x,
+        Axis::Y => part.y += x,
+        Axis::Z => part.z += x,
+        Axis::Other(u) => {
+            part.x += f64x2::splat(u.x) * x;
+            part.y += f64x2::splat(u.y) * x;
+            part.z += f64x2::splat(u.z) * x;
+        }
+    }
+}
+
+/// `w × (a x)` for a unit axis `a`, written out for the coordinate axes (the generic cross
+/// product's terms with a zero factor left out).
+#[inline(always)]
+fn cross_axis(w: &Vector3<f64>, axis: &Axis, x: f64) -> Vector3<f64> {
+    match axis {
+        Axis::X => Vector3::new(0.0, w.z * x, -(w.y * x)),
+        Axis::Y => Vector3::new(-(w.z * x), 0.0, w.x * x),
+        Axis::Z => Vector3::new(w.y * x, -(w.x * x), 0.0),
+        Axis::Other(u) => w.cross(&(u * x)),
+    }
+}
+
+/// `m ×ₘ (S x)`: for a hinge `S x = [0; a x]`, so `[m_lin × a x; m_ang × a x]`; for a slide
+/// `S x = [a x; 0]`, so `[m_ang × a x; 0]`.
+#[inline(always)]
+fn cross_subspace(m: &Motion, j: &Joint, x: f64) -> Motion {
+    match j.kind {
+        JointType::Prismatic => Motion::new(cross_axis(&m.angular, &j.axis, x), Vector3::zeros()),
+        _ => Motion::new(
+            cross_axis(&m.linear, &j.axis, x),
+            cross_axis(&m.angular, &j.axis, x),
+        ),
+    }
+}
+
+/// `Sᵀ f`: one entry of `f` for a coordinate axis.
+#[inline(always)]
+fn subspace_dot(j: &Joint, f: &Force) -> f64 {
+    let part = match j.kind {
+        JointType::Prismatic => &f.linear,
+        _ => &f.angular,
+    };
+    match &j.axis {
+        Axis::X => part.x,
+        Axis::Y => part.y,
+        Axis::Z => part.z,
+        Axis::Other(u) => u.dot(part),
     }
 }
 
@@ -30,26 +94,44 @@ pub(crate) fn rnea_passes(
     fext: Option<&[Force]>,
 ) {
     let g = model.gravity();
-    let a0 = Motion::new(-g, Vector3::zeros());
+    let a0 = Pair3::new(&Vector3::zeros(), &-g);
+    let zero = Pair3::new(&Vector3::zeros(), &Vector3::zeros());
     for (i, joint) in model.joints().iter().enumerate() {
         let x = data.kin.parent_from_joint(i);
-        let s = local_axis(joint);
-        let vj = s * v[i];
-        let (vi, ai) = match joint.parent {
-            Some(p) => (
-                x.act_inv_motion(&data.v[p.0]) + vj,
-                x.act_inv_motion(&data.a[p.0]),
-            ),
-            None => (vj, x.act_inv_motion(&a0)),
+        // The body's velocity in lane 0 and its acceleration in lane 1, moved together:
+        // v_i = X⁻¹ v_p + S q̇_i, a_i = X⁻¹ a_p + S q̈_i + v_i ×ₘ S q̇_i (the root's parent is
+        // at rest, accelerating at −g), with `S`'s zeros left out.
+        let (l, w) = match joint.parent {
+            Some(p) => {
+                let (vp, ap) = (&data.v[p.0], &data.a[p.0]);
+                (
+                    Pair3::new(&vp.linear, &ap.linear),
+                    Pair3::new(&vp.angular, &ap.angular),
+                )
+            }
+            None => (a0, zero),
         };
-        let ai = ai + s * a[i] + vi.cross_motion(&vj);
+        let mut lin = l.sub(&w.crossed_by(&x.translation)).tr_mul_by(&x.rotation);
+        let mut ang = w.tr_mul_by(&x.rotation);
+        add_subspace(joint, &mut lin, &mut ang, f64x2::from([v[i], a[i]]));
+        let vi = Motion::new(lin.lane(0), ang.lane(0));
+        let c = cross_subspace(&vi, joint, v[i]);
+        lin = lin.add(&Pair3::new(&Vector3::zeros(), &c.linear));
+        ang = ang.add(&Pair3::new(&Vector3::zeros(), &c.angular));
+        // The body's momentum `I v_i` in lane 0 and `I a_i` in lane 1 (`Inertia::mul_motion`
+        // lane by lane).
         let inertia = &model.body_inertias()[i];
-        let mut f = inertia.mul_motion(&ai) + vi.cross_force(&inertia.mul_motion(&vi));
+        let hl = lin.sub(&ang.crossed_by(&inertia.com)).scale(inertia.mass);
+        let ha = ang
+            .mul_by(&inertia.rot_inertia)
+            .add(&hl.crossed_by(&inertia.com));
+        let ia = Force::new(hl.lane(1), ha.lane(1));
+        let mut f = ia + vi.cross_force(&Force::new(hl.lane(0), ha.lane(0)));
         if let Some(fe) = fext {
             f = f - fe[i];
         }
         data.v[i] = vi;
-        data.a[i] = ai;
+        data.a[i] = Motion::new(lin.lane(1), ang.lane(1));
         data.f[i] = f;
     }
 }
@@ -63,7 +145,7 @@ pub(crate) fn rnea_backward_tau(model: &Model, data: &mut Data, a: &[f64]) {
 fn rnea_backward(model: &Model, data: &mut Data, a: &[f64], out: Out) {
     for i in (0..model.nv()).rev() {
         let joint = &model.joints()[i];
-        let t = local_axis(joint).dot(&data.f[i]) + joint.armature * a[i];
+        let t = subspace_dot(joint, &data.f[i]) + joint.armature * a[i];
         match out {
             Out::Tau => data.tau[i] = t,
             Out::Nle => data.nle[i] = t,

@@ -158,12 +158,21 @@ impl CoriolisBlock {
         let (l, w) = (&v.linear, &v.angular);
         let a = l * y.m + w.cross(&y.h);
         let fa = y.h.cross(l) + y.io * w;
-        let ws = skew(w);
         let hl = y.h * l.transpose();
-        let q = (Matrix3::identity() * (2.0 * l.dot(&y.h)) - hl - hl.transpose() + ws * y.io
-            - y.io * ws
-            - skew(&fa))
-            * 0.5;
+        // `[ω]× I_o − I_o [ω]× = W + Wᵀ` with `W = [ω]× I_o` (`I_o` is symmetric, `[ω]×`
+        // skew), and `W`'s columns are `ω × (I_o's columns)`: one product of three cross
+        // products instead of two 3×3 products. The entries are the two products' bit for bit
+        // (the same terms summed in the same order, `[ω]×`'s zeros left out), up to the sign
+        // of a zero.
+        let wi = Matrix3::from_columns(&[
+            w.cross(&y.io.column(0).into_owned()),
+            w.cross(&y.io.column(1).into_owned()),
+            w.cross(&y.io.column(2).into_owned()),
+        ]);
+        let q =
+            (Matrix3::identity() * (2.0 * l.dot(&y.h)) - hl - hl.transpose() + wi + wi.transpose()
+                - skew(&fa))
+                * 0.5;
         Self { a, q }
     }
 
@@ -243,6 +252,40 @@ mod tests {
             y.write_matrix(&mut w);
             let bits = |m: &Matrix6<f64>| m.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&w), bits(&y.to_matrix()));
+        }
+    }
+
+    #[test]
+    fn the_commutator_by_cross_products_is_the_two_products_exactly() {
+        let body = Inertia {
+            mass: 1.7,
+            com: Vector3::new(-0.13, 0.29, 0.07),
+            rot_inertia: Matrix3::new(
+                0.031, -0.002, 0.005, -0.002, 0.052, 0.0011, 0.005, 0.0011, 0.027,
+            ),
+        };
+        let x = Se3 {
+            rotation: nalgebra::Rotation3::from_euler_angles(-1.2, 0.4, 2.9).into_inner(),
+            translation: Vector3::new(-0.2, 0.35, 0.6),
+        };
+        let y = OriginInertia::from_body(&body, &x);
+        for w in [
+            Vector3::new(0.3, -1.2, 0.8),
+            Vector3::new(-2.5, 0.01, 7.3),
+            Vector3::new(0.0, 1.0, -0.5),
+        ] {
+            let ws = skew(&w);
+            let two = ws * y.io - y.io * ws;
+            let wi = Matrix3::from_columns(&[
+                w.cross(&y.io.column(0).into_owned()),
+                w.cross(&y.io.column(1).into_owned()),
+                w.cross(&y.io.column(2).into_owned()),
+            ]);
+            let one = wi + wi.transpose();
+            // Equal as numbers (a zero's sign may differ: `==` treats ±0 alike).
+            for (a, b) in one.iter().zip(two.iter()) {
+                assert!(a == b, "{a:e} against {b:e}");
+            }
         }
     }
 

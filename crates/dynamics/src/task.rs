@@ -223,10 +223,7 @@ fn finite_task_space(t: &TaskSpace) -> Result<(), Error> {
 /// into `t`.
 fn square_inverse(t: &mut TaskSpace, cfg: &TaskSpaceConfig) {
     let j = Matrix6::from_fn(|r, c| t.jacobian[(r, c)]);
-    let inv = j
-        .lu()
-        .try_inverse()
-        .filter(|i| i.as_slice().iter().all(|x| x.is_finite()));
+    let inv = inverse6(&j).filter(|i| i.as_slice().iter().all(|x| x.is_finite()));
     let sigma = if cfg.exact_singular_values {
         nalgebra::SymmetricEigen::new(j * j.transpose())
             .eigenvalues
@@ -263,6 +260,48 @@ fn square_inverse(t: &mut TaskSpace, cfg: &TaskSpaceConfig) {
     t.sigma_min_exact = cfg.exact_singular_values;
     t.j_inv = j_inv;
     t.square = true;
+}
+
+/// `a⁻¹` by Gauss–Jordan elimination with partial pivoting (the row of the largest entry in
+/// the column as pivot, as nalgebra's LU), on rows held as fixed arrays so the row updates
+/// are straight-line vector code; `None` when a pivot is zero or not finite. The same
+/// arithmetic cost as an LU and its inverse, without nalgebra's generic, run-time-sized
+/// loops (a tenth of the paper control tick went to them).
+fn inverse6(a: &Matrix6<f64>) -> Option<Matrix6<f64>> {
+    // Row r of `[a | 1]`: a's row in lanes 0..6, the identity's in 6..12.
+    let mut rows: [[f64; 12]; 6] = std::array::from_fn(|r| {
+        std::array::from_fn(|k| match k {
+            0..6 => a[(r, k)],
+            _ if k - 6 == r => 1.0,
+            _ => 0.0,
+        })
+    });
+    for c in 0..6 {
+        let mut p = c;
+        for r in c + 1..6 {
+            if rows[r][c].abs() > rows[p][c].abs() {
+                p = r;
+            }
+        }
+        let pivot = rows[p][c];
+        if !(pivot != 0.0 && pivot.is_finite()) {
+            return None;
+        }
+        rows.swap(c, p);
+        let inv = 1.0 / pivot;
+        let pivot_row: [f64; 12] = std::array::from_fn(|k| rows[c][k] * inv);
+        for (r, row) in rows.iter_mut().enumerate() {
+            if r == c {
+                *row = pivot_row;
+            } else {
+                let f = row[c];
+                for (x, y) in row.iter_mut().zip(&pivot_row) {
+                    *x -= f * y;
+                }
+            }
+        }
+    }
+    Some(Matrix6::from_fn(|r, k| rows[r][k + 6]))
 }
 
 /// `Λ = J⁻ᵀ M J⁻¹`, `μ = J⁻ᵀ (C − M J⁻¹ J̇) J⁻¹`, `p = J⁻ᵀ g` from the `J⁻¹` in `data.task`.
@@ -339,4 +378,48 @@ fn redundant_task_space(
     t.j_inv = Matrix6::zeros();
     t.square = false;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_six_by_six_inverse_is_an_inverse_and_refuses_singular_matrices() {
+        // A well-conditioned matrix, one that needs row swaps (zeros on the diagonal), and a
+        // badly scaled one (a Jacobian's m/rad rows beside rad/rad ones).
+        let a = Matrix6::from_fn(|r, c| {
+            ((r * 7 + c * 3) % 11) as f64 * 0.1 + if r == c { 2.0 } else { 0.0 }
+        });
+        let b = Matrix6::from_fn(|r, c| {
+            if (r + 1) % 6 == c {
+                1.0 + r as f64
+            } else {
+                0.0
+            }
+        });
+        let d = Matrix6::from_fn(|r, c| {
+            let s = if r < 3 { 1e-3 } else { 1.0 };
+            s * (((r * 5 + c * 2) % 7) as f64 - 3.0 + if r == c { 9.0 } else { 0.0 })
+        });
+        for m in [a, b, d] {
+            let inv = inverse6(&m).expect("regular");
+            let lu = m.lu().try_inverse().expect("regular");
+            assert!((inv * m - Matrix6::identity()).norm() <= 1e-13);
+            assert!((inv - lu).norm() <= 1e-13 * lu.norm());
+        }
+        let mut singular = a;
+        for c in 0..6 {
+            singular[(4, c)] = 2.0 * singular[(1, c)];
+        }
+        let mut zero_column = a;
+        zero_column.column_mut(2).fill(0.0);
+        assert!(inverse6(&zero_column).is_none());
+        // Rank 5 in exact arithmetic: no inverse, or one that the caller's finiteness check
+        // and damping catch (a pivot of rounding size gives huge entries).
+        assert!(inverse6(&singular).is_none_or(|i| i.norm() > 1e12));
+        let mut nan = a;
+        nan[(3, 3)] = f64::NAN;
+        assert!(inverse6(&nan).is_none_or(|i| i.iter().any(|x| !x.is_finite())));
+    }
 }

@@ -341,6 +341,20 @@ fn the_excitation_monitor_reads_a_per_block_regressor_like_the_matrix() {
     by_block.update_per_block(&flat, 6);
     by_block.update_per_block(&flat[..12], 6);
     assert_eq!(by_matrix.level(), by_block.level());
+    // A regressor that couples two blocks, then per-block samples again: the pattern gains
+    // off-block entries in both monitors, which keep the same numbers.
+    let mut coupled = DMatrix::zeros(18, 6);
+    coupled[(0, 0)] = 0.4;
+    coupled[(1, 0)] = -0.7;
+    by_matrix.update(&coupled);
+    by_block.update(&coupled);
+    assert_eq!(by_matrix.level(), by_block.level());
+    for k in 0..50 {
+        per_axis_sample(3.0 + k as f64 * 1e-3, &mut g, &mut flat, &mut f);
+        by_matrix.update(&g);
+        by_block.update_per_block(&flat, 6);
+        assert_eq!(by_matrix.level(), by_block.level(), "coupled, sample {k}");
+    }
 }
 
 #[test]

@@ -18,6 +18,16 @@ const PAYLOADS: [f64; 2] = [rac_experiment::PAYLOAD_KG, 0.0];
 /// rac's tracking goal at 1 ms with the payload (mm RMS; not the paper's).
 const RMS_GOAL_MM: f64 = 0.15;
 
+/// How far above its noise gain `(1 + Λ_g/ω)²` RA's share of torque power above 50 Hz may be,
+/// as a multiple of PD's, before the check fails. The noise gain is the ratio's expected
+/// value, and the measured ratio scatters around it with the noise's realisation: per seed
+/// 0.923–1.066 of it in the full runs of 2026-12-18, and a change that only rounded `J⁻¹`
+/// differently moved the three seeds' mean from 0.995 to 0.99995. A gate at 1 was a coin
+/// flip on such changes (and on another machine's libm); 1.25 is three times the largest
+/// scatter seen, and a limit cycle is a factor of ten or more (the per-axis layer's relay:
+/// 90.8 % of the power above 50 Hz against PD's 0.02 %).
+const NOISE_GAIN_SCATTER: f64 = 1.25;
+
 fn period_name(p: f64) -> String {
     format!("{} ms", sig(p * 1e3, 2))
 }
@@ -310,17 +320,18 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
     // RA's loop has the velocity gain K + D + Λ̂Λ_g where PD's has K + D (the model term
     // M̂ ẍ_eq holds Λ̂ Λ_g ė): (1 + r) times PD's, with r = Λ_g/ω, on the same velocity noise,
     // so its noise torque power is (1 + r)² PD's (`docs/paper.md`, "Smoothness"). Chatter
-    // would be orders of magnitude above that.
+    // would be orders of magnitude above that. (1 + r)² is the ratio's expected value, not a
+    // bound on it: the gate allows NOISE_GAIN_SCATTER times it (below).
     let budget = setup.budget(&RunSpec::paper_cycle(Controller::RaPhysical, p1, seeds[0]))?;
     let r_conv =
         budget.robust.lambda_g[0] / budget.suited.as_ref().map_or(f64::NAN, |d| d.loop_rate);
     let mut c = Check::below(
         "1 ms: RA (physical est.) torque power above 50 Hz / PD's, over (1 + Λ_g/ω)²",
         hf(Controller::RaPhysical) / hf(Controller::PdGravity) / (1.0 + r_conv).powi(2),
-        1.0,
+        NOISE_GAIN_SCATTER,
     );
-    c.threshold = "≤ 1".into();
-    c.pass = c.measured.is_finite() && c.measured <= 1.0;
+    c.threshold = format!("≤ {NOISE_GAIN_SCATTER}");
+    c.pass = c.measured.is_finite() && c.measured <= NOISE_GAIN_SCATTER;
     checks.push(c);
     // rac's design: the wrench estimate takes over the contact force.
     let rw = rows.mean(Controller::RaWrench, p1, pl, &|r| r.summary.rms_mm);

@@ -733,6 +733,15 @@ fn the_projection_keeps_physical_inertias_and_repairs_the_others() {
         "{:?}",
         kept.rot_inertia
     );
+    // On the boundary (a thin rod: 0.01 = 0.01 + 0, its second moment singular) it is kept
+    // too, through the eigen-decomposition.
+    let rod = nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(0.01, 0.01, 0.0));
+    let kept = rac_estimation::physical_inertia(&Inertia::new(m, c, rod).to_parameters(), 0.15);
+    assert!(
+        (kept.rot_inertia - rod).norm() < 1e-15,
+        "{:?}",
+        kept.rot_inertia
+    );
     // Triangle inequality broken (0.03 > 0.01 + 0.01), then a negative moment: projected.
     for diag in [[0.03, 0.01, 0.01], [0.02, -0.005, 0.012]] {
         let ic = nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::from(diag));

@@ -164,11 +164,7 @@ impl CoriolisBlock {
         // products instead of two 3×3 products. The entries are the two products' bit for bit
         // (the same terms summed in the same order, `[ω]×`'s zeros left out), up to the sign
         // of a zero.
-        let wi = Matrix3::from_columns(&[
-            w.cross(&y.io.column(0).into_owned()),
-            w.cross(&y.io.column(1).into_owned()),
-            w.cross(&y.io.column(2).into_owned()),
-        ]);
+        let wi = skew_times(w, &y.io);
         let q =
             (Matrix3::identity() * (2.0 * l.dot(&y.h)) - hl - hl.transpose() + wi + wi.transpose()
                 - skew(&fa))
@@ -199,6 +195,16 @@ impl CoriolisBlock {
         let bottom = self.a.cross(&xl) + self.q.tr_mul(&xa);
         Vector6::new(0.0, 0.0, 0.0, bottom.x, bottom.y, bottom.z)
     }
+}
+
+/// `[ω]× A` as the cross products of `ω` with `A`'s columns.
+#[inline]
+fn skew_times(w: &Vector3<f64>, a: &Matrix3<f64>) -> Matrix3<f64> {
+    Matrix3::from_columns(&[
+        w.cross(&a.column(0).into_owned()),
+        w.cross(&a.column(1).into_owned()),
+        w.cross(&a.column(2).into_owned()),
+    ])
 }
 
 #[cfg(test)]
@@ -276,11 +282,7 @@ mod tests {
         ] {
             let ws = skew(&w);
             let two = ws * y.io - y.io * ws;
-            let wi = Matrix3::from_columns(&[
-                w.cross(&y.io.column(0).into_owned()),
-                w.cross(&y.io.column(1).into_owned()),
-                w.cross(&y.io.column(2).into_owned()),
-            ]);
+            let wi = skew_times(&w, &y.io);
             let one = wi + wi.transpose();
             // Equal as numbers (a zero's sign may differ: `==` treats ±0 alike).
             for (a, b) in one.iter().zip(two.iter()) {

@@ -13,7 +13,9 @@
 //! scale gets small), the outer products touch only the regressor's non-zero rows (three per
 //! output for the paper's per-axis model), and the power iteration and the Gershgorin bound
 //! visit only the entries of `W` that were ever non-zero (54 of 324 for the paper's model:
-//! six 3×3 blocks).
+//! six 3×3 blocks). A monitor built with [`ExcitationMonitor::block_diagonal`] knows that
+//! structure from the start and keeps `W` as its diagonal blocks, each in fixed-size
+//! registers: no pattern to walk (the paper estimator's monitor).
 
 use nalgebra::{DMatrix, DVector};
 
@@ -42,7 +44,22 @@ pub struct ExcitationMonitor {
     row_sums: DVector<f64>,
     /// `w g` for every output of a regressor (up to p outputs), the dense update's scratch.
     wg: Vec<f64>,
+    /// Block-diagonal mode ([`ExcitationMonitor::block_diagonal`]): `W`'s diagonal blocks,
+    /// with `x` and `y` in block order (block `k`'s entry `r` at `k·b + r`: parameter `k +
+    /// r·n`). `None`: `info`, `x` and `y` in parameter order, as for [`ExcitationMonitor::new`].
+    blocks: Option<Blocks>,
     level: f64,
+}
+
+/// The diagonal blocks of a block-diagonal `W` (block `k`: the parameters `k, k + n, …`).
+#[derive(Clone, Debug)]
+struct Blocks {
+    /// Number of blocks `n`.
+    n: usize,
+    /// Parameters a block, `b = p / n`.
+    b: usize,
+    /// Block `k` at `k·b² ..`, column-major (`W = scale · data`).
+    data: Vec<f64>,
 }
 
 impl ExcitationMonitor {
@@ -65,8 +82,67 @@ impl ExcitationMonitor {
             pattern_len: 0,
             row_sums: DVector::zeros(p),
             wg: vec![0.0; p * p],
+            blocks: None,
             level: 0.0,
         })
+    }
+
+    /// A monitor for `p` parameters whose regressors never couple two of `n_blocks` blocks
+    /// (block `k`: the parameters `k, k + n_blocks, …`; every sample comes through
+    /// [`ExcitationMonitor::update_per_block`] with this `n_blocks`), so `W` stays
+    /// block-diagonal: it keeps only the blocks and updates them in fixed-size registers.
+    /// The level is the same algorithm's as [`ExcitationMonitor::new`]'s, summed in each
+    /// block's order instead of the order the entries were first written (the same numbers
+    /// up to rounding). A sample that does not fit the blocks (through
+    /// [`ExcitationMonitor::update`], or another `n_blocks`) turns it into a general monitor
+    /// holding the same `W` first: it is never refused for its structure.
+    pub fn block_diagonal(p: usize, n_blocks: usize, window: f64, dt: f64) -> Result<Self, Error> {
+        if n_blocks == 0 || !p.is_multiple_of(n_blocks) {
+            return Err(Error::Config {
+                field: "n_blocks",
+                value: n_blocks as f64,
+                reason: "must be at least 1 and divide the number of parameters",
+            });
+        }
+        let mut m = Self::new(p, window, dt)?;
+        let b = p / n_blocks;
+        // `x` starts uniform: the same vector in block order.
+        m.blocks = Some(Blocks {
+            n: n_blocks,
+            b,
+            data: vec![0.0; n_blocks * b * b],
+        });
+        Ok(m)
+    }
+
+    /// Leaves block-diagonal mode: `W`'s blocks into `info` and the pattern, `x` back to
+    /// parameter order (no allocation: every buffer is there from construction).
+    fn leave_block_mode(&mut self) {
+        let Some(blocks) = self.blocks.take() else {
+            return;
+        };
+        let (n, b) = (blocks.n, blocks.b);
+        let p = self.info.nrows();
+        for k in 0..n {
+            let block = &blocks.data[k * b * b..(k + 1) * b * b];
+            for c in 0..b {
+                let col = k + c * n;
+                for r in 0..b {
+                    let row = k + r * n;
+                    self.info[(row, col)] = block[r + c * b];
+                    self.touched[col * p + row] = true;
+                    self.pattern[row * p + self.row_len[row]] = col;
+                    self.row_len[row] += 1;
+                    self.pattern_len += 1;
+                }
+            }
+        }
+        for k in 0..n {
+            for r in 0..b {
+                self.y[k + r * n] = self.x[k * b + r];
+            }
+        }
+        self.x.copy_from(&self.y);
     }
 
     /// Adds one regressor (p × m) and refines the smallest-eigenvalue estimate.
@@ -75,6 +151,7 @@ impl ExcitationMonitor {
         {
             return;
         }
+        self.leave_block_mode();
         let w = self.decay_step();
         let p = gamma_t.nrows();
         if self.dense() && gamma_t.len() <= self.wg.len() {
@@ -103,6 +180,17 @@ impl ExcitationMonitor {
             || !g.iter().all(|v| v.is_finite())
         {
             return;
+        }
+        if let Some((n, b)) = self.blocks.as_ref().map(|blocks| (blocks.n, blocks.b)) {
+            if n == n_blocks {
+                let w = self.decay_step();
+                match b {
+                    3 => self.update_blocks::<3>(w, g),
+                    _ => self.update_blocks::<0>(w, g),
+                }
+                return;
+            }
+            self.leave_block_mode();
         }
         let w = self.decay_step();
         for k in 0..n_blocks {
@@ -153,6 +241,74 @@ impl ExcitationMonitor {
         self.step_from_product(sigma);
     }
 
+    /// [`ExcitationMonitor::update_per_block`] in block-diagonal mode, blocks of `B`
+    /// parameters (`B = 0`: any size): per block, `W_k += w g_k g_kᵀ`, then its row sums
+    /// and `W_k x_k` while it is in registers; then the power-iteration step.
+    fn update_blocks<const B: usize>(&mut self, w: f64, g: &[f64]) {
+        let Some(blocks) = &mut self.blocks else {
+            return;
+        };
+        let (n, b) = (blocks.n, if B == 0 { blocks.b } else { B });
+        let p = n * b;
+        // The regressor in block order (block k's entries contiguous), in `wg`'s first p.
+        let gb = &mut self.wg[..p];
+        for (k, gk) in gb.chunks_exact_mut(b).enumerate() {
+            for (r, x) in gk.iter_mut().enumerate() {
+                *x = g[k + r * n];
+            }
+        }
+        let (x, y) = (self.x.as_slice(), self.y.as_mut_slice());
+        let mut sigma = 0.0_f64;
+        for (((block, gk), xk), yk) in blocks
+            .data
+            .chunks_exact_mut(b * b)
+            .zip(gb.chunks_exact(b))
+            .zip(x.chunks_exact(b))
+            .zip(y.chunks_exact_mut(b))
+        {
+            for (col, &gc) in block.chunks_exact_mut(b).zip(gk) {
+                for (v, &gr) in col.iter_mut().zip(gk) {
+                    *v += (w * gr) * gc;
+                }
+            }
+            for (r, yr) in yk.iter_mut().enumerate() {
+                let (mut bound, mut wx) = (0.0, 0.0);
+                for (col, &xc) in block.chunks_exact(b).zip(xk) {
+                    let v = col[r];
+                    bound += v.abs();
+                    wx += v * xc;
+                }
+                *yr = wx;
+                sigma = sigma.max(bound);
+            }
+        }
+        // y ← σx − Wx, x ← y/‖y‖, then y = W x for the Rayleigh quotient.
+        self.y.axpy(sigma, &self.x, -1.0);
+        let norm = self.y.norm();
+        if norm > 0.0 && norm.is_finite() {
+            self.x.as_mut_slice().copy_from_slice(self.y.as_slice());
+            self.x /= norm;
+        }
+        let (x, y) = (self.x.as_slice(), self.y.as_mut_slice());
+        let mut quotient = 0.0;
+        for ((block, xk), yk) in blocks
+            .data
+            .chunks_exact(b * b)
+            .zip(x.chunks_exact(b))
+            .zip(y.chunks_exact_mut(b))
+        {
+            for (r, (yr, &xr)) in yk.iter_mut().zip(xk).enumerate() {
+                let mut wx = 0.0;
+                for (col, &xc) in block.chunks_exact(b).zip(xk) {
+                    wx += col[r] * xc;
+                }
+                *yr = wx;
+                quotient += xr * wx;
+            }
+        }
+        self.level = (self.scale * quotient).max(0.0);
+    }
+
     /// The power-iteration step from `y = W x` (already formed) and the shift `σ ≥ λ_max`:
     /// `x ← (σx − Wx)/‖·‖`, then the Rayleigh quotient of the new `x` as the level.
     fn step_from_product(&mut self, sigma: f64) {
@@ -173,6 +329,11 @@ impl ExcitationMonitor {
         self.scale *= self.decay;
         if self.scale < 1e-100 {
             self.info *= self.scale;
+            if let Some(blocks) = &mut self.blocks {
+                for v in &mut blocks.data {
+                    *v *= self.scale;
+                }
+            }
             self.scale = 1.0;
         }
         self.dt / self.scale
@@ -296,13 +457,23 @@ impl ExcitationMonitor {
         if self.info.is_empty() {
             return 0.0;
         }
-        (self.info.clone() * self.scale)
-            .symmetric_eigenvalues()
-            .min()
+        self.information().symmetric_eigenvalues().min()
     }
 
     /// The windowed information matrix `W` (allocates: a scaled copy of the stored one).
     pub fn information(&self) -> DMatrix<f64> {
-        &self.info * self.scale
+        let Some(blocks) = &self.blocks else {
+            return &self.info * self.scale;
+        };
+        let (n, b) = (blocks.n, blocks.b);
+        let mut w = DMatrix::zeros(self.info.nrows(), self.info.ncols());
+        for (k, block) in blocks.data.chunks_exact(b * b).enumerate() {
+            for c in 0..b {
+                for r in 0..b {
+                    w[(k + r * n, k + c * n)] = block[r + c * b] * self.scale;
+                }
+            }
+        }
+        w
     }
 }

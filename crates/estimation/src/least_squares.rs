@@ -614,10 +614,15 @@ impl LeastSquares {
         if let Some(rejected) = self.reject_non_finite(g.iter().chain(f)) {
             return Ok(rejected);
         }
-        let mut status = UpdateStatus::default();
+        let status = UpdateStatus::default();
         self.theta_prev
             .as_mut_slice()
             .copy_from_slice(self.theta.as_slice());
+        if self.gg.len() == 3 {
+            // The paper's per-axis blocks, in registers.
+            return Ok(self.update_per_block_sized::<3>(g, f, status));
+        }
+        let mut status = status;
         // Each output sees only its own block, which neither the other outputs' steps nor
         // anything but the scalar forgetting change before its own step: one product
         // `Γ_k g_k` per block serves the normalisation and (scaled by the forgetting) the
@@ -658,20 +663,81 @@ impl LeastSquares {
         Ok(self.finish(status, None))
     }
 
+    /// [`LeastSquares::update_per_block`] for blocks of `B` parameters, each block's numbers
+    /// in fixed-size arrays: the same operations on every entry, in the same order, as the
+    /// general path (so the same numbers bit for bit), with the forgetting applied to each
+    /// block just before its step and Gershgorin's bound of the new block summed while it is
+    /// in registers (as [`gershgorin`] sums it) instead of in passes of their own.
+    fn update_per_block_sized<const B: usize>(
+        &mut self,
+        g: &[f64],
+        f: &[f64],
+        mut status: UpdateStatus,
+    ) -> UpdateStatus {
+        let n = self.blocks.len();
+        let (mut tr, mut err2) = (0.0, 0.0);
+        // Γ_k g_k in block order: block k's at `gg_all[k·B ..]`.
+        for (k, fk) in f.iter().enumerate() {
+            let gamma = &self.blocks[k].as_slice()[..B * B];
+            let mut gg = [0.0; B];
+            let mut pred = 0.0;
+            for c in 0..B {
+                let gc = g[k + c * n];
+                pred += gc * self.theta[k + c * n];
+                if gc != 0.0 {
+                    for (r, x) in gg.iter_mut().enumerate() {
+                        *x += gamma[r + c * B] * gc;
+                    }
+                }
+            }
+            let ggg: f64 = (0..B).map(|c| g[k + c * n] * gg[c]).sum();
+            self.gg_all[k * B..(k + 1) * B].copy_from_slice(&gg);
+            self.block_ggg[k] = ggg;
+            self.block_pred[k] = pred;
+            tr += ggg;
+            let e = pred - fk;
+            err2 += e * e;
+        }
+        let Some((c, grow)) = self.forget(tr, err2, &mut status, false) else {
+            return status;
+        };
+        let mut bound = 0.0;
+        for (k, fk) in f.iter().enumerate() {
+            let s = c + grow * self.block_ggg[k];
+            let e = fk - self.block_pred[k];
+            let mut gg = [0.0; B];
+            gg.copy_from_slice(&self.gg_all[k * B..(k + 1) * B]);
+            for (r, x) in gg.iter_mut().enumerate() {
+                *x *= grow;
+                self.theta[k + r * n] += (e / s) * *x;
+            }
+            let gamma = &mut self.blocks[k].as_mut_slice()[..B * B];
+            // Γ is scaled by the forgetting (×1 when frozen: exact), then downdated pairwise
+            // as the general path does: Γ_k stays exactly symmetric.
+            for v in gamma.iter_mut() {
+                *v *= grow;
+            }
+            for a in 0..B {
+                let ga = gg[a] / s;
+                for c in a..B {
+                    let v = gamma[a + c * B] - ga * gg[c];
+                    gamma[a + c * B] = v;
+                    gamma[c + a * B] = v;
+                }
+            }
+            let block_bound = gamma
+                .chunks_exact(B)
+                .map(|col| col.iter().map(|x| x.abs()).sum::<f64>())
+                .fold(0.0, f64::max);
+            bound = f64::max(bound, block_bound);
+        }
+        self.finish(status, Some(bound))
+    }
+
     /// `Γ_k g_k` into `self.gg_all` (at the block's parameter indices) for block `k` of a
     /// per-block regressor `g`; returns `gᵀΓg` and `gᵀϑ̂` over the block.
     fn block_product(&mut self, g: &[f64], k: usize) -> (f64, f64) {
-        match self.gg.len() {
-            // The paper's per-axis blocks, with the sizes known to the compiler.
-            3 => self.block_product_sized::<3>(g, k),
-            _ => self.block_product_sized::<0>(g, k),
-        }
-    }
-
-    /// [`Self::block_product`] for blocks of `B` parameters (`B = 0`: any size).
-    fn block_product_sized<const B: usize>(&mut self, g: &[f64], k: usize) -> (f64, f64) {
-        let n = self.blocks.len();
-        let b = if B == 0 { self.gg.len() } else { B };
+        let (n, b) = (self.blocks.len(), self.gg.len());
         let gamma = self.blocks[k].as_slice();
         let mut pred = 0.0;
         for r in 0..b {

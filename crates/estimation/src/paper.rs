@@ -122,7 +122,7 @@ impl PaperEstimator {
             velocity_filter: PreFilter::new(6, cfg.cutoff_hz, cfg.dt)?,
             force_filter: PreFilter::new(6, cfg.cutoff_hz, cfg.dt)?,
             ls,
-            monitor: ExcitationMonitor::new(18, cfg.excitation_window, cfg.dt)?,
+            monitor: ExcitationMonitor::block_diagonal(18, 6, cfg.excitation_window, cfg.dt)?,
             regressor: [0.0; 18],
             force_f: [0.0; 6],
             prior: Vector6::zeros(),

@@ -358,6 +358,114 @@ fn the_excitation_monitor_reads_a_per_block_regressor_like_the_matrix() {
 }
 
 #[test]
+fn per_block_updates_of_any_block_size_are_the_matrix_update() {
+    // The paper's 3-parameter blocks take a fixed-size path; other sizes the general one.
+    // Both must be the update with the matrix regressor, and keep Gershgorin's bound of the
+    // covariance they hold.
+    for (b, n) in [(3, 6), (4, 2), (2, 3)] {
+        let p = b * n;
+        let cfg = config(p, 0.2);
+        let mut by_matrix = LeastSquares::block_diagonal(cfg.clone(), n).expect("blocks");
+        let mut by_block = LeastSquares::block_diagonal(cfg, n).expect("per block");
+        let (mut g, mut flat, mut f) = (DMatrix::zeros(p, n), vec![0.0; p], vec![0.0; n]);
+        for step in 0..3000 {
+            let t = step as f64 * 1e-3;
+            g.fill(0.0);
+            for k in 0..n {
+                for r in 0..b {
+                    // Entry r of block k: a sine per entry, the last one a constant.
+                    let v = if r + 1 == b {
+                        1.0
+                    } else {
+                        ((1.0 + k as f64 + 0.37 * r as f64) * t).sin()
+                    };
+                    g[(k + r * n, k)] = v;
+                    flat[k + r * n] = v;
+                }
+                f[k] = (0..b).map(|r| flat[k + r * n] * (0.5 + r as f64)).sum();
+            }
+            let a = by_matrix.update(&g, &f).expect("matrix");
+            let c = by_block.update_per_block(&flat, &f).expect("per block");
+            assert_eq!((a.frozen, a.projected), (c.frozen, c.projected), "b = {b}");
+            let gamma = by_block.covariance();
+            assert_eq!(gamma, gamma.transpose(), "b = {b}: exactly symmetric");
+            let rows = gamma
+                .row_iter()
+                .map(|r| r.iter().map(|x| x.abs()).sum::<f64>());
+            let bound = rows.fold(0.0, f64::max);
+            assert!(
+                (c.gamma_bound - bound).abs() <= 1e-12 * bound,
+                "b = {b}: bound {} vs {bound}",
+                c.gamma_bound
+            );
+        }
+        let d = (by_matrix.estimate() - by_block.estimate()).abs().max();
+        assert!(d < 1e-10, "b = {b}: estimates differ by {d}");
+        let scale = by_matrix.covariance().abs().max();
+        let d = (by_matrix.covariance() - by_block.covariance()).abs().max();
+        assert!(d < 1e-10 * scale, "b = {b}: covariances differ by {d}");
+    }
+}
+
+#[test]
+fn a_block_diagonal_excitation_monitor_tracks_the_general_one() {
+    assert!(
+        ExcitationMonitor::block_diagonal(18, 4, 1.0, 1e-3).is_err(),
+        "4 ∤ 18"
+    );
+    assert!(
+        ExcitationMonitor::block_diagonal(18, 0, 1.0, 1e-3).is_err(),
+        "no blocks"
+    );
+    let mut general = ExcitationMonitor::new(18, 1.0, 1e-3).expect("monitor");
+    let mut blocks = ExcitationMonitor::block_diagonal(18, 6, 1.0, 1e-3).expect("monitor");
+    let (mut g, mut flat, mut f) = (DMatrix::zeros(18, 6), [0.0; 18], [0.0; 6]);
+    // The same power iteration, summed in another order: equal up to rounding.
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * a.abs().max(b.abs()).max(1e-300);
+    for k in 0..3000 {
+        per_axis_sample(k as f64 * 1e-3, &mut g, &mut flat, &mut f);
+        general.update_per_block(&flat, 6);
+        blocks.update_per_block(&flat, 6);
+        assert!(
+            close(general.level(), blocks.level()),
+            "sample {k}: {} vs {}",
+            general.level(),
+            blocks.level()
+        );
+    }
+    let w = general.information();
+    assert!((&w - blocks.information()).abs().max() <= 1e-13 * w.abs().max());
+    assert!(blocks.level() >= blocks.exact_level() * (1.0 - 1e-9));
+    assert!(close(general.exact_level(), blocks.exact_level()));
+    // A malformed sample is ignored, as by the general monitor.
+    let level = blocks.level();
+    flat[3] = f64::NAN;
+    blocks.update_per_block(&flat, 6);
+    blocks.update_per_block(&flat[..12], 6);
+    assert_eq!(blocks.level(), level);
+    // A regressor that couples two blocks: the monitor turns general with the same W and
+    // goes on as the general one, per-block samples included.
+    let mut coupled = DMatrix::zeros(18, 6);
+    coupled[(0, 0)] = 0.4;
+    coupled[(1, 0)] = -0.7;
+    general.update(&coupled);
+    blocks.update(&coupled);
+    assert!(close(general.level(), blocks.level()));
+    for k in 0..50 {
+        per_axis_sample(3.0 + k as f64 * 1e-3, &mut g, &mut flat, &mut f);
+        general.update_per_block(&flat, 6);
+        blocks.update_per_block(&flat, 6);
+        assert!(
+            close(general.level(), blocks.level()),
+            "coupled, sample {k}"
+        );
+    }
+    let w = general.information();
+    assert!(w[(0, 1)] != 0.0, "the coupling is kept");
+    assert!((&w - blocks.information()).abs().max() <= 1e-13 * w.abs().max());
+}
+
+#[test]
 fn block_diagonal_least_squares_refuses_what_breaks_its_structure() {
     assert!(
         LeastSquares::block_diagonal(config(18, 0.0), 4).is_err(),

@@ -44,22 +44,25 @@ pub struct ExcitationMonitor {
     row_sums: DVector<f64>,
     /// `w g` for every output of a regressor (up to p outputs), the dense update's scratch.
     wg: Vec<f64>,
-    /// Block-diagonal mode ([`ExcitationMonitor::block_diagonal`]): `W`'s diagonal blocks,
-    /// with `x` and `y` in block order (block `k`'s entry `r` at `k·b + r`: parameter `k +
-    /// r·n`). `None`: `info`, `x` and `y` in parameter order, as for [`ExcitationMonitor::new`].
+    /// Block-diagonal mode ([`ExcitationMonitor::block_diagonal`]): `W`'s diagonal blocks and
+    /// the power iteration's vectors (`info`, `x` and `y` unused). `None`: the general
+    /// monitor of [`ExcitationMonitor::new`].
     blocks: Option<Blocks>,
     level: f64,
 }
 
-/// The diagonal blocks of a block-diagonal `W` (block `k`: the parameters `k, k + n, …`).
+/// The diagonal 3 × 3 blocks of a block-diagonal `W` (block `k`: the parameters `k, k + n,
+/// k + 2n`), and the power iteration's vectors in block order.
 #[derive(Clone, Debug)]
 struct Blocks {
     /// Number of blocks `n`.
     n: usize,
-    /// Parameters a block, `b = p / n`.
-    b: usize,
-    /// Block `k` at `k·b² ..`, column-major (`W = scale · data`).
-    data: Vec<f64>,
+    /// Block `k`, by columns (`data[k][c][r]`; `W = scale · data`).
+    data: Vec<[[f64; 3]; 3]>,
+    /// The power iteration's `x` (block `k`'s entries `x[k]`).
+    x: Vec<[f64; 3]>,
+    /// Its `y = W x` (scratch).
+    y: Vec<[f64; 3]>,
 }
 
 impl ExcitationMonitor {
@@ -90,12 +93,14 @@ impl ExcitationMonitor {
     /// A monitor for `p` parameters whose regressors never couple two of `n_blocks` blocks
     /// (block `k`: the parameters `k, k + n_blocks, …`; every sample comes through
     /// [`ExcitationMonitor::update_per_block`] with this `n_blocks`), so `W` stays
-    /// block-diagonal: it keeps only the blocks and updates them in fixed-size registers.
-    /// The level is the same algorithm's as [`ExcitationMonitor::new`]'s, summed in each
-    /// block's order instead of the order the entries were first written (the same numbers
-    /// up to rounding). A sample that does not fit the blocks (through
-    /// [`ExcitationMonitor::update`], or another `n_blocks`) turns it into a general monitor
-    /// holding the same `W` first: it is never refused for its structure.
+    /// block-diagonal. With blocks of 3 parameters (the paper's per-axis model) it keeps only
+    /// the blocks, each in fixed-size arrays; other block sizes run the general monitor. The
+    /// level is the same algorithm's as [`ExcitationMonitor::new`]'s, summed in each block's
+    /// order instead of the order the entries were first written, and with each outer
+    /// product's mirror entries the same number (the same level up to rounding). A sample
+    /// that does not fit the blocks (through [`ExcitationMonitor::update`], or another
+    /// `n_blocks`) turns it into a general monitor holding the same `W` first: it is never
+    /// refused for its structure.
     pub fn block_diagonal(p: usize, n_blocks: usize, window: f64, dt: f64) -> Result<Self, Error> {
         if n_blocks == 0 || !p.is_multiple_of(n_blocks) {
             return Err(Error::Config {
@@ -105,44 +110,42 @@ impl ExcitationMonitor {
             });
         }
         let mut m = Self::new(p, window, dt)?;
-        let b = p / n_blocks;
-        // `x` starts uniform: the same vector in block order.
-        m.blocks = Some(Blocks {
-            n: n_blocks,
-            b,
-            data: vec![0.0; n_blocks * b * b],
-        });
+        if p / n_blocks == 3 {
+            // `x` starts uniform, as the general monitor's.
+            let x0 = 1.0 / (p as f64).sqrt();
+            m.blocks = Some(Blocks {
+                n: n_blocks,
+                data: vec![[[0.0; 3]; 3]; n_blocks],
+                x: vec![[x0; 3]; n_blocks],
+                y: vec![[0.0; 3]; n_blocks],
+            });
+        }
         Ok(m)
     }
 
-    /// Leaves block-diagonal mode: `W`'s blocks into `info` and the pattern, `x` back to
+    /// Leaves block-diagonal mode: `W`'s blocks into `info` and the pattern, `x` into
     /// parameter order (no allocation: every buffer is there from construction).
     fn leave_block_mode(&mut self) {
         let Some(blocks) = self.blocks.take() else {
             return;
         };
-        let (n, b) = (blocks.n, blocks.b);
-        let p = self.info.nrows();
-        for k in 0..n {
-            let block = &blocks.data[k * b * b..(k + 1) * b * b];
-            for c in 0..b {
+        let (n, p) = (blocks.n, self.info.nrows());
+        for (k, (block, xk)) in blocks.data.iter().zip(&blocks.x).enumerate() {
+            for (c, column) in block.iter().enumerate() {
                 let col = k + c * n;
-                for r in 0..b {
+                for (r, &v) in column.iter().enumerate() {
                     let row = k + r * n;
-                    self.info[(row, col)] = block[r + c * b];
+                    self.info[(row, col)] = v;
                     self.touched[col * p + row] = true;
                     self.pattern[row * p + self.row_len[row]] = col;
                     self.row_len[row] += 1;
                     self.pattern_len += 1;
                 }
             }
-        }
-        for k in 0..n {
-            for r in 0..b {
-                self.y[k + r * n] = self.x[k * b + r];
+            for (r, &x) in xk.iter().enumerate() {
+                self.x[k + r * n] = x;
             }
         }
-        self.x.copy_from(&self.y);
     }
 
     /// Adds one regressor (p × m) and refines the smallest-eigenvalue estimate.
@@ -181,13 +184,10 @@ impl ExcitationMonitor {
         {
             return;
         }
-        if let Some((n, b)) = self.blocks.as_ref().map(|blocks| (blocks.n, blocks.b)) {
+        if let Some(n) = self.blocks.as_ref().map(|blocks| blocks.n) {
             if n == n_blocks {
                 let w = self.decay_step();
-                match b {
-                    3 => self.update_blocks::<3>(w, g),
-                    _ => self.update_blocks::<0>(w, g),
-                }
+                self.update_blocks(w, g);
                 return;
             }
             self.leave_block_mode();
@@ -241,68 +241,57 @@ impl ExcitationMonitor {
         self.step_from_product(sigma);
     }
 
-    /// [`ExcitationMonitor::update_per_block`] in block-diagonal mode, blocks of `B`
-    /// parameters (`B = 0`: any size): per block, `W_k += w g_k g_kᵀ`, then its row sums
-    /// and `W_k x_k` while it is in registers; then the power-iteration step.
-    fn update_blocks<const B: usize>(&mut self, w: f64, g: &[f64]) {
+    /// [`ExcitationMonitor::update_per_block`] in block-diagonal mode: per block, `W_k += w
+    /// g_k g_kᵀ` (each product once, for both mirror entries), then its row sums and `W_k
+    /// x_k` while it is in registers; then the power-iteration step.
+    fn update_blocks(&mut self, w: f64, g: &[f64]) {
         let Some(blocks) = &mut self.blocks else {
             return;
         };
-        let (n, b) = (blocks.n, if B == 0 { blocks.b } else { B });
-        let p = n * b;
-        // The regressor in block order (block k's entries contiguous), in `wg`'s first p.
-        let gb = &mut self.wg[..p];
-        for (k, gk) in gb.chunks_exact_mut(b).enumerate() {
-            for (r, x) in gk.iter_mut().enumerate() {
-                *x = g[k + r * n];
-            }
-        }
-        let (x, y) = (self.x.as_slice(), self.y.as_mut_slice());
+        let n = blocks.n;
         let mut sigma = 0.0_f64;
-        for (((block, gk), xk), yk) in blocks
+        for (k, ((block, xk), yk)) in blocks
             .data
-            .chunks_exact_mut(b * b)
-            .zip(gb.chunks_exact(b))
-            .zip(x.chunks_exact(b))
-            .zip(y.chunks_exact_mut(b))
+            .iter_mut()
+            .zip(&blocks.x)
+            .zip(&mut blocks.y)
+            .enumerate()
         {
-            for (col, &gc) in block.chunks_exact_mut(b).zip(gk) {
-                for (v, &gr) in col.iter_mut().zip(gk) {
-                    *v += (w * gr) * gc;
+            let gk = [g[k], g[k + n], g[k + 2 * n]];
+            for c in 0..3 {
+                for r in c..3 {
+                    let v = (w * gk[r]) * gk[c];
+                    block[c][r] += v;
+                    if r != c {
+                        block[r][c] += v;
+                    }
                 }
             }
             for (r, yr) in yk.iter_mut().enumerate() {
-                let (mut bound, mut wx) = (0.0, 0.0);
-                for (col, &xc) in block.chunks_exact(b).zip(xk) {
-                    let v = col[r];
-                    bound += v.abs();
-                    wx += v * xc;
-                }
-                *yr = wx;
+                let row = [block[0][r], block[1][r], block[2][r]];
+                let bound = row[0].abs() + row[1].abs() + row[2].abs();
+                *yr = row[0] * xk[0] + row[1] * xk[1] + row[2] * xk[2];
                 sigma = sigma.max(bound);
             }
         }
         // y ← σx − Wx, x ← y/‖y‖, then y = W x for the Rayleigh quotient.
-        self.y.axpy(sigma, &self.x, -1.0);
-        let norm = self.y.norm();
-        if norm > 0.0 && norm.is_finite() {
-            self.x.as_mut_slice().copy_from_slice(self.y.as_slice());
-            self.x /= norm;
+        let mut norm2 = 0.0;
+        for (yk, xk) in blocks.y.iter_mut().zip(&blocks.x) {
+            for (ya, xa) in yk.iter_mut().zip(xk) {
+                *ya = sigma * xa - *ya;
+                norm2 += *ya * *ya;
+            }
         }
-        let (x, y) = (self.x.as_slice(), self.y.as_mut_slice());
+        let norm = norm2.sqrt();
+        if norm > 0.0 && norm.is_finite() {
+            for (xk, yk) in blocks.x.iter_mut().zip(&blocks.y) {
+                *xk = yk.map(|v| v / norm);
+            }
+        }
         let mut quotient = 0.0;
-        for ((block, xk), yk) in blocks
-            .data
-            .chunks_exact(b * b)
-            .zip(x.chunks_exact(b))
-            .zip(y.chunks_exact_mut(b))
-        {
-            for (r, (yr, &xr)) in yk.iter_mut().zip(xk).enumerate() {
-                let mut wx = 0.0;
-                for (col, &xc) in block.chunks_exact(b).zip(xk) {
-                    wx += col[r] * xc;
-                }
-                *yr = wx;
+        for (block, xk) in blocks.data.iter().zip(&blocks.x) {
+            for (r, xr) in xk.iter().enumerate() {
+                let wx = block[0][r] * xk[0] + block[1][r] * xk[1] + block[2][r] * xk[2];
                 quotient += xr * wx;
             }
         }
@@ -330,7 +319,7 @@ impl ExcitationMonitor {
         if self.scale < 1e-100 {
             self.info *= self.scale;
             if let Some(blocks) = &mut self.blocks {
-                for v in &mut blocks.data {
+                for v in blocks.data.iter_mut().flatten().flatten() {
                     *v *= self.scale;
                 }
             }
@@ -465,12 +454,12 @@ impl ExcitationMonitor {
         let Some(blocks) = &self.blocks else {
             return &self.info * self.scale;
         };
-        let (n, b) = (blocks.n, blocks.b);
+        let n = blocks.n;
         let mut w = DMatrix::zeros(self.info.nrows(), self.info.ncols());
-        for (k, block) in blocks.data.chunks_exact(b * b).enumerate() {
-            for c in 0..b {
-                for r in 0..b {
-                    w[(k + r * n, k + c * n)] = block[r + c * b] * self.scale;
+        for (k, block) in blocks.data.iter().enumerate() {
+            for (c, column) in block.iter().enumerate() {
+                for (r, &v) in column.iter().enumerate() {
+                    w[(k + r * n, k + c * n)] = v * self.scale;
                 }
             }
         }

@@ -620,7 +620,7 @@ impl LeastSquares {
             .copy_from_slice(self.theta.as_slice());
         if self.gg.len() == 3 {
             // The paper's per-axis blocks, in registers.
-            return Ok(self.update_per_block_sized::<3>(g, f, status));
+            return Ok(self.update_per_block3(g, f, status));
         }
         let mut status = status;
         // Each output sees only its own block, which neither the other outputs' steps nor
@@ -663,12 +663,14 @@ impl LeastSquares {
         Ok(self.finish(status, None))
     }
 
-    /// [`LeastSquares::update_per_block`] for blocks of `B` parameters, each block's numbers
-    /// in fixed-size arrays: the same operations on every entry, in the same order, as the
-    /// general path (so the same numbers bit for bit), with the forgetting applied to each
-    /// block just before its step and Gershgorin's bound of the new block summed while it is
-    /// in registers (as [`gershgorin`] sums it) instead of in passes of their own.
-    fn update_per_block_sized<const B: usize>(
+    /// [`LeastSquares::update_per_block`] for blocks of 3 parameters (the paper's per-axis
+    /// model), each block's numbers in fixed-size arrays: the same operations on every entry,
+    /// in the same order, as the general path (so the same numbers bit for bit: the general
+    /// path skips the exact zeros of `g`, whose products with a finite `Γ` add nothing), with
+    /// the forgetting applied to each block just before its step and Gershgorin's bound of the
+    /// new block summed while it is in registers (as [`gershgorin`] sums it) instead of in
+    /// passes of their own.
+    fn update_per_block3(
         &mut self,
         g: &[f64],
         f: &[f64],
@@ -676,57 +678,70 @@ impl LeastSquares {
     ) -> UpdateStatus {
         let n = self.blocks.len();
         let (mut tr, mut err2) = (0.0, 0.0);
-        // Γ_k g_k in block order: block k's at `gg_all[k·B ..]`.
-        for (k, fk) in f.iter().enumerate() {
-            let gamma = &self.blocks[k].as_slice()[..B * B];
-            let mut gg = [0.0; B];
-            let mut pred = 0.0;
-            for c in 0..B {
-                let gc = g[k + c * n];
-                pred += gc * self.theta[k + c * n];
-                if gc != 0.0 {
-                    for (r, x) in gg.iter_mut().enumerate() {
-                        *x += gamma[r + c * B] * gc;
-                    }
+        let theta = self.theta.as_slice();
+        // Γ_k g_k in block order: block k's at `gg_all[3k ..]`.
+        for (k, ((fk, gg), (ggg, pred))) in f
+            .iter()
+            .zip(self.gg_all.chunks_exact_mut(3))
+            .zip(self.block_ggg.iter_mut().zip(&mut self.block_pred))
+            .enumerate()
+        {
+            let Ok(gamma) = <&[f64; 9]>::try_from(&self.blocks[k].as_slice()[..9]) else {
+                continue; // a 3 × 3 block: cannot happen
+            };
+            let gk = [g[k], g[k + n], g[k + 2 * n]];
+            let tk = [theta[k], theta[k + n], theta[k + 2 * n]];
+            let mut prod = [0.0; 3];
+            let mut p = 0.0;
+            for c in 0..3 {
+                p += gk[c] * tk[c];
+                for (r, x) in prod.iter_mut().enumerate() {
+                    *x += gamma[r + 3 * c] * gk[c];
                 }
             }
-            let ggg: f64 = (0..B).map(|c| g[k + c * n] * gg[c]).sum();
-            self.gg_all[k * B..(k + 1) * B].copy_from_slice(&gg);
-            self.block_ggg[k] = ggg;
-            self.block_pred[k] = pred;
-            tr += ggg;
-            let e = pred - fk;
+            let q: f64 = (0..3).map(|c| gk[c] * prod[c]).sum();
+            gg.copy_from_slice(&prod);
+            (*ggg, *pred) = (q, p);
+            tr += q;
+            let e = p - fk;
             err2 += e * e;
         }
         let Some((c, grow)) = self.forget(tr, err2, &mut status, false) else {
             return status;
         };
         let mut bound = 0.0;
-        for (k, fk) in f.iter().enumerate() {
-            let s = c + grow * self.block_ggg[k];
-            let e = fk - self.block_pred[k];
-            let mut gg = [0.0; B];
-            gg.copy_from_slice(&self.gg_all[k * B..(k + 1) * B]);
-            for (r, x) in gg.iter_mut().enumerate() {
-                *x *= grow;
-                self.theta[k + r * n] += (e / s) * *x;
+        let theta = self.theta.as_mut_slice();
+        for (k, ((fk, gg), (ggg, pred))) in f
+            .iter()
+            .zip(self.gg_all.chunks_exact(3))
+            .zip(self.block_ggg.iter().zip(&self.block_pred))
+            .enumerate()
+        {
+            let s = c + grow * ggg;
+            let e = fk - pred;
+            let gg = [gg[0] * grow, gg[1] * grow, gg[2] * grow];
+            for (r, x) in gg.iter().enumerate() {
+                theta[k + r * n] += (e / s) * x;
             }
-            let gamma = &mut self.blocks[k].as_mut_slice()[..B * B];
+            let Ok(gamma) = <&mut [f64; 9]>::try_from(&mut self.blocks[k].as_mut_slice()[..9])
+            else {
+                continue; // a 3 × 3 block: cannot happen
+            };
             // Γ is scaled by the forgetting (×1 when frozen: exact), then downdated pairwise
             // as the general path does: Γ_k stays exactly symmetric.
             for v in gamma.iter_mut() {
                 *v *= grow;
             }
-            for a in 0..B {
+            for a in 0..3 {
                 let ga = gg[a] / s;
-                for c in a..B {
-                    let v = gamma[a + c * B] - ga * gg[c];
-                    gamma[a + c * B] = v;
-                    gamma[c + a * B] = v;
+                for c in a..3 {
+                    let v = gamma[a + 3 * c] - ga * gg[c];
+                    gamma[a + 3 * c] = v;
+                    gamma[c + 3 * a] = v;
                 }
             }
             let block_bound = gamma
-                .chunks_exact(B)
+                .chunks_exact(3)
                 .map(|col| col.iter().map(|x| x.abs()).sum::<f64>())
                 .fold(0.0, f64::max);
             bound = f64::max(bound, block_bound);
@@ -798,7 +813,6 @@ impl LeastSquares {
     /// After the information steps: the new bound (`bound`, when the step computed it
     /// already), the overflow fallback, the reset and the projection (Eq. 25).
     fn finish(&mut self, mut status: UpdateStatus, bound: Option<f64>) -> UpdateStatus {
-        let p = self.len();
         let bound = bound.unwrap_or_else(|| blocks_bound(&self.blocks, &mut self.row_sums));
         let cfg = &self.cfg;
         // Overflow (a finite but huge sample, e.g. 1e155 squared): ϑ goes back to where it
@@ -820,13 +834,13 @@ impl LeastSquares {
             status.reset = true;
         }
         let cfg = &self.cfg;
-        for i in 0..p {
-            let (lo, hi) = (cfg.lower[i], cfg.upper[i]);
-            let x = self.theta[i];
+        let bounds = cfg.lower.iter().zip(&cfg.upper);
+        let estimates = self.theta.as_mut_slice().iter_mut();
+        for ((x, prev), (&lo, &hi)) in estimates.zip(self.theta_prev.as_slice()).zip(bounds) {
             // `!(lo ≤ x ≤ hi)` also catches NaN, which `clamp` would keep.
-            if !(lo..=hi).contains(&x) {
-                self.theta[i] = if x.is_nan() {
-                    self.theta_prev[i].clamp(lo, hi)
+            if !(lo..=hi).contains(x) {
+                *x = if x.is_nan() {
+                    prev.clamp(lo, hi)
                 } else {
                     x.clamp(lo, hi)
                 };

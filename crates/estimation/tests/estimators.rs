@@ -435,6 +435,7 @@ fn a_block_diagonal_excitation_monitor_tracks_the_general_one() {
     }
     let w = general.information();
     assert!((&w - blocks.information()).abs().max() <= 1e-13 * w.abs().max());
+    assert_eq!(blocks.information(), blocks.information().transpose(), "symmetric");
     assert!(blocks.level() >= blocks.exact_level() * (1.0 - 1e-9));
     assert!(close(general.exact_level(), blocks.exact_level()));
     // A malformed sample is ignored, as by the general monitor.
@@ -463,6 +464,17 @@ fn a_block_diagonal_excitation_monitor_tracks_the_general_one() {
     let w = general.information();
     assert!(w[(0, 1)] != 0.0, "the coupling is kept");
     assert!((&w - blocks.information()).abs().max() <= 1e-13 * w.abs().max());
+    // Blocks of another size than 3 run the general monitor: the same numbers exactly.
+    let mut general = ExcitationMonitor::new(8, 1.0, 1e-3).expect("monitor");
+    let mut blocks = ExcitationMonitor::block_diagonal(8, 2, 1.0, 1e-3).expect("monitor");
+    for k in 0..500 {
+        let t = k as f64 * 1e-3;
+        let g: Vec<f64> = (0..8).map(|i| ((1.0 + i as f64) * t).sin() + 0.1).collect();
+        general.update_per_block(&g, 2);
+        blocks.update_per_block(&g, 2);
+        assert_eq!(general.level(), blocks.level(), "4-parameter blocks, sample {k}");
+    }
+    assert!(blocks.level() > 0.0);
 }
 
 #[test]

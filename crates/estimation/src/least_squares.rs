@@ -548,27 +548,35 @@ impl LeastSquares {
         let sums = &mut self.row_sums[..p];
         sums.fill(0.0);
         let w = &self.u_all[..m * p];
-        for b in 0..p {
-            let (before, rest) = gamma.split_at_mut(b * p);
-            let col = &mut rest[..p];
-            // Above the diagonal, the entries are those of row b in the columns before, final
-            // already: the same numbers the products below would give, since each entry's
-            // operations are its mirror's with the factors of each product swapped.
-            for (r, x) in col[..b].iter_mut().enumerate() {
-                *x = before[r * p + b];
-            }
-            let lower = &mut col[b..];
+        for (b, col) in gamma.chunks_exact_mut(p.max(1)).enumerate() {
+            // Whole columns: an entry above the diagonal goes through its mirror's operations
+            // with the factors of each product swapped, and a fused multiply-add rounds the
+            // exact product, so both halves get the same numbers (Γ stays exactly symmetric)
+            // from contiguous rows, where copying the mirror would read row b across columns.
             if applied != 1.0 {
-                for x in lower.iter_mut() {
+                for x in col.iter_mut() {
                     *x *= applied;
                 }
             }
-            // Four rows at a time held across the outputs (the same operations per entry, in
-            // output order).
-            let (c4, cr) = lower.as_chunks_mut::<4>();
+            // Eight rows, then four, held across the outputs (the same operations per entry,
+            // in output order): two chains of four overlap their latencies.
+            let (c8, rest) = col.as_chunks_mut::<8>();
+            for (r, xs) in c8.iter_mut().enumerate() {
+                let mut acc = *xs;
+                for wj in w.chunks_exact(p) {
+                    let wb = wj[b];
+                    let wa = &wj[8 * r..8 * r + 8];
+                    for k in 0..8 {
+                        acc[k] = (-wa[k]).mul_add(wb, acc[k]);
+                    }
+                }
+                *xs = acc;
+            }
+            let r4 = 8 * c8.len();
+            let (c4, cr) = rest.as_chunks_mut::<4>();
             for (r, xs) in c4.iter_mut().enumerate() {
                 let mut acc = *xs;
-                let at = b + 4 * r;
+                let at = r4 + 4 * r;
                 for wj in w.chunks_exact(p) {
                     let wb = wj[b];
                     let wa = &wj[at..at + 4];
@@ -578,7 +586,7 @@ impl LeastSquares {
                 }
                 *xs = acc;
             }
-            let r0 = b + 4 * c4.len();
+            let r0 = r4 + 4 * c4.len();
             for (i, x) in cr.iter_mut().enumerate() {
                 for wj in w.chunks_exact(p) {
                     *x = (-wj[r0 + i]).mul_add(wj[b], *x);

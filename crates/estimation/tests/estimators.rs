@@ -435,7 +435,11 @@ fn a_block_diagonal_excitation_monitor_tracks_the_general_one() {
     }
     let w = general.information();
     assert!((&w - blocks.information()).abs().max() <= 1e-13 * w.abs().max());
-    assert_eq!(blocks.information(), blocks.information().transpose(), "symmetric");
+    assert_eq!(
+        blocks.information(),
+        blocks.information().transpose(),
+        "symmetric"
+    );
     assert!(blocks.level() >= blocks.exact_level() * (1.0 - 1e-9));
     assert!(close(general.exact_level(), blocks.exact_level()));
     // A malformed sample is ignored, as by the general monitor.
@@ -472,7 +476,11 @@ fn a_block_diagonal_excitation_monitor_tracks_the_general_one() {
         let g: Vec<f64> = (0..8).map(|i| ((1.0 + i as f64) * t).sin() + 0.1).collect();
         general.update_per_block(&g, 2);
         blocks.update_per_block(&g, 2);
-        assert_eq!(general.level(), blocks.level(), "4-parameter blocks, sample {k}");
+        assert_eq!(
+            general.level(),
+            blocks.level(),
+            "4-parameter blocks, sample {k}"
+        );
     }
     assert!(blocks.level() > 0.0);
 }

@@ -304,6 +304,12 @@ fn task_space_equation_of_motion_holds() {
         let t = task_space(&model, &mut d, tip, &q, &v, &cfg)
             .expect("task")
             .clone();
+        // The bundle's bias J̇ q̇ (a product of its J̇) is the kinematics' own chain walk.
+        let kin_bias =
+            rac_kinematics::frame_acceleration_bias(&model, &d.kin, tip, &v).expect("bias");
+        let scale = kin_bias.norm().max(1.0);
+        let diff = (t.bias_acceleration - kin_bias).norm();
+        assert!(diff <= 1e-12 * scale, "bias {diff:e} off (scale {scale})");
         let tau = rnea(&model, &mut d, &q, &v, &a).expect("rnea").clone();
         let j = DMatrix::from_fn(6, 6, |r, c| t.jacobian[(r, c)]);
         let xdd = &j * dv(&a) + DVector::from_column_slice(t.bias_acceleration.as_slice());

@@ -3,7 +3,7 @@
 
 use nalgebra::{Matrix6, Vector6};
 use rac_kinematics::{
-    FrameId, Model, check_vector, forward_kinematics_unchecked, frame_acceleration_bias_unchecked,
+    FrameId, Model, check_vector, forward_kinematics_unchecked,
     frame_jacobian_time_variation_unchecked, frame_jacobian_unchecked, velocities_unchecked,
 };
 
@@ -122,10 +122,13 @@ pub fn task_space_with_inertias<'d>(
     t.placement = *data.kin.world_from_frame(frame);
     frame_jacobian_unchecked(model, &data.kin, frame, &mut t.jacobian);
     frame_jacobian_time_variation_unchecked(model, &data.kin, frame, &mut t.jacobian_dot);
-    t.bias_acceleration = frame_acceleration_bias_unchecked(model, &data.kin, frame, v);
+    // ẋ = J q̇ and the bias J̇ q̇ from the two Jacobians just formed (the bias as a product:
+    // kinematics' own frame_acceleration_bias would walk the chain's cross products again).
     t.velocity = Vector6::zeros();
+    t.bias_acceleration = Vector6::zeros();
     for (k, vk) in v.iter().enumerate() {
         t.velocity += t.jacobian.column(k) * *vk;
+        t.bias_acceleration += t.jacobian_dot.column(k) * *vk;
     }
     if model.nv() == 6 {
         square_inverse(&mut data.task, cfg);

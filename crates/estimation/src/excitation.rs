@@ -150,8 +150,12 @@ impl ExcitationMonitor {
 
     /// Adds one regressor (p × m) and refines the smallest-eigenvalue estimate.
     pub fn update(&mut self, gamma_t: &DMatrix<f64>) {
-        if gamma_t.nrows() != self.info.nrows() || !gamma_t.as_slice().iter().all(|v| v.is_finite())
-        {
+        // Without an early exit: a vectorised pass (a sample is almost always finite).
+        let finite = gamma_t
+            .as_slice()
+            .iter()
+            .fold(true, |ok, v| ok & v.is_finite());
+        if gamma_t.nrows() != self.info.nrows() || !finite {
             return;
         }
         self.leave_block_mode();

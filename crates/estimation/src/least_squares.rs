@@ -423,7 +423,7 @@ impl LeastSquares {
                 });
             }
         }
-        if let Some(rejected) = self.reject_non_finite(gamma_t.as_slice().iter().chain(f)) {
+        if let Some(rejected) = self.reject_non_finite(gamma_t.as_slice(), f) {
             return Ok(rejected);
         }
         let mut status = UpdateStatus::default();
@@ -619,7 +619,7 @@ impl LeastSquares {
                 got: f.len(),
             });
         }
-        if let Some(rejected) = self.reject_non_finite(g.iter().chain(f)) {
+        if let Some(rejected) = self.reject_non_finite(g, f) {
             return Ok(rejected);
         }
         let status = UpdateStatus::default();
@@ -860,13 +860,12 @@ impl LeastSquares {
         status
     }
 
-    /// The status of a sample with a NaN or infinite entry among `values`: rejected, nothing
+    /// The status of a sample with a NaN or infinite entry in `a` or `b`: rejected, nothing
     /// changed (`None` when every entry is finite).
-    fn reject_non_finite<'a>(
-        &self,
-        mut values: impl Iterator<Item = &'a f64>,
-    ) -> Option<UpdateStatus> {
-        (!values.all(|x| x.is_finite())).then(|| UpdateStatus {
+    fn reject_non_finite(&self, a: &[f64], b: &[f64]) -> Option<UpdateStatus> {
+        // Without an early exit: a vectorised pass (a sample is almost always finite).
+        let finite = |x: &[f64]| x.iter().fold(true, |ok, v| ok & v.is_finite());
+        (!(finite(a) && finite(b))).then(|| UpdateStatus {
             rejected: true,
             gamma_bound: self.bound,
             ..Default::default()

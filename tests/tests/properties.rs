@@ -205,12 +205,50 @@ proptest! {
                 let xd = Vector6::from_column_slice(q);
                 let f = Vector6::from_column_slice(v);
                 let before = paper.parameters().clone();
+                let level = paper.excitation().level();
                 let s = paper.update(&xd, &f);
                 if s.update.rejected {
                     prop_assert_eq!(paper.parameters(), &before);
+                    prop_assert_eq!(paper.excitation().level(), level);
                 }
                 prop_assert!(paper.parameters().iter().all(|x| x.is_finite()));
+                let level = paper.excitation().level();
+                prop_assert!(level.is_finite() && level >= 0.0, "excitation {}", level);
             }
+        }
+    }
+}
+
+/// A per-axis regressor entry: often an exact zero (a resting axis), else ordinary.
+fn per_axis_entry() -> impl Strategy<Value = f64> {
+    prop_oneof![1 => Just(0.0), 3 => -3.0..3.0f64]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 128, ..ProptestConfig::default() })]
+
+    #[test]
+    fn the_block_diagonal_excitation_monitor_is_the_general_one_up_to_rounding(
+        samples in prop::collection::vec(prop::collection::vec(per_axis_entry(), 18), 1..80),
+        window in 0.01..2.0f64,
+    ) {
+        let mut general = rac_estimation::ExcitationMonitor::new(18, window, 1e-3).expect("monitor");
+        let mut blocks =
+            rac_estimation::ExcitationMonitor::block_diagonal(18, 6, window, 1e-3).expect("monitor");
+        for g in &samples {
+            general.update_per_block(g, 6);
+            blocks.update_per_block(g, 6);
+            // The same algorithm summed in another order: the levels differ by rounding
+            // relative to W's scale (the shift of the power iteration), not to λ_min, which
+            // may be zero.
+            let w = general.information();
+            let scale = w.abs().max() * 18.0;
+            prop_assert!(
+                (general.level() - blocks.level()).abs() <= 1e-12 * scale.max(f64::MIN_POSITIVE),
+                "levels {} and {} (scale {})", general.level(), blocks.level(), scale
+            );
+            prop_assert!((&w - blocks.information()).abs().max() <= 1e-14 * scale);
+            prop_assert!(blocks.level().is_finite() && blocks.level() >= 0.0);
         }
     }
 }

@@ -48,9 +48,16 @@ pub enum Error {
     },
 }
 
+/// Whether every entry of `x` is finite, in one pass without an early exit (which
+/// vectorises; `all` stops at the first failure and stays scalar). Outputs are almost
+/// always finite, so the early exit buys nothing.
+pub(crate) fn all_finite(x: &[f64]) -> bool {
+    x.iter().fold(true, |ok, v| ok & v.is_finite())
+}
+
 /// `Err(NonFiniteResult)` when an output is not finite (finite inputs far beyond physics).
 pub(crate) fn finite_result(what: &'static str, x: &[f64]) -> Result<(), Error> {
-    if x.iter().all(|v| v.is_finite()) {
+    if all_finite(x) {
         Ok(())
     } else {
         Err(Error::NonFiniteResult { what })

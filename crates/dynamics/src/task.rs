@@ -227,7 +227,7 @@ fn finite_task_space(t: &TaskSpace) -> Result<(), Error> {
 /// into `t`.
 fn square_inverse(t: &mut TaskSpace, cfg: &TaskSpaceConfig) {
     let j = Matrix6::from_fn(|r, c| t.jacobian[(r, c)]);
-    let inv = inverse6(&j).filter(|i| i.as_slice().iter().all(|x| x.is_finite()));
+    let inv = inverse6(&j).filter(|i| crate::error::all_finite(i.as_slice()));
     let sigma = if cfg.exact_singular_values {
         nalgebra::SymmetricEigen::new(j * j.transpose())
             .eigenvalues

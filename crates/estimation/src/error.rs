@@ -52,3 +52,10 @@ pub(crate) fn non_negative(field: &'static str, value: f64) -> Result<(), Error>
         })
     }
 }
+
+/// Whether every entry of `x` is finite, in one pass without an early exit (which
+/// vectorises; `all` stops at the first failure and stays scalar). Samples are almost
+/// always finite, so the early exit buys nothing.
+pub(crate) fn all_finite(x: &[f64]) -> bool {
+    x.iter().fold(true, |ok, v| ok & v.is_finite())
+}

@@ -19,7 +19,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::error::{Error, positive};
+use crate::error::{Error, all_finite, positive};
 
 /// Tracks `λ_min(∫γγᵀ)` over a window.
 #[derive(Clone, Debug)]
@@ -150,12 +150,7 @@ impl ExcitationMonitor {
 
     /// Adds one regressor (p × m) and refines the smallest-eigenvalue estimate.
     pub fn update(&mut self, gamma_t: &DMatrix<f64>) {
-        // Without an early exit: a vectorised pass (a sample is almost always finite).
-        let finite = gamma_t
-            .as_slice()
-            .iter()
-            .fold(true, |ok, v| ok & v.is_finite());
-        if gamma_t.nrows() != self.info.nrows() || !finite {
+        if gamma_t.nrows() != self.info.nrows() || !all_finite(gamma_t.as_slice()) {
             return;
         }
         self.leave_block_mode();
@@ -181,11 +176,7 @@ impl ExcitationMonitor {
     /// length, `n_blocks` does not divide it, or an entry is not finite.
     pub fn update_per_block(&mut self, g: &[f64], n_blocks: usize) {
         let p = self.info.nrows();
-        if g.len() != p
-            || n_blocks == 0
-            || !p.is_multiple_of(n_blocks)
-            || !g.iter().all(|v| v.is_finite())
-        {
+        if g.len() != p || n_blocks == 0 || !p.is_multiple_of(n_blocks) || !all_finite(g) {
             return;
         }
         if let Some(n) = self.blocks.as_ref().map(|blocks| blocks.n) {

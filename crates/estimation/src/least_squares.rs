@@ -27,7 +27,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::error::{Error, non_negative, positive};
+use crate::error::{Error, all_finite, non_negative, positive};
 
 /// Settings of a [`LeastSquares`] estimator.
 #[derive(Clone, Debug)]
@@ -825,7 +825,7 @@ impl LeastSquares {
         let cfg = &self.cfg;
         // Overflow (a finite but huge sample, e.g. 1e155 squared): ϑ goes back to where it
         // was, Γ to Γ₀, and the sample counts as rejected — never a NaN estimate.
-        if !bound.is_finite() || !self.theta.as_slice().iter().all(|x| x.is_finite()) {
+        if !bound.is_finite() || !all_finite(self.theta.as_slice()) {
             self.theta
                 .as_mut_slice()
                 .copy_from_slice(self.theta_prev.as_slice());
@@ -863,9 +863,7 @@ impl LeastSquares {
     /// The status of a sample with a NaN or infinite entry in `a` or `b`: rejected, nothing
     /// changed (`None` when every entry is finite).
     fn reject_non_finite(&self, a: &[f64], b: &[f64]) -> Option<UpdateStatus> {
-        // Without an early exit: a vectorised pass (a sample is almost always finite).
-        let finite = |x: &[f64]| x.iter().fold(true, |ok, v| ok & v.is_finite());
-        (!(finite(a) && finite(b))).then(|| UpdateStatus {
+        (!(all_finite(a) && all_finite(b))).then(|| UpdateStatus {
             rejected: true,
             gamma_bound: self.bound,
             ..Default::default()

@@ -5,7 +5,7 @@
 use nalgebra::{Matrix6, Vector6};
 use rac_dynamics::TaskSpaceModel;
 
-use crate::error::Error;
+use crate::error::{Error, all_finite};
 use crate::excitation::ExcitationMonitor;
 use crate::filter::PreFilter;
 use crate::least_squares::{LeastSquares, LeastSquaresConfig, UpdateStatus};
@@ -136,7 +136,7 @@ impl PaperEstimator {
     /// state.
     pub fn update(&mut self, xdot: &Vector6<f64>, force: &Vector6<f64>) -> EstimatorStatus {
         let (xdot_s, force_s) = (xdot.as_slice(), force.as_slice());
-        let finite = xdot_s.iter().chain(force_s).all(|x| x.is_finite());
+        let finite = all_finite(xdot_s) && all_finite(force_s);
         let plausible = xdot_s.iter().all(|x| x.abs() <= MAX_TASK_SPEED)
             && force_s.iter().all(|x| x.abs() <= MAX_TASK_FORCE);
         if !(finite && plausible) {

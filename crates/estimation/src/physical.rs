@@ -17,7 +17,7 @@ use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Matrix6xX, SymmetricEigen, Ve
 use rac_dynamics::{Data, body_torque_regressor, inertial_parameters, joint_torque_regressor};
 use rac_kinematics::{FrameId, Inertia, Model};
 
-use crate::error::{Error, non_negative};
+use crate::error::{Error, all_finite, non_negative};
 use crate::excitation::ExcitationMonitor;
 use crate::filter::PreFilter;
 use crate::least_squares::{LeastSquares, LeastSquaresConfig, UpdateStatus};
@@ -363,7 +363,7 @@ impl PhysicalEstimator {
                 });
             }
         }
-        let finite = q.iter().chain(v).chain(tau).all(|x| x.is_finite());
+        let finite = all_finite(q) && all_finite(v) && all_finite(tau);
         if !finite || !self.plausible(q, v, tau) {
             // Checked before any filter sees the sample: a rejected sample changes nothing.
             let mut s = EstimatorStatus {

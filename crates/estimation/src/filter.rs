@@ -66,10 +66,13 @@ impl PreFilter {
         self.state.is_empty()
     }
 
-    /// Sets the state to `x` (the filter at rest on the constant input `x`).
-    pub fn reset_to(&mut self, x: &[f64]) {
+    /// Sets the state to `x` (the filter at rest on the constant input `x`); `x` of another
+    /// length than [`PreFilter::len`] is refused (a typed error, nothing changed).
+    pub fn reset_to(&mut self, x: &[f64]) -> Result<(), Error> {
+        self.check_len(x)?;
         self.state.copy_from_slice(x);
         self.initialised = true;
+        Ok(())
     }
 
     /// Sets the state to zero (the filter at rest on zero input).
@@ -80,22 +83,47 @@ impl PreFilter {
 
     /// Feeds one sample (length [`PreFilter::len`]). The first sample initialises the state
     /// to itself unless [`PreFilter::reset`] was called, so a filter started on a non-zero
-    /// signal has no start transient.
-    ///
-    /// # Panics
-    /// When `u` has the wrong length (a programming error: callers check user data first).
-    pub fn update(&mut self, u: &[f64]) {
-        assert_eq!(u.len(), self.state.len(), "PreFilter::update: wrong length");
+    /// signal has no start transient. A sample of another length is refused (a typed error,
+    /// nothing changed).
+    pub fn update(&mut self, u: &[f64]) -> Result<(), Error> {
+        self.check_len(u)?;
+        self.step(u);
+        Ok(())
+    }
+
+    /// `Err` unless `u` has one entry per channel.
+    fn check_len(&self, u: &[f64]) -> Result<(), Error> {
+        if u.len() == self.state.len() {
+            Ok(())
+        } else {
+            Err(Error::Dimension {
+                what: "pre-filter sample",
+                expected: self.state.len(),
+                got: u.len(),
+            })
+        }
+    }
+
+    /// [`PreFilter::update`] for a sample whose length the caller has checked (the
+    /// estimators' own filters); a shorter or longer one would feed only the channels both
+    /// have, never index past either.
+    pub(crate) fn step(&mut self, u: &[f64]) {
         if !self.initialised {
-            self.state.copy_from_slice(u);
+            for (s, x) in self.state.iter_mut().zip(u) {
+                *s = *x;
+            }
             self.initialised = true;
         }
-        for i in 0..u.len() {
-            let y0 = self.state[i];
-            let y1 = self.a * y0 + (1.0 - self.a) * u[i];
-            self.value[i] = 0.5 * (y0 + y1);
-            self.derivative[i] = (y1 - y0) / self.dt;
-            self.state[i] = y1;
+        let channels = self
+            .state
+            .iter_mut()
+            .zip(self.value.iter_mut().zip(self.derivative.iter_mut()));
+        for ((state, (value, derivative)), x) in channels.zip(u) {
+            let y0 = *state;
+            let y1 = self.a * y0 + (1.0 - self.a) * x;
+            *value = 0.5 * (y0 + y1);
+            *derivative = (y1 - y0) / self.dt;
+            *state = y1;
         }
     }
 
@@ -126,7 +154,7 @@ mod tests {
         f.reset();
         let tau = f.time_constant();
         for k in 1..200 {
-            f.update(&[1.0]);
+            f.update(&[1.0]).expect("sample");
             let exact = 1.0 - (-(k as f64) * dt / tau).exp();
             assert!(
                 (f.state()[0] - exact).abs() < 1e-14,
@@ -140,7 +168,7 @@ mod tests {
             );
         }
         for _ in 0..2000 {
-            f.update(&[1.0]);
+            f.update(&[1.0]).expect("sample");
         }
         assert!((f.value()[0] - 1.0).abs() < 1e-12, "DC gain 1");
     }
@@ -154,7 +182,7 @@ mod tests {
         let (mut peak, n) = (0.0f64, 40000);
         for k in 0..n {
             let t = k as f64 * dt;
-            f.update(&[(w * t).sin()]);
+            f.update(&[(w * t).sin()]).expect("sample");
             if k > n / 2 {
                 peak = peak.max(f.state()[0].abs());
             }
@@ -169,7 +197,7 @@ mod tests {
         let mut f = PreFilter::new(2, 20.0, 1e-3).expect("filter");
         for k in 0..500 {
             let t = k as f64 * 1e-3;
-            f.update(&[2.0 * t, -t]);
+            f.update(&[2.0 * t, -t]).expect("sample");
         }
         assert!((f.derivative()[0] - 2.0).abs() < 1e-9 && (f.derivative()[1] + 1.0).abs() < 1e-9);
     }

@@ -149,8 +149,8 @@ impl PaperEstimator {
             s.update.implausible = finite;
             return s;
         }
-        self.velocity_filter.update(xdot.as_slice());
-        self.force_filter.update(force.as_slice());
+        self.velocity_filter.step(xdot.as_slice());
+        self.force_filter.step(force.as_slice());
         let (v, a) = (
             self.velocity_filter.value(),
             self.velocity_filter.derivative(),

@@ -381,17 +381,17 @@ impl PhysicalEstimator {
             Some((lq, lt)) => {
                 // The sensor's velocity is a backward difference (half a sample late) through
                 // a first-order low-pass: delay q and τ alike.
-                lq.update(q);
-                lt.update(tau);
-                self.q_filter.update(lq.value());
-                self.tau_filter.update(lt.value());
+                lq.step(q);
+                lt.step(tau);
+                self.q_filter.step(lq.value());
+                self.tau_filter.step(lt.value());
             }
             None => {
-                self.q_filter.update(q);
-                self.tau_filter.update(tau);
+                self.q_filter.step(q);
+                self.tau_filter.step(tau);
             }
         }
-        self.v_filter.update(v);
+        self.v_filter.step(v);
         self.q_f.copy_from_slice(self.q_filter.value());
         self.v_f.copy_from_slice(self.v_filter.value());
         self.a_f.copy_from_slice(self.v_filter.derivative());

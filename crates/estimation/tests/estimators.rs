@@ -822,10 +822,23 @@ fn prefilter_is_the_same_for_all_signals() {
     let mut b = PreFilter::new(3, 20.0, 1e-3).expect("f");
     for k in 0..100 {
         let x = [k as f64, -(k as f64), 0.5];
-        a.update(&x);
-        b.update(&x);
+        a.update(&x).expect("sample");
+        b.update(&x).expect("sample");
     }
     assert_eq!(a.value(), b.value());
+    // A sample or a reset of another length: a typed error, the filter as it was.
+    let (value, derivative) = (a.value().to_vec(), a.derivative().to_vec());
+    assert!(a.update(&[1.0, 2.0]).is_err());
+    assert!(a.update(&[1.0, 2.0, 3.0, 4.0]).is_err());
+    assert!(a.reset_to(&[0.0; 2]).is_err());
+    assert_eq!((a.value(), a.derivative()), (&value[..], &derivative[..]));
+    a.update(&[100.0, -100.0, 0.5]).expect("sample");
+    b.update(&[100.0, -100.0, 0.5]).expect("sample");
+    assert_eq!(
+        a.value(),
+        b.value(),
+        "the refused calls left the state unchanged"
+    );
 }
 
 #[test]

@@ -15,7 +15,7 @@
 //! visit only the entries of `W` that were ever non-zero (54 of 324 for the paper's model:
 //! six 3×3 blocks). A monitor built with [`ExcitationMonitor::block_diagonal`] knows that
 //! structure from the start and keeps `W` as its diagonal blocks, each in fixed-size
-//! registers: no pattern to walk (the paper estimator's monitor).
+//! arrays: no pattern to walk (the paper estimator's monitor).
 
 use nalgebra::{DMatrix, DVector};
 

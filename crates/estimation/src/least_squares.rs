@@ -172,11 +172,7 @@ const SMALL_BLOCK: usize = 4;
 fn gershgorin(m: &DMatrix<f64>, sums: &mut [f64]) -> f64 {
     if m.nrows() <= SMALL_BLOCK {
         // Small blocks (the paper's 3 × 3): a sum per column is quicker than the scratch.
-        return m
-            .as_slice()
-            .chunks_exact(m.nrows().max(1))
-            .map(|col| col.iter().map(|x| x.abs()).sum::<f64>())
-            .fold(0.0, f64::max);
+        return column_sums_bound(m.as_slice(), m.nrows());
     }
     let sums = &mut sums[..m.nrows()];
     sums.fill(0.0);
@@ -184,6 +180,14 @@ fn gershgorin(m: &DMatrix<f64>, sums: &mut [f64]) -> f64 {
         add_abs(sums, col);
     }
     sums.iter().fold(0.0, |b: f64, &x| b.max(x))
+}
+
+/// Gershgorin's bound of a small symmetric matrix (column-major, `rows` rows) as the largest
+/// column sum of absolute values (by symmetry, the row sums).
+fn column_sums_bound(m: &[f64], rows: usize) -> f64 {
+    m.chunks_exact(rows.max(1))
+        .map(|col| col.iter().map(|x| x.abs()).sum::<f64>())
+        .fold(0.0, f64::max)
 }
 
 /// `sums += |col|` elementwise.
@@ -748,11 +752,7 @@ impl LeastSquares {
                     gamma[c + 3 * a] = v;
                 }
             }
-            let block_bound = gamma
-                .chunks_exact(3)
-                .map(|col| col.iter().map(|x| x.abs()).sum::<f64>())
-                .fold(0.0, f64::max);
-            bound = f64::max(bound, block_bound);
+            bound = f64::max(bound, column_sums_bound(gamma, 3));
         }
         self.finish(status, Some(bound))
     }

@@ -150,6 +150,12 @@ fn the_mass_matrix_plus_a_diagonal_solves_as_the_dense_matrix_does() {
             rac_kinematics::forward_kinematics(&model, &mut d.kin, &q).expect("fk");
             let again = rac_dynamics::crba_from_placements(&model, &mut d).expect("crba");
             assert_eq!(&m, again, "{name}: crba_from_placements");
+            // And from an ABA's world inertias at those placements (the plant's order).
+            let forces = vec![rac_kinematics::Force::zero(); n];
+            rac_dynamics::aba_with_external_forces_from_placements(&model, &mut d, &v, &a, &forces)
+                .expect("aba");
+            let after = rac_dynamics::crba_after_aba(&model, &mut d).expect("crba");
+            assert_eq!(&m, after, "{name}: crba_after_aba");
             let shift: Vec<f64> = v
                 .iter()
                 .map(|x| x.abs() * 10.0_f64.powi(k as i32 - 2))

@@ -49,6 +49,11 @@ fn dot6(a: &Vector6<f64>, b: &Vector6<f64>) -> f64 {
 /// The mass matrix from world composite inertias (placements computed).
 pub(crate) fn crba_passes(model: &Model, data: &mut Data) {
     world_axes_and_inertias(model, model.body_inertias(), data);
+    mass_matrix_from_world_inertias(model, data);
+}
+
+/// The composite pass of [`crba_passes`] on the world axes and body inertias in `data`.
+fn mass_matrix_from_world_inertias(model: &Model, data: &mut Data) {
     let n = model.nv();
     data.m.as_mut_slice().fill(0.0);
     let m = data.m.as_mut_slice();
@@ -91,6 +96,18 @@ pub fn crba_from_placements<'d>(
 ) -> Result<&'d DMatrix<f64>, Error> {
     data.check(model)?;
     crba_passes(model, data);
+    Ok(&data.m)
+}
+
+/// [`crba_from_placements`] right after [`crate::aba_with_external_forces_from_placements`] (or
+/// another ABA) at the same placements, with nothing in between: ABA leaves the world motion
+/// axes and body inertias it computed in `data`, and they serve the composites here instead
+/// of being computed again (the plant's first stage). The same numbers as
+/// [`crba_from_placements`]; after anything else that used `data` they may be another
+/// algorithm's, so the caller guarantees the order.
+pub fn crba_after_aba<'d>(model: &Model, data: &'d mut Data) -> Result<&'d DMatrix<f64>, Error> {
+    data.check(model)?;
+    mass_matrix_from_world_inertias(model, data);
     Ok(&data.m)
 }
 
@@ -146,6 +163,9 @@ fn factorize_in_place(model: &Model, data: &mut Data) -> Result<(), Error> {
                 h[(i, j)] -= a * h[(k, j)];
             }
             h[(k, i)] = a;
+            // Mirrored above the diagonal (nothing else reads there): column k then holds row
+            // k of L contiguously, for `solve_column`'s chain path.
+            h[(i, k)] = a;
         }
     }
     data.factorized = true;
@@ -177,6 +197,18 @@ pub(crate) fn solve_column(model: &Model, h: &DMatrix<f64>, d_inv: &[f64], x: &m
     // operations in the same order.
     let hs = &h.as_slice()[..n * n];
     let x = &mut x[..n];
+    if n > 0 && model.support(JointId(n - 1)).len() == n {
+        // A chain (every joint an ancestor of the last): row i of L is `L_ip` for every p <
+        // i, mirrored into column i (`factorize_in_place`), so both triangular solves walk
+        // contiguous columns — the same operations in the same order as the loops below.
+        // Six and seven joints take fixed-size arrays the compiler unrolls.
+        match n {
+            6 => solve_chain::<6>(hs, d_inv, x),
+            7 => solve_chain::<7>(hs, d_inv, x),
+            _ => solve_chain_dyn(n, hs, d_inv, x),
+        }
+        return;
+    }
     // Lᵀ y = b
     for i in (0..n).rev() {
         let s = model.support(JointId(i));
@@ -208,6 +240,58 @@ pub(crate) fn solve_column(model: &Model, h: &DMatrix<f64>, d_inv: &[f64], x: &m
             }
         }
         x[i] = acc;
+    }
+}
+
+/// [`solve_column`] on a chain of `N` joints.
+#[inline]
+fn solve_chain<const N: usize>(hs: &[f64], d_inv: &[f64], x: &mut [f64]) {
+    let (cols, _) = hs.as_chunks::<N>();
+    let (Some(cols), Some(d_inv)) = (cols.get(..N), d_inv.get(..N)) else {
+        return solve_chain_dyn(N, hs, d_inv, x);
+    };
+    let Ok(x) = <&mut [f64; N]>::try_from(x) else {
+        return;
+    };
+    let mut y = *x;
+    for i in (1..N).rev() {
+        let yi = y[i];
+        for p in 0..i {
+            y[p] -= cols[i][p] * yi;
+        }
+    }
+    for (yi, di) in y.iter_mut().zip(d_inv) {
+        *yi *= di;
+    }
+    for i in 1..N {
+        let mut acc = y[i];
+        for p in 0..i {
+            acc -= cols[i][p] * y[p];
+        }
+        y[i] = acc;
+    }
+    *x = y;
+}
+
+/// [`solve_column`] on a chain of `n` joints (any length).
+fn solve_chain_dyn(n: usize, hs: &[f64], d_inv: &[f64], x: &mut [f64]) {
+    for i in (1..n).rev() {
+        let (head, tail) = x.split_at_mut(i);
+        let xi = tail[0];
+        for (xp, l) in head.iter_mut().zip(&hs[i * n..i * n + i]) {
+            *xp -= l * xi;
+        }
+    }
+    for (xi, di) in x.iter_mut().zip(d_inv) {
+        *xi *= di;
+    }
+    for i in 1..n {
+        let (head, tail) = x.split_at_mut(i);
+        let mut acc = tail[0];
+        for (l, xp) in hs[i * n..i * n + i].iter().zip(head.iter()) {
+            acc -= l * xp;
+        }
+        tail[0] = acc;
     }
 }
 

@@ -54,8 +54,8 @@ mod task_types;
 pub use aba::{aba, aba_with_external_forces, aba_with_external_forces_from_placements};
 pub use coriolis::coriolis_matrix;
 pub use crba::{
-    crba, crba_from_placements, factorize_mass_matrix, factorize_mass_matrix_plus_diagonal,
-    mass_matrix_inverse, solve_mass_matrix,
+    crba, crba_after_aba, crba_from_placements, factorize_mass_matrix,
+    factorize_mass_matrix_plus_diagonal, mass_matrix_inverse, solve_mass_matrix,
 };
 pub use data::Data;
 pub use error::Error;

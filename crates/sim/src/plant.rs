@@ -103,6 +103,45 @@ pub struct Plant {
     acc: DVector<f64>,
 }
 
+/// `out = M x` column by column: `out = M₀ x₀`, then `out += M_j x_j` in column order, the
+/// operations (and so the numbers) of nalgebra's `mul_to`, whose general product for dynamic
+/// sizes costs about 500 instructions a call on a 6 × 6 matrix. Six and seven joints (the
+/// arms rac ships) take fixed-size arrays the compiler unrolls.
+fn mass_times(m: &nalgebra::DMatrix<f64>, x: &DVector<f64>, out: &mut DVector<f64>) {
+    let (m, x, o) = (m.as_slice(), x.as_slice(), out.as_mut_slice());
+    match o.len() {
+        6 => mass_times_fixed::<6>(m, x, o),
+        7 => mass_times_fixed::<7>(m, x, o),
+        n => {
+            for (j, (col, xj)) in m.chunks_exact(n).zip(x).enumerate() {
+                for (oi, mij) in o.iter_mut().zip(col) {
+                    *oi = if j == 0 { mij * xj } else { *oi + mij * xj };
+                }
+            }
+        }
+    }
+}
+
+/// [`mass_times`] for `N` joints.
+#[inline]
+fn mass_times_fixed<const N: usize>(m: &[f64], x: &[f64], o: &mut [f64]) {
+    let (cols, _) = m.as_chunks::<N>();
+    let (Ok(x), Ok(o)) = (<&[f64; N]>::try_from(x), <&mut [f64; N]>::try_from(o)) else {
+        return;
+    };
+    let mut acc = [0.0; N];
+    for (j, (col, xj)) in cols.iter().zip(x).enumerate() {
+        for r in 0..N {
+            acc[r] = if j == 0 {
+                col[r] * xj
+            } else {
+                acc[r] + col[r] * xj
+            };
+        }
+    }
+    *o = acc;
+}
+
 /// Stages of [`Integrator::RosenbrockW`].
 const STAGES: usize = 4;
 
@@ -397,7 +436,8 @@ impl Plant {
                 // (M + γh D + γ²h² K) z = M rv − γh K rq and uv = γh z.
                 let tab = &*ROS34PW2;
                 let gh = tab.gamma * dt;
-                // The first stage at yₙ places the joints; its placements serve the CRBA.
+                // The first stage at yₙ places the joints; its placements, world axes and body
+                // inertias serve the CRBA.
                 accel(
                     &mut self.data,
                     0.0,
@@ -406,7 +446,7 @@ impl Plant {
                     &mut self.tau_total,
                     &mut self.acc,
                 )?;
-                rac_dynamics::crba_from_placements(model, &mut self.data)?;
+                rac_dynamics::crba_after_aba(model, &mut self.data)?;
                 Self::passive_jacobian(
                     model,
                     &self.cfg,
@@ -447,7 +487,7 @@ impl Plant {
                         self.acc.axpy(tab.c[i][j] / dt, &uv[j], 1.0);
                     }
                     let (kq, kv) = (&mut uq[i], &mut uv[i]);
-                    self.data.mass_matrix().mul_to(&self.acc, kv);
+                    mass_times(self.data.mass_matrix(), &self.acc, kv);
                     let r = self.tmp_v.as_slice();
                     for ((x, k), r) in kv.as_mut_slice().iter_mut().zip(&self.stiffness).zip(r) {
                         *x -= gh * k * r;

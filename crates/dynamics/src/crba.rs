@@ -55,16 +55,35 @@ pub(crate) fn crba_passes(model: &Model, data: &mut Data) {
 /// The composite pass of [`crba_passes`] on the world axes and body inertias in `data`.
 fn mass_matrix_from_world_inertias(model: &Model, data: &mut Data) {
     let n = model.nv();
-    data.m.as_mut_slice().fill(0.0);
-    let m = data.m.as_mut_slice();
+    // On a chain every entry is a pair of a joint and an ancestor: all are written below.
+    let chain = n > 0 && model.support(JointId(n - 1)).len() == n;
+    if !chain {
+        data.m.as_mut_slice().fill(0.0);
+    }
+    let m = &mut data.m.as_mut_slice()[..n * n];
+    let psi = &data.psi[..n];
     for j in (0..n).rev() {
         let yc = data.ycrb[j];
-        let psi_j = data.psi[j];
-        let f = yc.mul_vector(&psi_j);
-        for &i in model.support(rac_kinematics::JointId(j)) {
-            let mij = dot6(&data.psi[i], &f);
-            m[i + j * n] = mij;
-            m[j + i * n] = mij;
+        let f = yc.mul_vector(&psi[j]);
+        let support = model.support(JointId(j));
+        if support.len() == j + 1 {
+            // The support of j is 0..=j (every joint of a chain, and of a tree's first
+            // branch): column j's rows 0..=j are contiguous, and their mirrors are row j of
+            // the columns before (the same numbers as the loop below).
+            let (before, from_j) = m.split_at_mut(j * n);
+            for (i, (psi_i, mij_slot)) in psi[..=j].iter().zip(&mut from_j[..=j]).enumerate() {
+                let mij = dot6(psi_i, &f);
+                *mij_slot = mij;
+                if i < j {
+                    before[j + i * n] = mij;
+                }
+            }
+        } else {
+            for &i in support {
+                let mij = dot6(&psi[i], &f);
+                m[i + j * n] = mij;
+                m[j + i * n] = mij;
+            }
         }
         m[j + j * n] += model.joints()[j].armature;
         if let Some(p) = model.joints()[j].parent {

@@ -27,7 +27,11 @@ fn aba_impl(
         data.c_bias[i] = ov.cross_motion(&vj).to_vector();
         let yi = data.ycrb[i];
         let mut pa = ov.cross_force(&yi.mul(&ov));
-        if let Some(fe) = fext {
+        // A body no force acts on (every body while the robot touches nothing) skips the
+        // transform: `pa − X·0` is `pa` (up to the sign of an exact zero).
+        if let Some(fe) = fext
+            && (fe[i].linear != Vector3::zeros() || fe[i].angular != Vector3::zeros())
+        {
             pa = pa - data.kin.world_from_joint(i).act_force(&fe[i]);
         }
         data.pa[i] = pa.to_vector();

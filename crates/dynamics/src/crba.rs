@@ -266,13 +266,11 @@ pub(crate) fn solve_column(model: &Model, h: &DMatrix<f64>, d_inv: &[f64], x: &m
 #[inline]
 fn solve_chain<const N: usize>(hs: &[f64], d_inv: &[f64], x: &mut [f64]) {
     let (cols, _) = hs.as_chunks::<N>();
-    let (Some(cols), Some(d_inv)) = (cols.get(..N), d_inv.get(..N)) else {
+    let (Some(cols), Some(d_inv), true) = (cols.get(..N), d_inv.get(..N), x.len() == N) else {
         return solve_chain_dyn(N, hs, d_inv, x);
     };
-    let Ok(x) = <&mut [f64; N]>::try_from(x) else {
-        return;
-    };
-    let mut y = *x;
+    let mut y = [0.0; N];
+    y.copy_from_slice(x);
     for i in (1..N).rev() {
         let yi = y[i];
         for p in 0..i {
@@ -289,7 +287,7 @@ fn solve_chain<const N: usize>(hs: &[f64], d_inv: &[f64], x: &mut [f64]) {
         }
         y[i] = acc;
     }
-    *x = y;
+    x.copy_from_slice(&y);
 }
 
 /// [`solve_column`] on a chain of `n` joints (any length).

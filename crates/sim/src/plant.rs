@@ -109,25 +109,32 @@ pub struct Plant {
 /// arms rac ships) take fixed-size arrays the compiler unrolls.
 fn mass_times(m: &nalgebra::DMatrix<f64>, x: &DVector<f64>, out: &mut DVector<f64>) {
     let (m, x, o) = (m.as_slice(), x.as_slice(), out.as_mut_slice());
-    match o.len() {
+    let done = match o.len() {
         6 => mass_times_fixed::<6>(m, x, o),
         7 => mass_times_fixed::<7>(m, x, o),
-        n => {
-            for (j, (col, xj)) in m.chunks_exact(n).zip(x).enumerate() {
-                for (oi, mij) in o.iter_mut().zip(col) {
-                    *oi = if j == 0 { mij * xj } else { *oi + mij * xj };
-                }
+        _ => false,
+    };
+    if !done {
+        let n = o.len();
+        for (j, (col, xj)) in m.chunks_exact(n.max(1)).zip(x).enumerate() {
+            for (oi, mij) in o.iter_mut().zip(col) {
+                *oi = if j == 0 { mij * xj } else { *oi + mij * xj };
             }
         }
     }
 }
 
-/// [`mass_times`] for `N` joints.
+/// [`mass_times`] for `N` joints; `false` (nothing written) when the lengths are not `N`
+/// and `N × N`.
 #[inline]
-fn mass_times_fixed<const N: usize>(m: &[f64], x: &[f64], o: &mut [f64]) {
+fn mass_times_fixed<const N: usize>(m: &[f64], x: &[f64], o: &mut [f64]) -> bool {
     let (cols, _) = m.as_chunks::<N>();
-    let (Ok(x), Ok(o)) = (<&[f64; N]>::try_from(x), <&mut [f64; N]>::try_from(o)) else {
-        return;
+    let (Some(cols), Ok(x), Ok(o)) = (
+        cols.get(..N),
+        <&[f64; N]>::try_from(x),
+        <&mut [f64; N]>::try_from(o),
+    ) else {
+        return false;
     };
     let mut acc = [0.0; N];
     for (j, (col, xj)) in cols.iter().zip(x).enumerate() {
@@ -140,6 +147,7 @@ fn mass_times_fixed<const N: usize>(m: &[f64], x: &[f64], o: &mut [f64]) {
         }
     }
     *o = acc;
+    true
 }
 
 /// Stages of [`Integrator::RosenbrockW`].

@@ -7,6 +7,28 @@ use crate::data::Data;
 use crate::error::Error;
 use crate::inertia::OriginInertia;
 
+/// `$f::<N>(args)` for `N = $n` from 1 to 12, `None` for any other size: the kernels written
+/// on fixed-size arrays, which the compiler unrolls.
+macro_rules! fixed_size {
+    ($n:expr, $f:ident($($arg:expr),*)) => {
+        match $n {
+            1 => $f::<1>($($arg),*),
+            2 => $f::<2>($($arg),*),
+            3 => $f::<3>($($arg),*),
+            4 => $f::<4>($($arg),*),
+            5 => $f::<5>($($arg),*),
+            6 => $f::<6>($($arg),*),
+            7 => $f::<7>($($arg),*),
+            8 => $f::<8>($($arg),*),
+            9 => $f::<9>($($arg),*),
+            10 => $f::<10>($($arg),*),
+            11 => $f::<11>($($arg),*),
+            12 => $f::<12>($($arg),*),
+            _ => None,
+        }
+    };
+}
+
 /// World motion axes `Ψᵢ` and world body inertias about the origin, after placements.
 #[inline]
 pub(crate) fn world_axes_and_inertias(
@@ -158,36 +180,106 @@ pub fn factorize_mass_matrix_plus_diagonal(
 }
 
 /// The `LᵀDL` factorisation of `data.ltdl` in place.
+///
+/// Featherstone's LTDL from the last joint up: pivot `k` eliminates row and column `k` from
+/// the entries of `k`'s ancestors. The matrix is symmetric, so the elimination runs on the
+/// upper triangle — `(j, i)` for `j ≤ i` holds the number the lower triangle's `(i, j)`
+/// would — where the columns are contiguous; the same operations on the same numbers as on
+/// the lower triangle, bit for bit. Row `k` of `L` goes to the lower triangle (`L_ki` at
+/// `(k, i)`: the general solve reads it by rows, [`mass_matrix_inverse`] by columns) and
+/// stays mirrored in column `k` (`(i, k)`, the chain solve's).
 fn factorize_in_place(model: &Model, data: &mut Data) -> Result<(), Error> {
     let n = model.nv();
-    let h = &mut data.ltdl;
-    let d_inv = &mut data.d_inv;
-    for k in (0..n).rev() {
-        let hkk = h[(k, k)];
-        if !(hkk > 0.0 && hkk.is_finite()) {
+    // `h[(r, c)]` is `h[r + c n]` (column-major).
+    let h = &mut data.ltdl.as_mut_slice()[..n * n];
+    let d_inv = &mut data.d_inv[..n];
+    // Up to twelve joints on fixed-size columns the compiler unrolls; the general loop for
+    // more (and if the buffers were not nv long, which `Data` rules out).
+    let done = fixed_size!(n, factorize_dense(h, d_inv))
+        .unwrap_or_else(|| factorize_tree(model, h, d_inv));
+    match done {
+        Ok(()) => {
+            data.factorized = true;
+            Ok(())
+        }
+        Err((k, pivot)) => {
             data.factorized = false;
-            return Err(Error::MassMatrixNotPositive {
+            Err(Error::MassMatrixNotPositive {
                 joint: model.joints()[k].name.clone(),
-                pivot: hkk,
-            });
+                pivot,
+            })
+        }
+    }
+}
+
+/// Whether a pivot can be divided by: positive and finite.
+#[inline(always)]
+fn pivot_ok(hkk: f64) -> bool {
+    hkk > 0.0 && hkk.is_finite()
+}
+
+/// [`factorize_in_place`] on `N` joints with every joint before `k` taken as an ancestor of
+/// `k`: column `i`'s rows `0..=i` take an axpy of column `k`'s. On a chain that is the tree's
+/// elimination; on a branching tree the extra terms are products with the exact zeros
+/// between joints that are not ancestor and descendant (`x − a·0 = x`), so every non-zero
+/// entry takes the tree's operations in the tree's order: the same numbers (bit for bit on
+/// `crba`'s matrices, whose zeros are `+0`; tested), up to the sign of a zero. On a failed
+/// pivot, the joint and the pivot; `None` when `h` is not `N × N` or `d_inv` not `N` long.
+#[inline]
+fn factorize_dense<const N: usize>(
+    h: &mut [f64],
+    d_inv: &mut [f64],
+) -> Option<Result<(), (usize, f64)>> {
+    let (cols, _) = h.as_chunks_mut::<N>();
+    let cols = <&mut [[f64; N]; N]>::try_from(cols).ok()?;
+    let d_inv = <&mut [f64; N]>::try_from(d_inv).ok()?;
+    for k in (0..N).rev() {
+        let hkk = cols[k][k];
+        if !pivot_ok(hkk) {
+            return Some(Err((k, hkk)));
+        }
+        let inv = 1.0 / hkk;
+        d_inv[k] = inv;
+        let (before, from_k) = cols.split_at_mut(k);
+        let col_k = &mut from_k[0];
+        for i in (0..k).rev() {
+            // Iteration i reads rows 0..=i of column k, which later iterations (smaller i)
+            // do not write: `L_ki` replaces row i only after.
+            let a = col_k[i] * inv;
+            let col_i = &mut before[i];
+            for (hji, hjk) in col_i[..=i].iter_mut().zip(&col_k[..=i]) {
+                *hji -= a * hjk;
+            }
+            col_k[i] = a;
+            col_i[k] = a;
+        }
+    }
+    Some(Ok(()))
+}
+
+/// [`factorize_in_place`] on any tree.
+fn factorize_tree(model: &Model, h: &mut [f64], d_inv: &mut [f64]) -> Result<(), (usize, f64)> {
+    let n = d_inv.len();
+    for k in (0..n).rev() {
+        let hkk = h[k + k * n];
+        if !pivot_ok(hkk) {
+            return Err((k, hkk));
         }
         let inv = 1.0 / hkk;
         d_inv[k] = inv;
         // The ancestors of k, root first; each one's own ancestors are a prefix of them.
         let s = model.support(JointId(k));
+        let (before, from_k) = h.split_at_mut(k * n);
         for idx in (0..s.len() - 1).rev() {
             let i = s[idx];
-            let a = h[(k, i)] * inv;
+            let a = from_k[i] * inv;
             for &j in &s[..=idx] {
-                h[(i, j)] -= a * h[(k, j)];
+                before[j + i * n] -= a * from_k[j];
             }
-            h[(k, i)] = a;
-            // Mirrored above the diagonal (nothing else reads there): column k then holds row
-            // k of L contiguously, for `solve_column`'s chain path.
-            h[(i, k)] = a;
+            from_k[i] = a;
+            before[k + i * n] = a;
         }
     }
-    data.factorized = true;
     Ok(())
 }
 
@@ -315,10 +407,11 @@ fn solve_chain_dyn(n: usize, hs: &[f64], d_inv: &[f64], x: &mut [f64]) {
 /// `M(q)⁻¹` (CRBA, factorisation, then `M⁻¹ = L⁻¹ D⁻¹ L⁻ᵀ` on the tree's sparsity), in
 /// [`Data::mass_matrix_inverse`].
 ///
-/// `U = L⁻¹` is unit lower triangular with `L`'s sparsity (row i non-zero only at i's
-/// ancestors), row by row from the root: `U_ij = −Σ_k L_ik U_kj` over the ancestors k of i
-/// at or below j. Then `(M⁻¹)_ab = Σ_k U_ak U_bk / D_k` over the common ancestors k of a
-/// and b (each joint counted as its own ancestor): the common prefix of their supports.
+/// `U = L⁻¹` is unit lower triangular with `L`'s sparsity, column by column: column `j` is
+/// `L⁻¹ e_j`, forward substitution down `j`'s subtree, each step an axpy of a column of `L`
+/// (joint `k`'s subtree is the contiguous `k..subtree_end(k)`). Then column `b` of `M⁻¹ = U
+/// D⁻¹ Uᵀ` is `Σ_k (U_bk / D_k) U[:, k]` over the ancestors `k` of `b` (and `b`), on and
+/// below the diagonal, mirrored above.
 pub fn mass_matrix_inverse<'d>(
     model: &Model,
     data: &'d mut Data,
@@ -327,53 +420,246 @@ pub fn mass_matrix_inverse<'d>(
     crba(model, data, q)?;
     factorize_mass_matrix(model, data)?;
     let n = model.nv();
-    let (h, d_inv) = (&data.ltdl, &data.d_inv);
-    // U = L⁻¹ into `minv`'s lower triangle first (columns j < i, and U_ii = 1 on the
-    // diagonal), then M⁻¹ over it from the last row up: row a of M⁻¹ needs rows ≤ a of U
-    // only, and U_aa only for (M⁻¹)_aa, the first entry of row a written.
-    let u = &mut data.minv;
-    u.as_mut_slice().fill(0.0);
-    u.fill_diagonal(1.0);
-    // Column-major entry (r, c) of an n × n matrix is r + c·n (flat indexing: no 2-D
-    // bounds checks in the inner loops).
-    let (h, u) = (h.as_slice(), u.as_mut_slice());
-    for i in 0..n {
-        let s = model.support(JointId(i));
-        let anc = &s[..s.len() - 1];
-        for (jdx, &j) in anc.iter().enumerate() {
-            // U_ij = −L_ij − Σ_{k ∈ anc, j < k} L_ik U_kj (U_jj = 1).
-            let mut acc = -h[i + j * n];
-            for &k in &anc[jdx + 1..] {
-                acc -= h[i + k * n] * u[k + j * n];
-            }
-            u[i + j * n] = acc;
-        }
-    }
-    // (M⁻¹)_ab for b ≤ a, written into the upper triangle (a, b) → (b, a) first so that the
-    // lower triangle keeps U until every entry is done, then mirrored.
-    for a in (0..n).rev() {
-        let sa = model.support(JointId(a));
-        for b in (0..=a).rev() {
-            let sb = model.support(JointId(b));
-            // Common ancestors: the longest common prefix of the two supports — all of b's
-            // when b is an ancestor of a (every pair on a chain).
-            let common = if sb.len() <= sa.len() && sa[sb.len() - 1] == b {
-                sb
-            } else {
-                let l = sa.iter().zip(sb).take_while(|(x, y)| x == y).count();
-                &sb[..l]
-            };
-            let mut acc = 0.0;
-            for &k in common {
-                acc += u[a + k * n] * u[b + k * n] * d_inv[k];
-            }
-            u[b + a * n] = acc;
-        }
-    }
-    for a in 0..n {
-        for b in 0..a {
-            u[a + b * n] = u[b + a * n];
-        }
+    let (h, d_inv) = (&data.ltdl.as_slice()[..n * n], &data.d_inv[..n]);
+    let u = &mut data.minv.as_mut_slice()[..n * n];
+    // Up to twelve joints on fixed-size columns; the general loop for more.
+    let done = fixed_size!(n, inverse_dense(h, d_inv, u));
+    if done.is_none() {
+        inverse_tree(model, h, d_inv, u, &mut data.minv_col[..n]);
     }
     Ok(&data.minv)
+}
+
+/// [`mass_matrix_inverse`]'s `U D⁻¹ Uᵀ` on `N` joints, on fixed-size columns the compiler
+/// unrolls, with `L` and `U` as dense lower triangles (on a branching tree their entries
+/// between joints that are not ancestor and descendant are exact zeros, and stay so): `U`'s
+/// columns by forward substitution down `L`'s columns, then `M⁻¹`'s column `b` (rows `a ≥
+/// b`) as `Σ_{k ≤ b} (U_bk / D_k) U[:, k]`, mirrored. `None` when the buffers are not `N`
+/// long.
+#[inline]
+fn inverse_dense<const N: usize>(h: &[f64], d_inv: &[f64], u: &mut [f64]) -> Option<()> {
+    let hc = <&[[f64; N]; N]>::try_from(h.as_chunks::<N>().0).ok()?;
+    let d = <&[f64; N]>::try_from(d_inv).ok()?;
+    let out = <&mut [[f64; N]; N]>::try_from(u.as_chunks_mut::<N>().0).ok()?;
+    // Every loop below runs over whole columns: a loop from a run-time row to the end is
+    // vectorised with masked loads and stores, which some x86 cores (AMD's first Zen)
+    // execute in microcode, slower than the scalar loop. The rows a whole-column loop adds
+    // take products with exact zeros, and leave their entries as they are.
+    // L's columns below the diagonal (L_ik, i > k, is hc[k][i]), zeros on and above it.
+    let mut lc = [[0.0; N]; N];
+    for (k, (l, h)) in lc.iter_mut().zip(hc).enumerate() {
+        for (i, (li, hi)) in l.iter_mut().zip(h).enumerate() {
+            *li = if i > k { *hi } else { 0.0 };
+        }
+    }
+    // uc[j][i] = U_ij: column j is L⁻¹ e_j, by forward substitution.
+    let mut uc = [[0.0; N]; N];
+    for (j, x) in uc.iter_mut().enumerate() {
+        x[j] = 1.0;
+        for (k, l) in lc.iter().enumerate().skip(j) {
+            let xk = x[k];
+            for (xi, lik) in x.iter_mut().zip(l) {
+                *xi -= lik * xk;
+            }
+        }
+    }
+    // Column b of M⁻¹ from the columns k ≤ b of U; its rows a ≥ b are kept, and mirrored.
+    for b in 0..N {
+        let mut acc = [0.0; N];
+        for (k, u) in uc.iter().enumerate().take(b + 1) {
+            let w = u[b] * d[k];
+            for (x, uak) in acc.iter_mut().zip(u) {
+                *x += w * uak;
+            }
+        }
+        out[b] = acc;
+    }
+    for b in 0..N {
+        for a in b + 1..N {
+            out[a][b] = out[b][a];
+        }
+    }
+    Some(())
+}
+
+/// [`mass_matrix_inverse`]'s `U D⁻¹ Uᵀ` on any tree (`acc`: one column of scratch).
+fn inverse_tree(model: &Model, h: &[f64], d_inv: &[f64], u: &mut [f64], acc: &mut [f64]) {
+    let n = d_inv.len();
+    // U into the lower triangle of `u`, column by column (column-major: entry (r, c) is
+    // r + c·n); L's column k (rows below k) is in `h`'s lower triangle.
+    u.fill(0.0);
+    for j in 0..n {
+        let end = model.subtree_end(JointId(j)).min(n);
+        let col = &mut u[j * n..(j + 1) * n];
+        col[j] = 1.0;
+        for k in j..end {
+            let xk = col[k];
+            let kend = model.subtree_end(JointId(k)).min(n);
+            for (xi, lik) in col[k + 1..kend]
+                .iter_mut()
+                .zip(&h[k + 1 + k * n..kend + k * n])
+            {
+                *xi -= lik * xk;
+            }
+        }
+    }
+    // M⁻¹'s columns from the last: column b reads the columns k ≤ b of U and replaces U's
+    // column b only when every later column is done with it. Its rows a ≥ b share the
+    // ancestors k of b that are ancestors of a, the rows of U's column k: k..subtree_end(k).
+    for b in (0..n).rev() {
+        let s = model.support(JointId(b));
+        let top = model.subtree_end(JointId(s[0])).min(n);
+        acc[b..top].fill(0.0);
+        for &k in s {
+            let end = model.subtree_end(JointId(k)).min(n);
+            let w = u[b + k * n] * d_inv[k];
+            for (x, uak) in acc[b..end].iter_mut().zip(&u[b + k * n..end + k * n]) {
+                *x += w * uak;
+            }
+        }
+        u[b + b * n..top + b * n].copy_from_slice(&acc[b..top]);
+    }
+    // The upper triangle from the lower.
+    for b in 0..n {
+        for a in b + 1..n {
+            u[b + a * n] = u[a + b * n];
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A branching tree of `2 b + c` revolute joints: a chain of `c` from the root, then two
+    /// branches of `b` from its last link; rotated origins and axes that are not frame axes.
+    fn tree_urdf(c: usize, b: usize) -> String {
+        let mut links = String::from(r#"<link name="l0"/>"#);
+        let mut joints = String::new();
+        let mut add = |name: String, parent: String, k: usize| {
+            let m = 0.5 + 0.1 * k as f64;
+            links += &format!(
+                r#"<link name="{name}"><inertial><origin xyz="0.02 {} 0.1" rpy="0.1 0.2 {}"/><mass value="{m}"/><inertia ixx="0.02" ixy="0.001" ixz="-0.002" iyy="0.03" iyz="0.0015" izz="0.025"/></inertial></link>"#,
+                0.01 * k as f64,
+                0.3 * k as f64
+            );
+            joints += &format!(
+                r#"<joint name="j_{name}" type="revolute"><parent link="{parent}"/><child link="{name}"/><origin xyz="0.05 0.0 0.2" rpy="{} 0.0 0.4"/><axis xyz="{} 1 0.5"/><limit lower="-3" upper="3" effort="10" velocity="1"/></joint>"#,
+                0.5 * (k % 3) as f64,
+                (k % 2) as f64
+            );
+        };
+        let mut parent = String::from("l0");
+        for k in 0..c {
+            let name = format!("c{k}");
+            add(name.clone(), parent, k);
+            parent = name;
+        }
+        for side in ["a", "b"] {
+            let mut p = parent.clone();
+            for k in 0..b {
+                let name = format!("{side}{k}");
+                add(name.clone(), p, c + k);
+                p = name;
+            }
+        }
+        format!(r#"<?xml version="1.0"?><robot name="tree">{links}{joints}</robot>"#)
+    }
+
+    fn models() -> Vec<(String, Model)> {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models");
+        let mut out: Vec<(String, Model)> = ["rv4f", "test_tree"]
+            .iter()
+            .map(|name| {
+                let path = root.join(format!("{name}.urdf"));
+                let model = Model::from_urdf_path(&path)
+                    .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                (name.to_string(), model)
+            })
+            .collect();
+        // 14 joints: more than the fixed sizes go up to, so the public functions take the
+        // general loops.
+        let big = Model::from_urdf_str(&tree_urdf(6, 4)).expect("generated tree");
+        assert_eq!(big.nv(), 14);
+        out.push(("tree14".into(), big));
+        out
+    }
+
+    fn q_of(model: &Model, k: usize) -> Vec<f64> {
+        (0..model.nq())
+            .map(|i| ((k * 7 + i * 13) as f64 * 0.37).sin() * 2.5)
+            .collect()
+    }
+
+    /// `factorize_dense::<N>` for the model's size, through the same dispatch as the
+    /// public functions for sizes up to 12 and directly for the 14-joint tree.
+    fn dense_factorisation(n: usize, h: &mut [f64], d: &mut [f64]) -> Result<(), (usize, f64)> {
+        let done = if n == 14 {
+            factorize_dense::<14>(h, d)
+        } else {
+            fixed_size!(n, factorize_dense(h, d))
+        };
+        done.expect("sizes match")
+    }
+
+    fn dense_inverse(n: usize, h: &[f64], d: &[f64], u: &mut [f64]) {
+        let done = if n == 14 {
+            inverse_dense::<14>(h, d, u)
+        } else {
+            fixed_size!(n, inverse_dense(h, d, u))
+        };
+        done.expect("sizes match");
+    }
+
+    #[test]
+    fn the_dense_factorisation_is_the_tree_one_bit_for_bit() {
+        for (name, model) in models() {
+            let n = model.nv();
+            let mut data = Data::new(&model);
+            for k in 0..20 {
+                let m = crba(&model, &mut data, &q_of(&model, k))
+                    .expect("crba")
+                    .clone();
+                let (mut h1, mut h2) = (m.as_slice().to_vec(), m.as_slice().to_vec());
+                let (mut d1, mut d2) = (vec![0.0; n], vec![0.0; n]);
+                dense_factorisation(n, &mut h1, &mut d1).expect("positive");
+                factorize_tree(&model, &mut h2, &mut d2).expect("positive");
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&h1), bits(&h2), "{name}: L");
+                assert_eq!(bits(&d1), bits(&d2), "{name}: D");
+                // And both inverses agree (as numbers: a zero's sign may differ).
+                let (mut u1, mut u2) = (vec![f64::NAN; n * n], vec![f64::NAN; n * n]);
+                dense_inverse(n, &h1, &d1, &mut u1);
+                inverse_tree(&model, &h2, &d2, &mut u2, &mut vec![0.0; n]);
+                assert!(u1.iter().zip(&u2).all(|(a, b)| a == b), "{name}: M⁻¹");
+            }
+        }
+    }
+
+    #[test]
+    fn the_general_loops_invert_and_refuse_as_the_fixed_sizes_do() {
+        let (_, model) = models().pop().expect("tree14");
+        let n = model.nv();
+        let mut data = Data::new(&model);
+        for k in 0..5 {
+            let q = q_of(&model, k);
+            let m = crba(&model, &mut data, &q).expect("crba").clone();
+            let minv = mass_matrix_inverse(&model, &mut data, &q)
+                .expect("minv")
+                .clone();
+            let err = (&minv * &m - DMatrix::<f64>::identity(n, n)).abs().max();
+            assert!(err < 1e-10, "M⁻¹ M − 1: {err:e}");
+            assert_eq!(minv, minv.transpose(), "M⁻¹ symmetric");
+            let b = DVector::from_fn(n, |i, _| (i as f64 * 0.7).cos());
+            let mut x = b.clone();
+            factorize_mass_matrix(&model, &mut data).expect("factorise");
+            solve_mass_matrix(&model, &data, &mut x).expect("solve");
+            assert!((&m * &x - &b).abs().max() < 1e-10, "M x = b");
+        }
+        // An indefinite shift is refused, naming a joint, and leaves nothing factorised.
+        let err = factorize_mass_matrix_plus_diagonal(&model, &mut data, &vec![-1e6; n])
+            .expect_err("indefinite");
+        assert!(matches!(err, Error::MassMatrixNotPositive { .. }), "{err}");
+        assert!(solve_mass_matrix(&model, &data, &mut DVector::zeros(n)).is_err());
+    }
 }

@@ -42,6 +42,8 @@ pub struct Data {
     pub(crate) ltdl: DMatrix<f64>,
     pub(crate) d_inv: Vec<f64>,
     pub(crate) minv: DMatrix<f64>,
+    /// One column of `M⁻¹` while [`crate::mass_matrix_inverse`] forms it.
+    pub(crate) minv_col: Vec<f64>,
     pub(crate) regressor: DMatrix<f64>,
     pub(crate) body_columns: DMatrix<f64>,
     pub(crate) factorized: bool,
@@ -99,6 +101,7 @@ impl Data {
             ltdl: DMatrix::zeros(n, n),
             d_inv: vec![0.0; n],
             minv: DMatrix::zeros(n, n),
+            minv_col: vec![0.0; n],
             regressor: DMatrix::zeros(n, 10 * n),
             body_columns: DMatrix::zeros(n, 10),
             factorized: false,

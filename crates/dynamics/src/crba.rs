@@ -443,8 +443,9 @@ fn inverse_dense<const N: usize>(h: &[f64], d_inv: &[f64], u: &mut [f64]) -> Opt
     let out = <&mut [[f64; N]; N]>::try_from(u.as_chunks_mut::<N>().0).ok()?;
     // Every loop below runs over whole columns: a loop from a run-time row to the end is
     // vectorised with masked loads and stores, which some x86 cores (AMD's first Zen)
-    // execute in microcode, slower than the scalar loop. The rows a whole-column loop adds
-    // take products with exact zeros, and leave their entries as they are.
+    // execute in microcode, slower than the scalar loop. In U's substitution the rows a
+    // whole column adds take products with exact zeros and keep their entries; in M⁻¹'s
+    // columns the rows above the diagonal are formed too, then replaced by the mirror.
     // L's columns below the diagonal (L_ik, i > k, is hc[k][i]), zeros on and above it.
     let mut lc = [[0.0; N]; N];
     for (k, (l, h)) in lc.iter_mut().zip(hc).enumerate() {

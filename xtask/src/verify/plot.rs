@@ -161,18 +161,40 @@ where
     Ok(())
 }
 
+/// Pixel size of every figure.
+const SIZE: (u32, u32) = (1000, 520);
+
 /// Writes `<stem>.png` and `<stem>.svg`.
+///
+/// The PNG is drawn into an RGB buffer and encoded with the `png` crate: plotters' own
+/// file encoder goes through the `image` crate and its JPEG, BMP and GIF codecs, about 20 s
+/// of the fresh clone's two-core build for one lossless format (docs/perf.md).
 pub fn save(stem: &Path, chart: &Chart<'_>) -> anyhow::Result<()> {
     register_font();
     let png = stem.with_extension("png");
     let svg = stem.with_extension("svg");
+    let (w, h) = SIZE;
+    let mut rgb = vec![0u8; w as usize * h as usize * 3];
     draw(
-        BitMapBackend::new(&png, (1000, 520)).into_drawing_area(),
+        BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area(),
         chart,
     )?;
-    draw(
-        SVGBackend::new(&svg, (1000, 520)).into_drawing_area(),
-        chart,
-    )?;
+    write_png(&png, &rgb, SIZE)?;
+    draw(SVGBackend::new(&svg, SIZE).into_drawing_area(), chart)?;
+    Ok(())
+}
+
+/// Encodes an 8-bit RGB buffer of `size` pixels as a PNG file.
+fn write_png(path: &Path, rgb: &[u8], (w, h): (u32, u32)) -> anyhow::Result<()> {
+    let file = std::fs::File::create(path)
+        .map_err(|e| anyhow!("cannot create {}: {e}", path.display()))?;
+    let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), w, h);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    encoder.set_compression(png::Compression::Default);
+    encoder.set_adaptive_filter(png::AdaptiveFilterType::Adaptive);
+    let mut writer = encoder.write_header()?;
+    writer.write_image_data(rgb)?;
+    writer.finish()?;
     Ok(())
 }

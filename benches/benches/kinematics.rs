@@ -7,7 +7,7 @@ use std::hint::black_box;
 use common::{dynibo_robot, subjects};
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Matrix6xX;
-use rac_kinematics::{Data, forward_kinematics, frame_jacobian};
+use rac_kinematics::{Data, forward_kinematics, frame_jacobian, frame_jacobian_at};
 
 fn kinematics(c: &mut Criterion) {
     for s in subjects() {
@@ -57,7 +57,12 @@ fn kinematics(c: &mut Criterion) {
         g.finish();
 
         let mut g = c.benchmark_group(format!("{}/fk_and_jacobian", s.name));
+        // As Pinocchio's `computeFrameJacobian`: only the joints that move the tip.
         g.bench_function("rac", |b| {
+            b.iter(|| frame_jacobian_at(model, &mut data, black_box(&s.q), tip, &mut j).expect("J"))
+        });
+        // Every joint and frame placed first, then the Jacobian.
+        g.bench_function("rac_all_frames", |b| {
             b.iter(|| {
                 forward_kinematics(model, &mut data, black_box(&s.q)).expect("fk");
                 frame_jacobian(model, &data, tip, &mut j).expect("J");

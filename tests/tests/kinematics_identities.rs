@@ -1,10 +1,10 @@
 //! Kinematic identities on every bundled model: Jacobian = finite-differenced FK,
-//! J̇ = finite-differenced J, J̇ q̇ = J̇ · q̇, fixed-joint merging preserves mass and COM.
+//! J̇ = finite-differenced J, the one-call frame Jacobian = FK then J bit for bit, J̇ q̇ = J̇ · q̇, fixed-joint merging preserves mass and COM.
 
 use nalgebra::{Matrix3, Matrix6xX, Vector3};
 use rac_kinematics::{
     Data, FrameId, Model, forward_kinematics, forward_kinematics_with_velocity,
-    frame_acceleration_bias, frame_jacobian, frame_jacobian_time_variation,
+    frame_acceleration_bias, frame_jacobian, frame_jacobian_at, frame_jacobian_time_variation,
 };
 use rac_tests::{bundled_models, model_path, random_q, random_vec};
 use rand::SeedableRng;
@@ -67,6 +67,38 @@ fn jacobian_is_finite_differenced_fk_on_every_model_and_frame() {
             }
         }
     }
+}
+
+#[test]
+fn the_one_call_frame_jacobian_is_fk_then_the_jacobian_bit_for_bit() {
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    let mut zeros_seen = 0;
+    for (name, model) in bundled_models() {
+        let n = model.nv();
+        let (mut full, mut part) = (Data::new(&model), Data::new(&model));
+        let (mut j_full, mut j_part) = (Matrix6xX::zeros(n), Matrix6xX::from_element(n, 9.0));
+        for _ in 0..5 {
+            let q = random_q(&model, &mut rng);
+            forward_kinematics(&model, &mut full, &q).expect("fk");
+            for f in 0..model.frames().len() {
+                let f = FrameId(f);
+                frame_jacobian(&model, &full, f, &mut j_full).expect("J");
+                frame_jacobian_at(&model, &mut part, &q, f, &mut j_part).expect("J at q");
+                let same = j_full
+                    .iter()
+                    .zip(j_part.iter())
+                    .all(|(a, b)| a.to_bits() == b.to_bits());
+                assert!(
+                    same,
+                    "{name} frame {}: {j_full} vs {j_part}",
+                    model.frame(f).name
+                );
+                zeros_seen += usize::from(j_part.iter().all(|&x| x == 0.0));
+            }
+        }
+    }
+    // The base frames (nothing moves them) took the all-zero path at least once.
+    assert!(zeros_seen > 0);
 }
 
 #[test]

@@ -52,9 +52,9 @@ pub use error::{Error, check_finite, check_vector};
 pub use kinematics::{
     Data, check_frame, forward_kinematics, forward_kinematics_unchecked,
     forward_kinematics_with_velocity, frame_acceleration_bias, frame_acceleration_bias_unchecked,
-    frame_jacobian, frame_jacobian_time_variation, frame_jacobian_time_variation_unchecked,
-    frame_jacobian_unchecked, frame_placement, frame_velocity, joint_placements_unchecked,
-    local_placements_unchecked, velocities_unchecked,
+    frame_jacobian, frame_jacobian_at, frame_jacobian_time_variation,
+    frame_jacobian_time_variation_unchecked, frame_jacobian_unchecked, frame_placement,
+    frame_velocity, joint_placements_unchecked, local_placements_unchecked, velocities_unchecked,
 };
 pub use model::{
     Axis, Collision, Frame, FrameId, Joint, JointId, JointLimits, JointType, Mimic, Model, Shape,

@@ -2,6 +2,7 @@
 
 use rac_kinematics::{
     Data, Error, LoadOptions, MeshResolver, MimicPolicy, Model, Shape, forward_kinematics,
+    frame_jacobian_at,
 };
 
 const GOOD_LINK: &str = r#"<inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>"#;
@@ -406,4 +407,61 @@ fn a_workspace_without_room_for_the_models_sines_is_an_error_not_a_panic() {
     // The other way round there is room, and the layout is the same: accepted.
     let mut data = Data::new(&revolute);
     forward_kinematics(&slide, &mut data, &[0.1; 9]).expect("room for the slide's eight");
+}
+
+#[test]
+fn frame_jacobian_at_refuses_bad_input_and_leaves_the_workspace_and_output_as_they_were() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/rv4f.urdf");
+    let model = Model::from_urdf_path(path).expect("rv4f");
+    let tool = model.frame_id("tcp").expect("tcp frame");
+    let mut data = Data::new(&model);
+    let q = [0.1, -0.4, 0.9, 0.2, -0.3, 0.5];
+    forward_kinematics(&model, &mut data, &q).expect("fk");
+    let mut j = nalgebra::Matrix6xX::from_element(6, 7.0);
+    let (data0, j0) = (format!("{data:?}"), j.clone());
+    let unchanged = |r: Result<(), Error>, data: &Data, j: &nalgebra::Matrix6xX<f64>| {
+        assert_eq!(format!("{data:?}"), data0, "workspace changed on {r:?}");
+        assert_eq!(*j, j0, "output changed on {r:?}");
+        r
+    };
+    let r = frame_jacobian_at(&model, &mut data, &q[..5], tool, &mut j);
+    assert!(matches!(
+        unchanged(r, &data, &j),
+        Err(Error::DimensionMismatch {
+            what: "q",
+            expected: 6,
+            got: 5
+        })
+    ));
+    let nan = [0.1, -0.4, f64::NAN, 0.2, -0.3, 0.5];
+    let r = frame_jacobian_at(&model, &mut data, &nan, tool, &mut j);
+    assert!(matches!(
+        unchanged(r, &data, &j),
+        Err(Error::NonFiniteInput { index: 2, .. })
+    ));
+    let r = frame_jacobian_at(&model, &mut data, &q, rac_kinematics::FrameId(999), &mut j);
+    assert!(matches!(
+        unchanged(r, &data, &j),
+        Err(Error::FrameOutOfRange { id: 999, .. })
+    ));
+    let mut narrow = nalgebra::Matrix6xX::from_element(5, 7.0);
+    let r = frame_jacobian_at(&model, &mut data, &q, tool, &mut narrow);
+    assert!(matches!(
+        r,
+        Err(Error::DimensionMismatch {
+            what: "jacobian columns",
+            expected: 6,
+            got: 5
+        })
+    ));
+    assert_eq!(format!("{data:?}"), data0);
+    assert!(narrow.iter().all(|&x| x == 7.0));
+    let planar = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/planar2.urdf");
+    let other = Model::from_urdf_path(planar).expect("planar2");
+    let mut wrong = Data::new(&other);
+    let wrong0 = format!("{wrong:?}");
+    let r = frame_jacobian_at(&model, &mut wrong, &q, tool, &mut j);
+    assert!(matches!(r, Err(Error::DataMismatch { .. })), "{r:?}");
+    assert_eq!(format!("{wrong:?}"), wrong0);
+    assert_eq!(j, j0);
 }

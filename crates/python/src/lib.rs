@@ -31,7 +31,7 @@ use rac_dynamics::{
     Data, TaskSpaceConfig, aba, coriolis_matrix, crba, gravity, joint_torque_regressor,
     mass_matrix_inverse, rnea, task_space,
 };
-use rac_kinematics::{FrameId, Model, forward_kinematics, frame_jacobian};
+use rac_kinematics::{FrameId, Model, forward_kinematics, frame_jacobian_at};
 
 fn value_error(e: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(e.to_string())
@@ -147,8 +147,9 @@ impl PyModel {
         frame: &str,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let f = self.frame(frame)?;
-        forward_kinematics(&self.model, &mut self.kin, q.as_slice()?).map_err(value_error)?;
-        frame_jacobian(&self.model, &self.kin, f, &mut self.jac).map_err(value_error)?;
+        // Only the joints that move the frame are placed (Pinocchio's computeFrameJacobian).
+        frame_jacobian_at(&self.model, &mut self.kin, q.as_slice()?, f, &mut self.jac)
+            .map_err(value_error)?;
         Ok(matrix6x(py, &self.jac))
     }
 

@@ -242,65 +242,57 @@ pub fn forward_kinematics_unchecked(model: &Model, data: &mut Data, q: &[f64]) {
 #[inline]
 pub fn joint_placements_unchecked(model: &Model, data: &mut Data, q: &[f64]) {
     sin_cos_all(model, q, &mut data.sin, &mut data.cos);
-    for i in 0..model.nv() {
-        place_joint(model, data, q, i);
+    for (i, joint) in model.joints().iter().enumerate() {
+        let origin = &joint.parent_from_joint;
+        let (local, world) = match joint.kind {
+            JointType::Prismatic => {
+                let local = joint_placement(joint, q[i]);
+                let world = match joint.parent {
+                    // A slide along its parent's axes (a gripper finger): the parent's
+                    // rotation, no product.
+                    Some(p) if model.origin_rotation_identity[i] => {
+                        let wp = &data.world[p.0];
+                        Se3 {
+                            rotation: wp.rotation,
+                            translation: wp.transform_point(&local.translation),
+                        }
+                    }
+                    Some(p) => data.world[p.0].compose(&local),
+                    None => local,
+                };
+                (local, world)
+            }
+            _ => {
+                let (s, c) = (data.sin[model.trig_slot[i]], data.cos[model.trig_slot[i]]);
+                let local = Se3 {
+                    rotation: rotate_columns(&origin.rotation, &joint.axis, s, c),
+                    translation: origin.translation,
+                };
+                let world = match joint.parent {
+                    Some(p) => {
+                        let wp = &data.world[p.0];
+                        let rotation = if model.origin_rotation_identity[i] {
+                            rotate_columns(&wp.rotation, &joint.axis, s, c)
+                        } else {
+                            wp.rotation * local.rotation
+                        };
+                        Se3 {
+                            rotation,
+                            translation: wp.rotation * origin.translation + wp.translation,
+                        }
+                    }
+                    None => local,
+                };
+                (local, world)
+            }
+        };
+        data.axes[i] = rotate_axis(&world.rotation, &joint.axis);
+        data.local[i] = local;
+        data.world[i] = world;
     }
     data.has_velocity = false;
     data.world_valid = true;
     data.frames_valid = false;
-}
-
-/// Joint `i`'s local and world placements and world axis, from its parent's world
-/// placement (already computed) and the sines and cosines of [`sin_cos_all`].
-#[inline(always)]
-fn place_joint(model: &Model, data: &mut Data, q: &[f64], i: usize) {
-    let joint = &model.joints()[i];
-    let origin = &joint.parent_from_joint;
-    let (local, world) = match joint.kind {
-        JointType::Prismatic => {
-            let local = joint_placement(joint, q[i]);
-            let world = match joint.parent {
-                // A slide along its parent's axes (a gripper finger): the parent's
-                // rotation, no product.
-                Some(p) if model.origin_rotation_identity[i] => {
-                    let wp = &data.world[p.0];
-                    Se3 {
-                        rotation: wp.rotation,
-                        translation: wp.transform_point(&local.translation),
-                    }
-                }
-                Some(p) => data.world[p.0].compose(&local),
-                None => local,
-            };
-            (local, world)
-        }
-        _ => {
-            let (s, c) = (data.sin[model.trig_slot[i]], data.cos[model.trig_slot[i]]);
-            let local = Se3 {
-                rotation: rotate_columns(&origin.rotation, &joint.axis, s, c),
-                translation: origin.translation,
-            };
-            let world = match joint.parent {
-                Some(p) => {
-                    let wp = &data.world[p.0];
-                    let rotation = if model.origin_rotation_identity[i] {
-                        rotate_columns(&wp.rotation, &joint.axis, s, c)
-                    } else {
-                        wp.rotation * local.rotation
-                    };
-                    Se3 {
-                        rotation,
-                        translation: wp.rotation * origin.translation + wp.translation,
-                    }
-                }
-                None => local,
-            };
-            (local, world)
-        }
-    };
-    data.axes[i] = rotate_axis(&world.rotation, &joint.axis);
-    data.local[i] = local;
-    data.world[i] = world;
 }
 
 /// The joints' placements in their parents' frames only ([`Data::parent_from_joint`]), for
@@ -480,13 +472,14 @@ fn support_columns(
 }
 
 /// The frame Jacobian of `f` at `q` in one call, as Pinocchio's `computeFrameJacobian`:
-/// the same matrix as [`forward_kinematics`] then [`frame_jacobian`], bit for bit, but only
-/// the joints that move `f` (its joint's support) and `f` itself are placed — not the other
-/// branches of a tree (a gripper's fingers for its tool frame) nor the other frames.
+/// the same matrix as [`forward_kinematics`] then [`frame_jacobian`], bit for bit, with
+/// every joint placed but of the frames only `f` (a tool frame's Jacobian needs none of the
+/// frames offset from the other joints: panda has 20-odd).
 ///
-/// `data` keeps the placements of those joints; everything else in it (the other joints,
-/// the frames, velocities) is stale afterwards and must not be read until the next
-/// [`forward_kinematics`] (debug builds assert it). Fails, leaving `data` and `out` as they
+/// For a frame on a joint's body, `data` holds the joints' placements and axes afterwards, as
+/// after [`joint_placements_unchecked`]; the frames and velocities are stale and must not be
+/// read until the next [`forward_kinematics`] (debug builds assert it). A frame of the base
+/// leaves `data` as it was (its Jacobian is zero). Fails, leaving `data` and `out` as they
 /// were, when `q` does not have length nq or is not finite, `out` is not 6 × nv, `f` is not
 /// a frame of `model` or `data` was not made for it.
 pub fn frame_jacobian_at(
@@ -506,13 +499,9 @@ pub fn frame_jacobian_at(
         out.as_mut_slice().fill(0.0);
         return Ok(());
     };
-    sin_cos_all(model, q, &mut data.sin, &mut data.cos);
-    for &j in model.support(jf) {
-        place_joint(model, data, q, j);
-    }
-    data.has_velocity = false;
-    data.world_valid = false;
-    data.frames_valid = false;
+    // Every joint (a tree's other branches too), no frame but `f`: a second, support-only
+    // copy of the joint loop compiled the full pass to more instructions (docs/perf.md).
+    joint_placements_unchecked(model, data, q);
     // The frame's origin as `forward_kinematics_unchecked` computes it.
     let w = &data.world[jf.0];
     let p = if model.frame_is_joint[f.0] {

@@ -57,7 +57,7 @@ fn kinematics(c: &mut Criterion) {
         g.finish();
 
         let mut g = c.benchmark_group(format!("{}/fk_and_jacobian", s.name));
-        // As Pinocchio's `computeFrameJacobian`: only the joints that move the tip.
+        // As Pinocchio's `computeFrameJacobian`: the joints and the tip, no other frame.
         g.bench_function("rac", |b| {
             b.iter(|| frame_jacobian_at(model, &mut data, black_box(&s.q), tip, &mut j).expect("J"))
         });

@@ -1,5 +1,6 @@
 //! Kinematic identities on every bundled model: Jacobian = finite-differenced FK,
-//! J̇ = finite-differenced J, the one-call frame Jacobian = FK then J bit for bit, J̇ q̇ = J̇ · q̇, fixed-joint merging preserves mass and COM.
+//! J̇ = finite-differenced J, the one-call frame Jacobian = FK then J bit for bit,
+//! J̇ q̇ = J̇ · q̇, fixed-joint merging preserves mass and COM.
 
 use nalgebra::{Matrix3, Matrix6xX, Vector3};
 use rac_kinematics::{

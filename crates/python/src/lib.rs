@@ -147,7 +147,7 @@ impl PyModel {
         frame: &str,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let f = self.frame(frame)?;
-        // Only the joints that move the frame are placed (Pinocchio's computeFrameJacobian).
+        // The joints and this frame, no other frame (Pinocchio's computeFrameJacobian).
         frame_jacobian_at(&self.model, &mut self.kin, q.as_slice()?, f, &mut self.jac)
             .map_err(value_error)?;
         Ok(matrix6x(py, &self.jac))

@@ -84,32 +84,50 @@ fn mass_matrix_from_world_inertias(model: &Model, data: &mut Data) {
     }
     let m = &mut data.m.as_mut_slice()[..n * n];
     let psi = &data.psi[..n];
+    // The composite of j when it was formed in registers (`carry`: j's parent is j − 1, the
+    // last of its children the reverse sweep reaches; see below). `data.ycrb` is scratch
+    // from here on: a joint's entry holds its body and the children added in memory.
+    let mut carried = OriginInertia::zero();
+    let mut carry = false;
     for j in (0..n).rev() {
-        let yc = data.ycrb[j];
+        let yc = if carry { carried } else { data.ycrb[j] };
         let f = yc.mul_vector(&psi[j]);
         let support = model.support(JointId(j));
-        if support.len() == j + 1 {
+        let ancestors = support.split_last().map_or(&[][..], |(_, a)| a);
+        if ancestors.len() == j {
             // The support of j is 0..=j (every joint of a chain, and of a tree's first
-            // branch): column j's rows 0..=j are contiguous, and their mirrors are row j of
+            // branch): column j's rows 0..j are contiguous, and their mirrors are row j of
             // the columns before (the same numbers as the loop below).
             let (before, from_j) = m.split_at_mut(j * n);
-            for (i, (psi_i, mij_slot)) in psi[..=j].iter().zip(&mut from_j[..=j]).enumerate() {
+            for (i, (psi_i, mij_slot)) in psi[..j].iter().zip(&mut from_j[..j]).enumerate() {
                 let mij = dot6(psi_i, &f);
                 *mij_slot = mij;
-                if i < j {
-                    before[j + i * n] = mij;
-                }
+                before[j + i * n] = mij;
             }
         } else {
-            for &i in support {
+            for &i in ancestors {
                 let mij = dot6(&psi[i], &f);
                 m[i + j * n] = mij;
                 m[j + i * n] = mij;
             }
         }
-        m[j + j * n] += model.joints()[j].armature;
-        if let Some(p) = model.joints()[j].parent {
-            data.ycrb[p.0].add_assign(&yc);
+        // The diagonal with its armature, stored once (not stored, reloaded and stored again).
+        m[j + j * n] = dot6(&psi[j], &f) + model.joints()[j].armature;
+        match model.joints()[j].parent {
+            // Joints are numbered parents first, so j − 1's other children come after j and
+            // were added to its composite in memory already: j's share goes last, as in the
+            // branch below, and the sum stays in registers for the next joint instead of
+            // going through a store and a reload (a chain's every step).
+            Some(p) if p.0 + 1 == j => {
+                carried = data.ycrb[p.0];
+                carried.add_assign(&yc);
+                carry = true;
+            }
+            Some(p) => {
+                data.ycrb[p.0].add_assign(&yc);
+                carry = false;
+            }
+            None => carry = false,
         }
     }
     data.factorized = false;

@@ -267,23 +267,19 @@ fn square_inverse(t: &mut TaskSpace, cfg: &TaskSpaceConfig) {
 }
 
 /// `a⁻¹` by Gauss–Jordan elimination with partial pivoting (the row of the largest entry in
-/// the column as pivot, as nalgebra's LU), in place, on rows held as fixed arrays so the
-/// row updates are straight-line vector code; `None` when a pivot is zero or not finite.
-/// The same arithmetic cost as an LU and its inverse, without nalgebra's generic,
-/// run-time-sized loops (a tenth of the paper control tick went to them).
-///
-/// In place: of the augmented `[a | 1]`'s twelve columns only six are live at any step
-/// (`a`'s columns not yet eliminated, and the identity's columns that the pivot rows so far
-/// have filled; the others are exact zeros, which an update leaves as they are), so column
-/// `c` of `a`, eliminated at step `c`, makes room for the identity column of the row that
-/// is pivot at step `c`, and the columns are put back in order at the end. Every live entry
-/// sees the operations of the augmented elimination in the same order: the same numbers
-/// bit for bit but for the sign of an exact zero (a unit test holds it against the
-/// augmented form), with half the updates.
+/// the column as pivot, as nalgebra's LU), on rows held as fixed arrays so the row updates
+/// are straight-line vector code; `None` when a pivot is zero or not finite. The same
+/// arithmetic cost as an LU and its inverse, without nalgebra's generic, run-time-sized
+/// loops (a tenth of the paper control tick went to them).
 fn inverse6(a: &Matrix6<f64>) -> Option<Matrix6<f64>> {
-    let mut rows: [[f64; 6]; 6] = std::array::from_fn(|r| std::array::from_fn(|k| a[(r, k)]));
-    // The row of `a` (the identity's column) that sits at each position after the swaps.
-    let mut origin: [usize; 6] = std::array::from_fn(|r| r);
+    // Row r of `[a | 1]`: a's row in lanes 0..6, the identity's in 6..12.
+    let mut rows: [[f64; 12]; 6] = std::array::from_fn(|r| {
+        std::array::from_fn(|k| match k {
+            0..6 => a[(r, k)],
+            _ if k - 6 == r => 1.0,
+            _ => 0.0,
+        })
+    });
     for c in 0..6 {
         let mut p = c;
         for r in c + 1..6 {
@@ -296,31 +292,20 @@ fn inverse6(a: &Matrix6<f64>) -> Option<Matrix6<f64>> {
             return None;
         }
         rows.swap(c, p);
-        origin.swap(c, p);
         let inv = 1.0 / pivot;
-        // Lane c holds the identity's column from here on: 1 in the pivot row, 0 elsewhere.
-        let mut pivot_row: [f64; 6] = std::array::from_fn(|k| rows[c][k] * inv);
-        pivot_row[c] = inv;
+        let pivot_row: [f64; 12] = std::array::from_fn(|k| rows[c][k] * inv);
         for (r, row) in rows.iter_mut().enumerate() {
             if r == c {
                 *row = pivot_row;
             } else {
                 let f = row[c];
-                row[c] = 0.0;
                 for (x, y) in row.iter_mut().zip(&pivot_row) {
                     *x -= f * y;
                 }
             }
         }
     }
-    // Lane c holds the identity's column `origin[c]`, that is `a⁻¹`'s column `origin[c]`.
-    let mut out = Matrix6::zeros();
-    for (c, &j) in origin.iter().enumerate() {
-        for r in 0..6 {
-            out[(r, j)] = rows[r][c];
-        }
-    }
-    Some(out)
+    Some(Matrix6::from_fn(|r, k| rows[r][k + 6]))
 }
 
 /// `Λ = J⁻ᵀ M J⁻¹`, `μ = J⁻ᵀ (C − M J⁻¹ J̇) J⁻¹`, `p = J⁻ᵀ g` from the `J⁻¹` in `data.task`.
@@ -449,90 +434,6 @@ mod tests {
                 assert_eq!(p.to_bits(), q.to_bits());
             }
         }
-    }
-
-    /// The augmented `[a | 1]` elimination that [`inverse6`] does in place (the form it
-    /// replaced): every entry of all twelve columns updated at every step.
-    fn inverse6_augmented(a: &Matrix6<f64>) -> Option<Matrix6<f64>> {
-        let mut rows: [[f64; 12]; 6] = std::array::from_fn(|r| {
-            std::array::from_fn(|k| match k {
-                0..6 => a[(r, k)],
-                _ if k - 6 == r => 1.0,
-                _ => 0.0,
-            })
-        });
-        for c in 0..6 {
-            let mut p = c;
-            for r in c + 1..6 {
-                if rows[r][c].abs() > rows[p][c].abs() {
-                    p = r;
-                }
-            }
-            let pivot = rows[p][c];
-            if !(pivot != 0.0 && pivot.is_finite()) {
-                return None;
-            }
-            rows.swap(c, p);
-            let inv = 1.0 / pivot;
-            let pivot_row: [f64; 12] = std::array::from_fn(|k| rows[c][k] * inv);
-            for (r, row) in rows.iter_mut().enumerate() {
-                if r == c {
-                    *row = pivot_row;
-                } else {
-                    let f = row[c];
-                    for (x, y) in row.iter_mut().zip(&pivot_row) {
-                        *x -= f * y;
-                    }
-                }
-            }
-        }
-        Some(Matrix6::from_fn(|r, k| rows[r][k + 6]))
-    }
-
-    #[test]
-    fn the_in_place_inverse_is_the_augmented_elimination_bit_for_bit() {
-        let mut seed: u64 = 29;
-        let mut draw = || {
-            seed = seed
-                .wrapping_mul(6_364_136_223_846_793_005)
-                .wrapping_add(1_442_695_040_888_963_407);
-            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 4.0 - 2.0
-        };
-        let mut checked = 0;
-        for k in 0..2000 {
-            // Dense draws (every pivot order), sparse ones (exact zeros in the updates) and
-            // badly scaled ones (a Jacobian's m/rad rows beside its rad/rad rows).
-            let mut a = Matrix6::from_fn(|_, _| draw());
-            if k % 3 == 1 {
-                a.iter_mut().for_each(|x| {
-                    if *x > 0.5 {
-                        *x = 0.0
-                    }
-                });
-            }
-            if k % 3 == 2 {
-                a.rows_mut(0, 3).scale_mut(1e-3);
-            }
-            match (inverse6(&a), inverse6_augmented(&a)) {
-                (Some(x), Some(y)) => {
-                    checked += 1;
-                    // Bit for bit, but for the sign of an exact zero: the augmented form's
-                    // zeros of the identity take the sign of the products they meet
-                    // (`0 · inv` for a negative pivot is −0), the in-place form's start as
-                    // +0 when their column comes live. Equal numbers, and no product or sum
-                    // with a non-zero result sees the difference.
-                    for (p, q) in x.iter().zip(y.iter()) {
-                        assert!(
-                            p.to_bits() == q.to_bits() || (*p == 0.0 && *q == 0.0),
-                            "draw {k}: {p:e} against {q:e}"
-                        );
-                    }
-                }
-                (None, None) => {}
-                (x, y) => panic!("draw {k}: {x:?} against {y:?}"),
-            }
-        }
-        assert!(checked > 1500, "{checked} regular draws");
     }
 
     #[test]

@@ -65,6 +65,81 @@ struct Blocks {
     y: Vec<[f64; 3]>,
 }
 
+/// [`ExcitationMonitor::update_dense`]'s pass for any size (`sums.len()` parameters): see
+/// [`dense_fixed`].
+fn dense_general(
+    info: &mut [f64],
+    gt: &[f64],
+    wg: &[f64],
+    x: &[f64],
+    sums: &mut [f64],
+    y: &mut [f64],
+) {
+    sums.fill(0.0);
+    y.fill(0.0);
+    let p1 = sums.len().max(1);
+    for (b, col) in info.chunks_exact_mut(p1).enumerate() {
+        for (g, wg) in gt.chunks_exact(p1).zip(wg.chunks_exact(p1)) {
+            let gb = g[b];
+            if gb != 0.0 {
+                for (v, ya) in col.iter_mut().zip(wg) {
+                    *v += ya * gb;
+                }
+            }
+        }
+        let xb = x[b];
+        for ((r, ya), v) in sums.iter_mut().zip(y.iter_mut()).zip(col.iter()) {
+            *r += v.abs();
+            *ya += v * xb;
+        }
+    }
+}
+
+/// [`ExcitationMonitor::update_dense`]'s pass for `P` parameters: `info` (`P × P`,
+/// column-major) gains `wg_j g_jᵀ` for every output `j` (the `P`-long columns of `gt` and
+/// `wg`), then each column's absolute values go into `sums` and its share of `W x` into `y`.
+/// The same operations in the same order as the general loop, with a column, `sums` and `y`
+/// in registers. `None` when a size is not `P` (nothing written).
+fn dense_fixed<const P: usize>(
+    info: &mut [f64],
+    gt: &[f64],
+    wg: &[f64],
+    x: &[f64],
+    sums: &mut [f64],
+    y: &mut [f64],
+) -> Option<()> {
+    let (cols, rest) = info.as_chunks_mut::<P>();
+    let (gs, g_rest) = gt.as_chunks::<P>();
+    let (ws, _) = wg.as_chunks::<P>();
+    let sums = <&mut [f64; P]>::try_from(sums).ok()?;
+    let y = <&mut [f64; P]>::try_from(y).ok()?;
+    if cols.len() != P || !rest.is_empty() || !g_rest.is_empty() || ws.len() != gs.len() {
+        return None;
+    }
+    let x = x.get(..P)?;
+    let (mut s, mut wx) = ([0.0; P], [0.0; P]);
+    for (b, col) in cols.iter_mut().enumerate() {
+        let mut acc = *col;
+        for (g, w) in gs.iter().zip(ws) {
+            let gb = g[b];
+            if gb != 0.0 {
+                for k in 0..P {
+                    acc[k] += w[k] * gb;
+                }
+            }
+        }
+        *col = acc;
+        let xb = x[b];
+        for k in 0..P {
+            s[k] += acc[k].abs();
+            wx[k] += acc[k] * xb;
+        }
+    }
+    *sums = s;
+    *y = wx;
+    Some(())
+}
+
 impl ExcitationMonitor {
     /// A monitor for `p` parameters, window time constant `window` (s), sample period `dt`.
     pub fn new(p: usize, window: f64, dt: f64) -> Result<Self, Error> {
@@ -214,24 +289,25 @@ impl ExcitationMonitor {
         for (o, g) in wg.iter_mut().zip(gt) {
             *o = w * g;
         }
-        sums.fill(0.0);
-        y.fill(0.0);
-        let p1 = p.max(1);
-        for (b, col) in info.chunks_exact_mut(p1).enumerate() {
-            for (g, wg) in gt.chunks_exact(p1).zip(wg.chunks_exact(p1)) {
-                let gb = g[b];
-                if gb != 0.0 {
-                    for (v, ya) in col.iter_mut().zip(wg) {
-                        *v += ya * gb;
-                    }
-                }
-            }
-            let xb = x[b];
-            for ((r, ya), v) in sums.iter_mut().zip(y.iter_mut()).zip(col.iter()) {
-                *r += v.abs();
-                *ya += v * xb;
-            }
+        // The payload estimator's sizes (ten parameters, and two friction parameters a joint
+        // for up to seven joints) with a column, the row sums and `W x` in registers.
+        let fixed = match p {
+            10 => dense_fixed::<10>(info, gt, wg, x, sums, y),
+            12 => dense_fixed::<12>(info, gt, wg, x, sums, y),
+            14 => dense_fixed::<14>(info, gt, wg, x, sums, y),
+            16 => dense_fixed::<16>(info, gt, wg, x, sums, y),
+            18 => dense_fixed::<18>(info, gt, wg, x, sums, y),
+            20 => dense_fixed::<20>(info, gt, wg, x, sums, y),
+            22 => dense_fixed::<22>(info, gt, wg, x, sums, y),
+            24 => dense_fixed::<24>(info, gt, wg, x, sums, y),
+            _ => None,
+        };
+        if fixed.is_some() {
+            let sigma = sums.iter().fold(0.0, |m: f64, &v| m.max(v));
+            self.step_from_product(sigma);
+            return;
         }
+        dense_general(info, gt, wg, x, sums, y);
         let sigma = sums.iter().fold(0.0, |m: f64, &v| m.max(v));
         self.step_from_product(sigma);
     }
@@ -459,5 +535,44 @@ impl ExcitationMonitor {
             }
         }
         w
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The fixed-size pass gives the general loop's numbers bit for bit.
+    fn fixed_matches_general<const P: usize>() {
+        // Deterministic, irregular values; every third regressor entry an exact zero.
+        let val = |k: usize| ((k as f64 * 0.618_034).fract() - 0.5) * (1.0 + (k % 7) as f64);
+        let m = 6;
+        let info: Vec<f64> = (0..P * P).map(|k| val(k + 11)).collect();
+        let gt: Vec<f64> = (0..m * P)
+            .map(|k| if k % 3 == 2 { 0.0 } else { val(k + 3) })
+            .collect();
+        let wg: Vec<f64> = gt.iter().map(|g| 1.3e-3 * g).collect();
+        let x: Vec<f64> = (0..P).map(|k| val(k + 5)).collect();
+        let (mut ia, mut ib) = (info.clone(), info);
+        let (mut sa, mut sb, mut ya, mut yb) =
+            (vec![0.0; P], vec![0.0; P], vec![0.0; P], vec![0.0; P]);
+        dense_fixed::<P>(&mut ia, &gt, &wg, &x, &mut sa, &mut ya).expect("sizes");
+        dense_general(&mut ib, &gt, &wg, &x, &mut sb, &mut yb);
+        let same = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(u, v)| u.to_bits() == v.to_bits());
+        assert!(
+            same(&ia, &ib) && same(&sa, &sb) && same(&ya, &yb),
+            "P = {P}"
+        );
+        // A wrong size is refused before anything is written.
+        let mut short = vec![1.0; (P - 1) * (P - 1)];
+        assert!(dense_fixed::<P>(&mut short, &gt, &wg, &x, &mut sa, &mut ya).is_none());
+        assert!(short.iter().all(|v| *v == 1.0));
+    }
+
+    #[test]
+    fn fixed_size_pass_matches_the_general_one() {
+        fixed_matches_general::<10>();
+        fixed_matches_general::<22>();
+        fixed_matches_general::<24>();
     }
 }

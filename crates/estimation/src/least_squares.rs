@@ -130,17 +130,23 @@ fn sparse_gamma_g(
         gamma.mul_to(g, out);
         return false;
     }
-    out.as_mut_slice().fill(0.0);
     let rows = gamma.nrows();
     let (o, m) = (out.as_mut_slice(), gamma.as_slice());
-    for (gj, col) in gs.iter().zip(m.chunks_exact(rows)) {
-        if *gj == 0.0 {
-            continue;
-        }
-        // Column j of Γ, contiguous (column-major): a loop the compiler vectorises.
-        for (oi, x) in o.iter_mut().zip(col) {
-            *oi += x * gj;
-        }
+    // The payload estimator's sizes (see `downdate_fixed`) with `Γg` in registers; the
+    // same sums in the same order as the loop below.
+    let fixed = match rows {
+        10 => gamma_g_fixed::<10>(m, gs, o),
+        12 => gamma_g_fixed::<12>(m, gs, o),
+        14 => gamma_g_fixed::<14>(m, gs, o),
+        16 => gamma_g_fixed::<16>(m, gs, o),
+        18 => gamma_g_fixed::<18>(m, gs, o),
+        20 => gamma_g_fixed::<20>(m, gs, o),
+        22 => gamma_g_fixed::<22>(m, gs, o),
+        24 => gamma_g_fixed::<24>(m, gs, o),
+        _ => None,
+    };
+    if fixed.is_none() {
+        gamma_g_general(m, gs, o);
     }
     if !always && 3 * nnz > g.len() {
         // Γg is dense unless Γ is sparse: the dense downdate, no index list.
@@ -155,6 +161,43 @@ fn sparse_gamma_g(
             .map(|(i, _)| i),
     );
     always || 3 * nz.len() <= g.len()
+}
+
+/// `out = Γ g` for a square column-major `Γ` (`out.len()` rows) over the non-zero entries
+/// of `g`, column after column.
+fn gamma_g_general(m: &[f64], g: &[f64], out: &mut [f64]) {
+    out.fill(0.0);
+    for (gj, col) in g.iter().zip(m.chunks_exact(out.len().max(1))) {
+        if *gj == 0.0 {
+            continue;
+        }
+        // Column j of Γ, contiguous (column-major): a loop the compiler vectorises.
+        for (oi, x) in out.iter_mut().zip(col) {
+            *oi += x * gj;
+        }
+    }
+}
+
+/// `out = Γ g` for a `P × P` column-major `Γ` over the non-zero entries of `g`, summed in
+/// registers column after column (where a sum in `out` would be stored and reloaded for
+/// every column). `None` when the sizes are not `P`.
+fn gamma_g_fixed<const P: usize>(m: &[f64], g: &[f64], out: &mut [f64]) -> Option<()> {
+    let (cols, rest) = m.as_chunks::<P>();
+    let out = <&mut [f64; P]>::try_from(out).ok()?;
+    if cols.len() != P || !rest.is_empty() || g.len() != P {
+        return None;
+    }
+    let mut acc = [0.0; P];
+    for (gj, col) in g.iter().zip(cols) {
+        if *gj == 0.0 {
+            continue;
+        }
+        for k in 0..P {
+            acc[k] += col[k] * gj;
+        }
+    }
+    *out = acc;
+    Some(())
 }
 
 /// `Σ aᵢ bᵢ`, in order.
@@ -224,6 +267,100 @@ fn block_of(g: &[f64], n_blocks: usize) -> Result<Option<usize>, ()> {
         }
     }
     Ok(found)
+}
+
+/// The downdate of [`LeastSquares::recursive_step`] on a `p × p` column-major `Γ`: every
+/// column scaled by the forgetting factor `applied`, then each entry `Γ_ab − Σ_j w_ja w_jb`
+/// over the rows `w_j` of `w` (`p` long each) in order, one fused multiply-add a term; the
+/// absolute row sums into `sums` (`p` long). Returns Gershgorin's bound, the largest sum.
+fn downdate_general(gamma: &mut [f64], w: &[f64], p: usize, applied: f64, sums: &mut [f64]) -> f64 {
+    sums.fill(0.0);
+    for (b, col) in gamma.chunks_exact_mut(p.max(1)).enumerate() {
+        // Whole columns: an entry above the diagonal goes through its mirror's operations
+        // with the factors of each product swapped, and a fused multiply-add rounds the
+        // exact product, so both halves get the same numbers (Γ stays exactly symmetric)
+        // from contiguous rows, where copying the mirror would read row b across columns.
+        if applied != 1.0 {
+            for x in col.iter_mut() {
+                *x *= applied;
+            }
+        }
+        // Eight rows, then four, held across the outputs (the same operations per entry,
+        // in output order): two chains of four overlap their latencies.
+        let (c8, rest) = col.as_chunks_mut::<8>();
+        for (r, xs) in c8.iter_mut().enumerate() {
+            let mut acc = *xs;
+            for wj in w.chunks_exact(p) {
+                let wb = wj[b];
+                let wa = &wj[8 * r..8 * r + 8];
+                for k in 0..8 {
+                    acc[k] = (-wa[k]).mul_add(wb, acc[k]);
+                }
+            }
+            *xs = acc;
+        }
+        let r4 = 8 * c8.len();
+        let (c4, cr) = rest.as_chunks_mut::<4>();
+        for (r, xs) in c4.iter_mut().enumerate() {
+            let mut acc = *xs;
+            let at = r4 + 4 * r;
+            for wj in w.chunks_exact(p) {
+                let wb = wj[b];
+                let wa = &wj[at..at + 4];
+                for k in 0..4 {
+                    acc[k] = (-wa[k]).mul_add(wb, acc[k]);
+                }
+            }
+            *xs = acc;
+        }
+        let r0 = r4 + 4 * c4.len();
+        for (i, x) in cr.iter_mut().enumerate() {
+            for wj in w.chunks_exact(p) {
+                *x = (-wj[r0 + i]).mul_add(wj[b], *x);
+            }
+        }
+        add_abs(sums, col);
+    }
+    sums.iter().fold(0.0, |b: f64, &x| b.max(x))
+}
+
+/// [`downdate_general`] for `P` parameters: a whole column is held in registers across the
+/// outputs (`P` independent chains of multiply-adds instead of a few, and no store between
+/// outputs), with the same operations on every entry in the same order. `None` when the
+/// buffers are not `P × P`, `P`-long rows and `P` sums.
+fn downdate_fixed<const P: usize>(
+    gamma: &mut [f64],
+    w: &[f64],
+    applied: f64,
+    sums: &mut [f64],
+) -> Option<f64> {
+    let (cols, rest) = gamma.as_chunks_mut::<P>();
+    let (rows, w_rest) = w.as_chunks::<P>();
+    let sums = <&mut [f64; P]>::try_from(sums).ok()?;
+    if cols.len() != P || !rest.is_empty() || !w_rest.is_empty() {
+        return None;
+    }
+    let mut s = [0.0; P];
+    for (b, col) in cols.iter_mut().enumerate() {
+        let mut acc = *col;
+        if applied != 1.0 {
+            for x in acc.iter_mut() {
+                *x *= applied;
+            }
+        }
+        for wj in rows {
+            let wb = wj[b];
+            for k in 0..P {
+                acc[k] = (-wj[k]).mul_add(wb, acc[k]);
+            }
+        }
+        *col = acc;
+        for k in 0..P {
+            s[k] += acc[k].abs();
+        }
+    }
+    *sums = s;
+    Some(s.iter().fold(0.0, |b: f64, &x| b.max(x)))
 }
 
 impl LeastSquares {
@@ -550,55 +687,23 @@ impl LeastSquares {
         }
         let gamma = self.blocks[0].as_mut_slice();
         let sums = &mut self.row_sums[..p];
-        sums.fill(0.0);
         let w = &self.u_all[..m * p];
-        for (b, col) in gamma.chunks_exact_mut(p.max(1)).enumerate() {
-            // Whole columns: an entry above the diagonal goes through its mirror's operations
-            // with the factors of each product swapped, and a fused multiply-add rounds the
-            // exact product, so both halves get the same numbers (Γ stays exactly symmetric)
-            // from contiguous rows, where copying the mirror would read row b across columns.
-            if applied != 1.0 {
-                for x in col.iter_mut() {
-                    *x *= applied;
-                }
-            }
-            // Eight rows, then four, held across the outputs (the same operations per entry,
-            // in output order): two chains of four overlap their latencies.
-            let (c8, rest) = col.as_chunks_mut::<8>();
-            for (r, xs) in c8.iter_mut().enumerate() {
-                let mut acc = *xs;
-                for wj in w.chunks_exact(p) {
-                    let wb = wj[b];
-                    let wa = &wj[8 * r..8 * r + 8];
-                    for k in 0..8 {
-                        acc[k] = (-wa[k]).mul_add(wb, acc[k]);
-                    }
-                }
-                *xs = acc;
-            }
-            let r4 = 8 * c8.len();
-            let (c4, cr) = rest.as_chunks_mut::<4>();
-            for (r, xs) in c4.iter_mut().enumerate() {
-                let mut acc = *xs;
-                let at = r4 + 4 * r;
-                for wj in w.chunks_exact(p) {
-                    let wb = wj[b];
-                    let wa = &wj[at..at + 4];
-                    for k in 0..4 {
-                        acc[k] = (-wa[k]).mul_add(wb, acc[k]);
-                    }
-                }
-                *xs = acc;
-            }
-            let r0 = r4 + 4 * c4.len();
-            for (i, x) in cr.iter_mut().enumerate() {
-                for wj in w.chunks_exact(p) {
-                    *x = (-wj[r0 + i]).mul_add(wj[b], *x);
-                }
-            }
-            add_abs(sums, col);
-        }
-        sums.iter().fold(0.0, |b: f64, &x| b.max(x))
+        // The payload estimator's sizes (ten parameters, and two friction parameters a joint
+        // for up to seven joints) on fixed-size columns held in registers; any other size
+        // (the full estimator's 10·n) the general loop. The same operations on every entry
+        // in the same order.
+        let fixed = match p {
+            10 => downdate_fixed::<10>(gamma, w, applied, sums),
+            12 => downdate_fixed::<12>(gamma, w, applied, sums),
+            14 => downdate_fixed::<14>(gamma, w, applied, sums),
+            16 => downdate_fixed::<16>(gamma, w, applied, sums),
+            18 => downdate_fixed::<18>(gamma, w, applied, sums),
+            20 => downdate_fixed::<20>(gamma, w, applied, sums),
+            22 => downdate_fixed::<22>(gamma, w, applied, sums),
+            24 => downdate_fixed::<24>(gamma, w, applied, sums),
+            _ => None,
+        };
+        fixed.unwrap_or_else(|| downdate_general(gamma, w, p, applied, sums))
     }
 
     /// One update of a block-diagonal estimator with one output per block: output `k`'s
@@ -877,5 +982,76 @@ impl LeastSquares {
             gamma.fill_diagonal(self.cfg.gamma0);
         }
         self.bound = self.cfg.gamma0;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// A symmetric `p × p` matrix, `m` rows of `p` and a regressor column with zeros.
+    fn inputs(p: usize, m: usize, seed: u64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut gamma = vec![0.0; p * p];
+        for a in 0..p {
+            for b in a..p {
+                let v: f64 = rng.random_range(-1.0..1.0);
+                gamma[a + b * p] = v;
+                gamma[b + a * p] = v;
+            }
+        }
+        let w = (0..m * p).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let g = (0..p)
+            .map(|i| {
+                if i % 3 == 1 {
+                    0.0
+                } else {
+                    rng.random_range(-1.0..1.0)
+                }
+            })
+            .collect();
+        (gamma, w, g)
+    }
+
+    /// The fixed-size kernels give the general loops' numbers bit for bit.
+    fn fixed_matches_general<const P: usize>() {
+        for (seed, applied) in [(1, 1.0), (2, 1.000_25)] {
+            let m = 6;
+            let (gamma, w, g) = inputs(P, m, seed + P as u64);
+            let (mut a, mut b) = (gamma.clone(), gamma.clone());
+            let (mut sa, mut sb) = (vec![0.0; P], vec![0.0; P]);
+            let bound = downdate_fixed::<P>(&mut a, &w, applied, &mut sa).expect("sizes");
+            let general = downdate_general(&mut b, &w, P, applied, &mut sb);
+            assert_eq!(bound.to_bits(), general.to_bits(), "bound, P = {P}");
+            assert!(
+                a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()),
+                "Γ, P = {P}"
+            );
+            assert!(
+                sa.iter().zip(&sb).all(|(x, y)| x.to_bits() == y.to_bits()),
+                "sums"
+            );
+            let (mut oa, mut ob) = (vec![0.0; P], vec![0.0; P]);
+            gamma_g_fixed::<P>(&gamma, &g, &mut oa).expect("sizes");
+            gamma_g_general(&gamma, &g, &mut ob);
+            assert!(
+                oa.iter().zip(&ob).all(|(x, y)| x.to_bits() == y.to_bits()),
+                "Γg, P = {P}"
+            );
+        }
+        // Wrong sizes are refused, nothing written.
+        let (mut gamma, w, _) = inputs(P + 1, 2, 3);
+        let before = gamma.clone();
+        assert!(downdate_fixed::<P>(&mut gamma, &w, 1.0, &mut [0.0; P]).is_none());
+        assert_eq!(gamma, before);
+    }
+
+    #[test]
+    fn fixed_size_kernels_match_the_general_ones() {
+        fixed_matches_general::<10>();
+        fixed_matches_general::<16>();
+        fixed_matches_general::<22>();
+        fixed_matches_general::<24>();
     }
 }

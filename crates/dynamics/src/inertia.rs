@@ -153,7 +153,7 @@ pub(crate) struct CoriolisBlock {
 }
 
 impl CoriolisBlock {
-    #[inline]
+    #[inline(always)]
     pub fn new(y: &OriginInertia, v: &Motion) -> Self {
         let (l, w) = (&v.linear, &v.angular);
         let a = l * y.m + w.cross(&y.h);

@@ -58,10 +58,10 @@ fn sin_cos_all(model: &Model, q: &[f64], sin: &mut [f64], cos: &mut [f64]) {
 #[inline]
 fn sin_cos_gathered(joints: &[usize], q: &[f64], sin: &mut [f64], cos: &mut [f64]) {
     for (k, chunk) in joints.chunks(LANES).enumerate() {
-        let mut x = [0.0; LANES];
-        for (xi, &j) in x.iter_mut().zip(chunk) {
-            *xi = q[j];
-        }
+        // Lane by lane from the positions (zero past the chunk's end): built in registers,
+        // where a loop storing into an array that the vector then loads whole would make
+        // the load wait for the stores to reach the cache.
+        let x: [f64; LANES] = std::array::from_fn(|l| chunk.get(l).map_or(0.0, |&j| q[j]));
         let (s, c) = wide::f64x8::from(x).sin_cos();
         sin[k * LANES..(k + 1) * LANES].copy_from_slice(&s.to_array());
         cos[k * LANES..(k + 1) * LANES].copy_from_slice(&c.to_array());

@@ -337,29 +337,31 @@ pub fn velocities_unchecked(model: &Model, data: &mut Data, v: &[f64]) {
         data.world_valid,
         "world placements read after local_placements_unchecked"
     );
+    // The last joint's velocities, kept in registers for a child that comes right after its
+    // parent (a chain's every joint): reading them back from `data` would wait for the
+    // stores just made. The same numbers either way.
+    let (mut w_last, mut v_last) = (Vector3::zeros(), Vector3::zeros());
     for (i, joint) in model.joints().iter().enumerate() {
         let (w_p, v_p) = match joint.parent {
             Some(p) => {
                 let p = p.0;
+                let (w, o) = if p + 1 == i {
+                    (w_last, v_last)
+                } else {
+                    (data.omega[p], data.origin_velocity[p])
+                };
                 let lever = data.world[i].translation - data.world[p].translation;
-                (
-                    data.omega[p],
-                    data.origin_velocity[p] + data.omega[p].cross(&lever),
-                )
+                (w, o + w.cross(&lever))
             }
             None => (Vector3::zeros(), Vector3::zeros()),
         };
         let a = data.axes[i] * v[i];
-        match joint.kind {
-            JointType::Prismatic => {
-                data.omega[i] = w_p;
-                data.origin_velocity[i] = v_p + a;
-            }
-            _ => {
-                data.omega[i] = w_p + a;
-                data.origin_velocity[i] = v_p;
-            }
-        }
+        (w_last, v_last) = match joint.kind {
+            JointType::Prismatic => (w_p, v_p + a),
+            _ => (w_p + a, v_p),
+        };
+        data.omega[i] = w_last;
+        data.origin_velocity[i] = v_last;
     }
     data.has_velocity = true;
 }

@@ -291,17 +291,7 @@ impl ExcitationMonitor {
         }
         // The payload estimator's sizes (ten parameters, and two friction parameters a joint
         // for up to seven joints) with a column, the row sums and `W x` in registers.
-        let fixed = match p {
-            10 => dense_fixed::<10>(info, gt, wg, x, sums, y),
-            12 => dense_fixed::<12>(info, gt, wg, x, sums, y),
-            14 => dense_fixed::<14>(info, gt, wg, x, sums, y),
-            16 => dense_fixed::<16>(info, gt, wg, x, sums, y),
-            18 => dense_fixed::<18>(info, gt, wg, x, sums, y),
-            20 => dense_fixed::<20>(info, gt, wg, x, sums, y),
-            22 => dense_fixed::<22>(info, gt, wg, x, sums, y),
-            24 => dense_fixed::<24>(info, gt, wg, x, sums, y),
-            _ => None,
-        };
+        let fixed = payload_sized!(p, dense_fixed(info, gt, wg, x, sums, y));
         if fixed.is_some() {
             let sigma = sums.iter().fold(0.0, |m: f64, &v| m.max(v));
             self.step_from_product(sigma);

@@ -134,17 +134,7 @@ fn sparse_gamma_g(
     let (o, m) = (out.as_mut_slice(), gamma.as_slice());
     // The payload estimator's sizes (see `downdate_fixed`) with `Γg` in registers; the
     // same sums in the same order as the loop below.
-    let fixed = match rows {
-        10 => gamma_g_fixed::<10>(m, gs, o),
-        12 => gamma_g_fixed::<12>(m, gs, o),
-        14 => gamma_g_fixed::<14>(m, gs, o),
-        16 => gamma_g_fixed::<16>(m, gs, o),
-        18 => gamma_g_fixed::<18>(m, gs, o),
-        20 => gamma_g_fixed::<20>(m, gs, o),
-        22 => gamma_g_fixed::<22>(m, gs, o),
-        24 => gamma_g_fixed::<24>(m, gs, o),
-        _ => None,
-    };
+    let fixed = payload_sized!(rows, gamma_g_fixed(m, gs, o));
     if fixed.is_none() {
         gamma_g_general(m, gs, o);
     }
@@ -692,17 +682,7 @@ impl LeastSquares {
         // for up to seven joints) on fixed-size columns held in registers; any other size
         // (the full estimator's 10·n) the general loop. The same operations on every entry
         // in the same order.
-        let fixed = match p {
-            10 => downdate_fixed::<10>(gamma, w, applied, sums),
-            12 => downdate_fixed::<12>(gamma, w, applied, sums),
-            14 => downdate_fixed::<14>(gamma, w, applied, sums),
-            16 => downdate_fixed::<16>(gamma, w, applied, sums),
-            18 => downdate_fixed::<18>(gamma, w, applied, sums),
-            20 => downdate_fixed::<20>(gamma, w, applied, sums),
-            22 => downdate_fixed::<22>(gamma, w, applied, sums),
-            24 => downdate_fixed::<24>(gamma, w, applied, sums),
-            _ => None,
-        };
+        let fixed = payload_sized!(p, downdate_fixed(gamma, w, applied, sums));
         fixed.unwrap_or_else(|| downdate_general(gamma, w, p, applied, sums))
     }
 

@@ -32,6 +32,25 @@
 //!
 //! See the module docs of [`least_squares`] for the discretisation and the reading of Eq. 24.
 
+/// `$f::<P>(args)` for the payload estimator's parameter counts `P = $p` (ten parameters, and
+/// two friction parameters a joint for up to seven joints: 10, 12, …, 24), `None` for any
+/// other: the kernels on fixed-size columns, which the compiler keeps in registers.
+macro_rules! payload_sized {
+    ($p:expr, $f:ident($($arg:expr),*)) => {
+        match $p {
+            10 => $f::<10>($($arg),*),
+            12 => $f::<12>($($arg),*),
+            14 => $f::<14>($($arg),*),
+            16 => $f::<16>($($arg),*),
+            18 => $f::<18>($($arg),*),
+            20 => $f::<20>($($arg),*),
+            22 => $f::<22>($($arg),*),
+            24 => $f::<24>($($arg),*),
+            _ => None,
+        }
+    };
+}
+
 mod error;
 mod excitation;
 mod filter;

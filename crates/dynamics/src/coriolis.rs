@@ -76,9 +76,29 @@ pub(crate) fn mass_coriolis_gravity_one_body(
     k: usize,
     dy: &crate::inertia::OriginInertia,
 ) {
-    estimated.m.copy_from(&nominal.m);
-    estimated.c.copy_from(&nominal.c);
-    estimated.g.copy_from(&nominal.g);
+    // Every entry gets at most one term. When every joint supports `k` (a payload at a
+    // chain's end) every entry gets one, written as `nominal + term` without copying
+    // `nominal` first: reading back entries that a copy has just stored would wait for the
+    // copy's stores. Otherwise the copy, then the terms added. The same numbers either way.
+    let n = model.nv();
+    let all = model.support(JointId(k)).len() == n;
+    if !all {
+        estimated.m.copy_from(&nominal.m);
+        estimated.c.copy_from(&nominal.c);
+        estimated.g.copy_from(&nominal.g);
+    }
+    let (m0, c0, g0) = (
+        nominal.m.as_slice(),
+        nominal.c.as_slice(),
+        nominal.g.as_slice(),
+    );
+    let (m, c, g) = (
+        estimated.m.as_mut_slice(),
+        estimated.c.as_mut_slice(),
+        estimated.g.as_mut_slice(),
+    );
+    // `x ← base + term`, base the nominal entry or the copy of it already in `x`.
+    let add = |x: &mut f64, nominal: f64, term: f64| *x = if all { nominal } else { *x } + term;
     let bc = CoriolisBlock::new(dy, &nominal.ov[k]);
     let a0 = Motion::new(-model.gravity(), Vector3::zeros());
     let dy_a0 = dy.mul(&a0).to_vector();
@@ -87,16 +107,22 @@ pub(crate) fn mass_coriolis_gravity_one_body(
         let f1 = dy.mul(&motion(&nominal.psi_dot[j])).to_vector() + bc.mul(&psi_j);
         let f2 = dy.mul(&motion(&psi_j)).to_vector();
         let f3 = bc.tr_mul(&psi_j);
-        estimated.c[(j, j)] += psi_j.dot(&f1);
-        estimated.m[(j, j)] += psi_j.dot(&f2);
-        estimated.g[j] += psi_j.dot(&dy_a0);
+        let jj = j + j * n;
+        add(&mut c[jj], c0[jj], psi_j.dot(&f1));
+        add(&mut m[jj], m0[jj], psi_j.dot(&f2));
+        add(&mut g[j], g0[j], psi_j.dot(&dy_a0));
         let support = model.support(JointId(j));
         for &i in &support[..support.len() - 1] {
-            estimated.c[(i, j)] += nominal.psi[i].dot(&f1);
-            estimated.c[(j, i)] += nominal.psi_dot[i].dot(&f2) + nominal.psi[i].dot(&f3);
+            let (ij, ji) = (i + j * n, j + i * n);
+            add(&mut c[ij], c0[ij], nominal.psi[i].dot(&f1));
+            add(
+                &mut c[ji],
+                c0[ji],
+                nominal.psi_dot[i].dot(&f2) + nominal.psi[i].dot(&f3),
+            );
             let mij = nominal.psi[i].dot(&f2);
-            estimated.m[(i, j)] += mij;
-            estimated.m[(j, i)] += mij;
+            add(&mut m[ij], m0[ij], mij);
+            add(&mut m[ji], m0[ji], mij);
         }
     }
     estimated.factorized = false;

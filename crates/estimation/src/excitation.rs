@@ -289,8 +289,8 @@ impl ExcitationMonitor {
         for (o, g) in wg.iter_mut().zip(gt) {
             *o = w * g;
         }
-        // The payload estimator's sizes (ten parameters, and two friction parameters a joint
-        // for up to seven joints) with a column, the row sums and `W x` in registers.
+        // The payload estimator's sizes (`payload_sized!`) with a column, the row sums and
+        // `W x` in registers.
         let fixed = payload_sized!(p, dense_fixed(info, gt, wg, x, sums, y));
         if fixed.is_some() {
             let sigma = sums.iter().fold(0.0, |m: f64, &v| m.max(v));

@@ -132,8 +132,8 @@ fn sparse_gamma_g(
     }
     let rows = gamma.nrows();
     let (o, m) = (out.as_mut_slice(), gamma.as_slice());
-    // The payload estimator's sizes (see `downdate_fixed`) with `Γg` in registers; the
-    // same sums in the same order as the loop below.
+    // The payload estimator's sizes (`payload_sized!`) with `Γg` in registers; the same
+    // sums in the same order as the general loop.
     let fixed = payload_sized!(rows, gamma_g_fixed(m, gs, o));
     if fixed.is_none() {
         gamma_g_general(m, gs, o);
@@ -678,10 +678,9 @@ impl LeastSquares {
         let gamma = self.blocks[0].as_mut_slice();
         let sums = &mut self.row_sums[..p];
         let w = &self.u_all[..m * p];
-        // The payload estimator's sizes (ten parameters, and two friction parameters a joint
-        // for up to seven joints) on fixed-size columns held in registers; any other size
-        // (the full estimator's 10·n) the general loop. The same operations on every entry
-        // in the same order.
+        // The payload estimator's sizes (`payload_sized!`) on fixed-size columns held in
+        // registers; any other size (the full estimator's 10·n) the general loop. The same
+        // operations on every entry in the same order.
         let fixed = payload_sized!(p, downdate_fixed(gamma, w, applied, sums));
         fixed.unwrap_or_else(|| downdate_general(gamma, w, p, applied, sums))
     }

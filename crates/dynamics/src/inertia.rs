@@ -65,23 +65,6 @@ impl OriginInertia {
         }
     }
 
-    /// `I ψ` for a motion axis `ψ = [linear; angular]`, as a force vector `[linear; angular]`.
-    #[inline]
-    pub fn mul_vector(&self, psi: &Vector6<f64>) -> Vector6<f64> {
-        // `mul`'s formula written out entry by entry (scalar products in a short tree).
-        let (l0, l1, l2, w0, w1, w2) = (psi[0], psi[1], psi[2], psi[3], psi[4], psi[5]);
-        let (h, m, io) = (&self.h, self.m, &self.io);
-        let (h0, h1, h2) = (h.x, h.y, h.z);
-        Vector6::new(
-            m * l0 - h1.mul_add(w2, -h2 * w1),
-            m * l1 - h2.mul_add(w0, -h0 * w2),
-            m * l2 - h0.mul_add(w1, -h1 * w0),
-            h1.mul_add(l2, -h2 * l1) + (io[(0, 0)] * w0 + io[(0, 1)].mul_add(w1, io[(0, 2)] * w2)),
-            h2.mul_add(l0, -h0 * l2) + (io[(1, 0)] * w0 + io[(1, 1)].mul_add(w1, io[(1, 2)] * w2)),
-            h0.mul_add(l1, -h1 * l0) + (io[(2, 0)] * w0 + io[(2, 1)].mul_add(w1, io[(2, 2)] * w2)),
-        )
-    }
-
     /// `self − o`, field by field (inertias about the origin add and subtract as their
     /// fields do).
     #[inline]

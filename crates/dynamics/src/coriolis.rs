@@ -8,7 +8,7 @@ use rac_kinematics::{JointId, Model, Motion, check_vector, joint_placements_unch
 use crate::crba::{motion, world_axes_and_inertias};
 use crate::data::Data;
 use crate::error::Error;
-use crate::inertia::CoriolisBlock;
+use crate::inertia::{CoriolisBlock, Lanes};
 
 /// `M`, `C` and `g` in one sweep; placements computed.
 pub(crate) fn mass_coriolis_gravity_passes(
@@ -35,17 +35,19 @@ pub(crate) fn mass_coriolis_gravity_sweep(model: &Model, data: &mut Data, v: &[f
         data.psi_dot[i] = ov.cross_motion(&motion(&data.psi[i])).to_vector();
         data.bc[i] = CoriolisBlock::new(&data.ycrb[i], &ov);
     }
-    let a0 = Motion::new(-model.gravity(), Vector3::zeros());
+    let a0 = Motion::new(-model.gravity(), Vector3::zeros()).to_vector();
     for j in (0..n).rev() {
         // The composites of j's subtree (the children were added below).
         let (ic, bc) = (data.ycrb[j], data.bc[j]);
+        // The composite's three products in four-lane vectors (the same numbers as `ic.mul`).
+        let lanes = Lanes::from(&ic);
         let psi_j = data.psi[j];
-        let f1 = ic.mul(&motion(&data.psi_dot[j])).to_vector() + bc.mul(&psi_j);
-        let f2 = ic.mul(&motion(&psi_j)).to_vector();
+        let f1 = lanes.mul_motion(&data.psi_dot[j]) + bc.mul(&psi_j);
+        let f2 = lanes.mul_motion(&psi_j);
         let f3 = bc.tr_mul(&psi_j);
         data.c[(j, j)] = psi_j.dot(&f1);
         data.m[(j, j)] = psi_j.dot(&f2) + model.joints()[j].armature;
-        data.g[j] = psi_j.dot(&ic.mul(&a0).to_vector());
+        data.g[j] = psi_j.dot(&lanes.mul_motion(&a0));
         let support = model.support(JointId(j));
         for &i in &support[..support.len() - 1] {
             data.c[(i, j)] = data.psi[i].dot(&f1);

@@ -124,6 +124,121 @@ impl OriginInertia {
     }
 }
 
+/// An [`OriginInertia`] in four-lane vectors for CRBA's composite pass and the Coriolis sweep: the first moment in the
+/// two cyclic orders a cross product takes (`[h_y, h_z, h_x]` and `[h_z, h_x, h_y]`) and the
+/// rotational inertia by columns, the fourth lane zero. The sum of two is the fields' sums
+/// lane by lane, and [`Lanes::mul_vector`] computes each entry of `I ψ` by the scalar
+/// formula the pass used before, lane by lane (the same products, fused the same way when
+/// the target has FMA, as `x86-64-v3` does): the same numbers with fewer instructions, and
+/// the composite carried from joint to joint stays in registers instead of spilling.
+#[derive(Clone, Copy)]
+pub(crate) struct Lanes {
+    m: f64,
+    h_yzx: f64x4,
+    h_zxy: f64x4,
+    cols: [f64x4; 3],
+}
+
+impl Lanes {
+    #[inline(always)]
+    pub fn zero() -> Self {
+        Self {
+            m: 0.0,
+            h_yzx: f64x4::ZERO,
+            h_zxy: f64x4::ZERO,
+            cols: [f64x4::ZERO; 3],
+        }
+    }
+
+    #[inline(always)]
+    pub fn from(y: &OriginInertia) -> Self {
+        let (h, io) = (&y.h, &y.io);
+        let col = |k: usize| f64x4::from([io[(0, k)], io[(1, k)], io[(2, k)], 0.0]);
+        Self {
+            m: y.m,
+            h_yzx: f64x4::from([h.y, h.z, h.x, 0.0]),
+            h_zxy: f64x4::from([h.z, h.x, h.y, 0.0]),
+            cols: [col(0), col(1), col(2)],
+        }
+    }
+
+    /// `self + o`, field by field.
+    #[inline(always)]
+    pub fn plus(&self, o: &Lanes) -> Lanes {
+        Lanes {
+            m: self.m + o.m,
+            h_yzx: self.h_yzx + o.h_yzx,
+            h_zxy: self.h_zxy + o.h_zxy,
+            cols: [
+                self.cols[0] + o.cols[0],
+                self.cols[1] + o.cols[1],
+                self.cols[2] + o.cols[2],
+            ],
+        }
+    }
+
+    /// Back to an [`OriginInertia`] (the same numbers).
+    #[inline(always)]
+    pub fn to_inertia(self) -> OriginInertia {
+        let h = self.h_yzx.to_array();
+        let [c0, c1, c2] = self.cols.map(|c| c.to_array());
+        OriginInertia {
+            m: self.m,
+            h: Vector3::new(h[2], h[0], h[1]),
+            io: Matrix3::new(
+                c0[0], c1[0], c2[0], c0[1], c1[1], c2[1], c0[2], c1[2], c2[2],
+            ),
+        }
+    }
+
+    /// `I ψ` for a motion axis `ψ = [linear; angular]`, as a force `[m l − h × ω; h × l + I_o ω]`.
+    #[inline(always)]
+    pub fn mul_vector(&self, psi: &Vector6<f64>) -> Vector6<f64> {
+        let (l0, l1, l2, w0, w1, w2) = (psi[0], psi[1], psi[2], psi[3], psi[4], psi[5]);
+        let l = f64x4::from([l0, l1, l2, 0.0]);
+        let (l_yzx, l_zxy) = (
+            f64x4::from([l1, l2, l0, 0.0]),
+            f64x4::from([l2, l0, l1, 0.0]),
+        );
+        let (w_yzx, w_zxy) = (
+            f64x4::from([w1, w2, w0, 0.0]),
+            f64x4::from([w2, w0, w1, 0.0]),
+        );
+        // m l − h × ω, lane r: m l_r − (h_{r+1} ω_{r+2} − h_{r+2} ω_{r+1}), fused as there.
+        let lin = f64x4::splat(self.m) * l - self.h_yzx.mul_add(w_zxy, -(self.h_zxy * w_yzx));
+        // h × l + I_o ω, lane r: (h_{r+1} l_{r+2} − h_{r+2} l_{r+1}) + (I_r0 ω0 + (I_r1 ω1 + I_r2 ω2)).
+        let [c0, c1, c2] = self.cols;
+        let iw = c0 * f64x4::splat(w0) + c1.mul_add(f64x4::splat(w1), c2 * f64x4::splat(w2));
+        let ang = self.h_yzx.mul_add(l_zxy, -(self.h_zxy * l_yzx)) + iw;
+        let (a, b) = (lin.to_array(), ang.to_array());
+        Vector6::new(a[0], a[1], a[2], b[0], b[1], b[2])
+    }
+
+    /// [`OriginInertia::mul`] (`I v` for a motion `v`, as a force `[m l − h × ω; h × l + I_o
+    /// ω]`) lane by lane, with nalgebra's operations in nalgebra's order: the cross products
+    /// as `a_y b_z − a_z b_y` (cyclic), `I_o ω` as `(c₀ω₀ + c₁ω₁) + c₂ω₂`, nothing fused. The
+    /// same numbers.
+    #[inline(always)]
+    pub fn mul_motion(&self, v: &Vector6<f64>) -> Vector6<f64> {
+        let (l0, l1, l2, w0, w1, w2) = (v[0], v[1], v[2], v[3], v[4], v[5]);
+        let l = f64x4::from([l0, l1, l2, 0.0]);
+        let (l_yzx, l_zxy) = (
+            f64x4::from([l1, l2, l0, 0.0]),
+            f64x4::from([l2, l0, l1, 0.0]),
+        );
+        let (w_yzx, w_zxy) = (
+            f64x4::from([w1, w2, w0, 0.0]),
+            f64x4::from([w2, w0, w1, 0.0]),
+        );
+        let lin = l * f64x4::splat(self.m) - (self.h_yzx * w_zxy - self.h_zxy * w_yzx);
+        let [c0, c1, c2] = self.cols;
+        let iw = (c0 * f64x4::splat(w0) + c1 * f64x4::splat(w1)) + c2 * f64x4::splat(w2);
+        let ang = (self.h_yzx * l_zxy - self.h_zxy * l_yzx) + iw;
+        let (a, b) = (lin.to_array(), ang.to_array());
+        Vector6::new(a[0], a[1], a[2], b[0], b[1], b[2])
+    }
+}
+
 /// The Coriolis-sweep block `B = ½ (v×* I − I v×ₘ + (I v)×̄)` of a body inertia `I` about
 /// the origin moving with spatial velocity `v = (l, ω)` (Echeandia & Wensing), in the form it
 /// always has: with `a = m l + ω × h`, `B = [[0, −[a]×], [0, Q]]` and

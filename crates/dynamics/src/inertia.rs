@@ -124,6 +124,32 @@ impl OriginInertia {
     }
 }
 
+/// A 6-vector `[l; ω]` in the lanes a cross product with [`Lanes`]' first moment takes: `l`,
+/// both halves in the cyclic orders `[y, z, x]` and `[z, x, y]`, and `ω`'s entries.
+struct Cyclic {
+    l: f64x4,
+    l_yzx: f64x4,
+    l_zxy: f64x4,
+    w_yzx: f64x4,
+    w_zxy: f64x4,
+    w: [f64; 3],
+}
+
+impl Cyclic {
+    #[inline(always)]
+    fn of(v: &Vector6<f64>) -> Self {
+        let (l0, l1, l2, w0, w1, w2) = (v[0], v[1], v[2], v[3], v[4], v[5]);
+        Self {
+            l: f64x4::from([l0, l1, l2, 0.0]),
+            l_yzx: f64x4::from([l1, l2, l0, 0.0]),
+            l_zxy: f64x4::from([l2, l0, l1, 0.0]),
+            w_yzx: f64x4::from([w1, w2, w0, 0.0]),
+            w_zxy: f64x4::from([w2, w0, w1, 0.0]),
+            w: [w0, w1, w2],
+        }
+    }
+}
+
 /// An [`OriginInertia`] in four-lane vectors for CRBA's composite pass and the Coriolis sweep: the first moment in the
 /// two cyclic orders a cross product takes (`[h_y, h_z, h_x]` and `[h_z, h_x, h_y]`) and the
 /// rotational inertia by columns, the fourth lane zero. The sum of two is the fields' sums
@@ -194,16 +220,14 @@ impl Lanes {
     /// `I ψ` for a motion axis `ψ = [linear; angular]`, as a force `[m l − h × ω; h × l + I_o ω]`.
     #[inline(always)]
     pub fn mul_vector(&self, psi: &Vector6<f64>) -> Vector6<f64> {
-        let (l0, l1, l2, w0, w1, w2) = (psi[0], psi[1], psi[2], psi[3], psi[4], psi[5]);
-        let l = f64x4::from([l0, l1, l2, 0.0]);
-        let (l_yzx, l_zxy) = (
-            f64x4::from([l1, l2, l0, 0.0]),
-            f64x4::from([l2, l0, l1, 0.0]),
-        );
-        let (w_yzx, w_zxy) = (
-            f64x4::from([w1, w2, w0, 0.0]),
-            f64x4::from([w2, w0, w1, 0.0]),
-        );
+        let Cyclic {
+            l,
+            l_yzx,
+            l_zxy,
+            w_yzx,
+            w_zxy,
+            w: [w0, w1, w2],
+        } = Cyclic::of(psi);
         // m l − h × ω, lane r: m l_r − (h_{r+1} ω_{r+2} − h_{r+2} ω_{r+1}), fused as there.
         let lin = f64x4::splat(self.m) * l - self.h_yzx.mul_add(w_zxy, -(self.h_zxy * w_yzx));
         // h × l + I_o ω, lane r: (h_{r+1} l_{r+2} − h_{r+2} l_{r+1}) + (I_r0 ω0 + (I_r1 ω1 + I_r2 ω2)).
@@ -220,16 +244,14 @@ impl Lanes {
     /// same numbers.
     #[inline(always)]
     pub fn mul_motion(&self, v: &Vector6<f64>) -> Vector6<f64> {
-        let (l0, l1, l2, w0, w1, w2) = (v[0], v[1], v[2], v[3], v[4], v[5]);
-        let l = f64x4::from([l0, l1, l2, 0.0]);
-        let (l_yzx, l_zxy) = (
-            f64x4::from([l1, l2, l0, 0.0]),
-            f64x4::from([l2, l0, l1, 0.0]),
-        );
-        let (w_yzx, w_zxy) = (
-            f64x4::from([w1, w2, w0, 0.0]),
-            f64x4::from([w2, w0, w1, 0.0]),
-        );
+        let Cyclic {
+            l,
+            l_yzx,
+            l_zxy,
+            w_yzx,
+            w_zxy,
+            w: [w0, w1, w2],
+        } = Cyclic::of(v);
         let lin = l * f64x4::splat(self.m) - (self.h_yzx * w_zxy - self.h_zxy * w_yzx);
         let [c0, c1, c2] = self.cols;
         let iw = (c0 * f64x4::splat(w0) + c1 * f64x4::splat(w1)) + c2 * f64x4::splat(w2);

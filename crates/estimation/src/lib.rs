@@ -51,6 +51,7 @@ macro_rules! payload_sized {
     };
 }
 
+mod eigen3;
 mod error;
 mod excitation;
 mod filter;

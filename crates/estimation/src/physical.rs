@@ -13,10 +13,11 @@
 //! rotational inertia about the COM positive semi-definite and satisfying the triangle
 //! inequality).
 
-use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Matrix6xX, SymmetricEigen, Vector3, Vector6};
+use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Matrix6xX, Vector3, Vector6};
 use rac_dynamics::{Data, body_torque_regressor, inertial_parameters, joint_torque_regressor};
 use rac_kinematics::{FrameId, Inertia, Model};
 
+use crate::eigen3::symmetric_eigen3;
 use crate::error::{Error, all_finite, non_negative};
 use crate::excitation::ExcitationMonitor;
 use crate::filter::PreFilter;
@@ -158,16 +159,26 @@ pub fn physical_inertia(p: &[f64], com_limit: f64) -> Inertia {
     let com = (Vector3::new(p[1], p[2], p[3]) / mass).map(|c| c.clamp(-com_limit, com_limit));
     let io = Matrix3::new(p[4], p[5], p[7], p[5], p[6], p[8], p[7], p[8], p[9]);
     let ic = io - (Matrix3::identity() * com.norm_squared() - com * com.transpose()) * mass;
-    let eig = SymmetricEigen::new(ic);
-    let mut d = eig.eigenvalues.map(|x| x.max(0.0));
+    let (moments, axes) = symmetric_eigen3(&ic);
+    let mut d = moments.map(|x| x.max(0.0));
     for k in 0..3 {
         let others = d[(k + 1) % 3] + d[(k + 2) % 3];
         if d[k] > others {
             d[k] = others;
         }
     }
-    let v = eig.eigenvectors;
-    Inertia::new(mass, com, v * Matrix3::from_diagonal(&d) * v.transpose())
+    // `V D Vᵀ` as `ic + Σₖ (Dₖ − λₖ) vₖ vₖᵀ` over the moments the projection moved: the
+    // same matrix, with a physical `ic` given back exactly and the others changed only along
+    // the axes whose moments changed.
+    let mut projected = ic;
+    for k in 0..3 {
+        let change = d[k] - moments[k];
+        if change != 0.0 {
+            let axis = axes.column(k);
+            projected += axis * axis.transpose() * change;
+        }
+    }
+    Inertia::new(mass, com, projected)
 }
 
 impl WrenchState {

@@ -68,13 +68,24 @@ fn dot6(a: &Vector6<f64>, b: &Vector6<f64>) -> f64 {
         + a[5].mul_add(b[5], a[4] * b[4])
 }
 
-/// The mass matrix from world composite inertias (placements computed).
+/// The mass matrix from world composite inertias (placements computed). The world body
+/// inertias go straight into the composite pass's lanes (`data.ycrb_lanes`), not through
+/// `data.ycrb`: the same numbers without a store and a reload in another layout.
 pub(crate) fn crba_passes(model: &Model, data: &mut Data) {
-    world_axes_and_inertias(model, model.body_inertias(), data);
+    let bodies = model.body_inertias();
+    for i in 0..model.nv() {
+        data.psi[i] = world_motion_axis(model, data, i);
+        data.ycrb_lanes[i] = Lanes::from(&OriginInertia::from_body(
+            &bodies[i],
+            data.kin.world_from_joint(i),
+        ));
+    }
     mass_matrix_from_world_inertias(model, data);
 }
 
-/// The composite pass of [`crba_passes`] on the world axes and body inertias in `data`.
+/// The composite pass of [`crba_passes`] on the world axes in `data.psi` and the body
+/// inertias in `data.ycrb_lanes`, which it uses as scratch (a joint's entry holds its body
+/// and the children added in memory).
 fn mass_matrix_from_world_inertias(model: &Model, data: &mut Data) {
     let n = model.nv();
     // On a chain every entry is a pair of a joint and an ancestor: all are written below.
@@ -85,16 +96,12 @@ fn mass_matrix_from_world_inertias(model: &Model, data: &mut Data) {
     let m = &mut data.m.as_mut_slice()[..n * n];
     let psi = &data.psi[..n];
     // The composite of j when it was formed in registers (`carry`: j's parent is j − 1, the
-    // last of its children the reverse sweep reaches; see below). `data.ycrb` is scratch
-    // from here on: a joint's entry holds its body and the children added in memory.
+    // last of its children the reverse sweep reaches; see below).
+    let lanes = &mut data.ycrb_lanes[..n];
     let mut carried = Lanes::zero();
     let mut carry = false;
     for j in (0..n).rev() {
-        let yc = if carry {
-            carried
-        } else {
-            Lanes::from(&data.ycrb[j])
-        };
+        let yc = if carry { carried } else { lanes[j] };
         let f = yc.mul_vector(&psi[j]);
         let support = model.support(JointId(j));
         let ancestors = support.split_last().map_or(&[][..], |(_, a)| a);
@@ -123,11 +130,11 @@ fn mass_matrix_from_world_inertias(model: &Model, data: &mut Data) {
             // branch below, and the sum stays in registers for the next joint instead of
             // going through a store and a reload (a chain's every step).
             Some(p) if p.0 + 1 == j => {
-                carried = Lanes::from(&data.ycrb[p.0]).plus(&yc);
+                carried = lanes[p.0].plus(&yc);
                 carry = true;
             }
             Some(p) => {
-                data.ycrb[p.0].add_assign(&yc.to_inertia());
+                lanes[p.0] = lanes[p.0].plus(&yc);
                 carry = false;
             }
             None => carry = false,
@@ -169,6 +176,9 @@ pub fn crba_from_placements<'d>(
 /// algorithm's, so the caller guarantees the order.
 pub fn crba_after_aba<'d>(model: &Model, data: &'d mut Data) -> Result<&'d DMatrix<f64>, Error> {
     data.check(model)?;
+    for (lanes, y) in data.ycrb_lanes.iter_mut().zip(&data.ycrb) {
+        *lanes = Lanes::from(y);
+    }
     mass_matrix_from_world_inertias(model, data);
     Ok(&data.m)
 }

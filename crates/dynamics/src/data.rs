@@ -3,7 +3,7 @@
 use nalgebra::{DMatrix, DVector, Matrix6, SMatrix, Vector6};
 use rac_kinematics::{Force, Model, Motion};
 
-use crate::inertia::{CoriolisBlock, OriginInertia};
+use crate::inertia::{CoriolisBlock, Lanes, OriginInertia};
 use crate::task_types::TaskSpace;
 
 /// Everything the dynamics algorithms compute, preallocated by [`Data::new`].
@@ -22,6 +22,8 @@ pub struct Data {
     pub(crate) ov: Vec<Motion>,
     pub(crate) oa: Vec<Vector6<f64>>,
     pub(crate) ycrb: Vec<OriginInertia>,
+    /// CRBA's world body inertias and composites in the lanes its composite pass computes in.
+    pub(crate) ycrb_lanes: Vec<Lanes>,
     pub(crate) ic: Vec<Matrix6<f64>>,
     pub(crate) bc: Vec<CoriolisBlock>,
     pub(crate) pa: Vec<Vector6<f64>>,
@@ -81,6 +83,7 @@ impl Data {
             ov: vec![Motion::zero(); n],
             oa: vec![Vector6::zeros(); n],
             ycrb: vec![OriginInertia::zero(); n],
+            ycrb_lanes: vec![Lanes::zero(); n],
             ic: vec![Matrix6::zeros(); n],
             bc: vec![CoriolisBlock::default(); n],
             pa: vec![Vector6::zeros(); n],

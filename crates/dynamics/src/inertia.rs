@@ -157,7 +157,7 @@ impl Cyclic {
 /// formula the pass used before, lane by lane (the same products, fused the same way when
 /// the target has FMA, as `x86-64-v3` does): the same numbers with fewer instructions, and
 /// the composite carried from joint to joint stays in registers instead of spilling.
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Debug)]
 pub(crate) struct Lanes {
     m: f64,
     h_yzx: f64x4,
@@ -200,20 +200,6 @@ impl Lanes {
                 self.cols[1] + o.cols[1],
                 self.cols[2] + o.cols[2],
             ],
-        }
-    }
-
-    /// Back to an [`OriginInertia`] (the same numbers).
-    #[inline(always)]
-    pub fn to_inertia(self) -> OriginInertia {
-        let h = self.h_yzx.to_array();
-        let [c0, c1, c2] = self.cols.map(|c| c.to_array());
-        OriginInertia {
-            m: self.m,
-            h: Vector3::new(h[2], h[0], h[1]),
-            io: Matrix3::new(
-                c0[0], c1[0], c2[0], c0[1], c1[1], c2[1], c0[2], c1[2], c2[2],
-            ),
         }
     }
 

@@ -3,9 +3,10 @@
 # prints each bench's lowest and median point estimate per binary (docs/perf.md).
 #
 # Every round runs a fresh copy of every binary: on this machine kind two identical copies of
-# one binary have timed 20 % apart, consistently over many runs of each (the rv4f nominal
-# control tick 1.109 µs against 0.922 µs, 2026-12-24), so a comparison of one copy of A with
-# one copy of B can measure where the files landed rather than the code.
+# one binary have timed 20 % apart (the rv4f nominal control tick 1.109 µs against 0.922 µs,
+# 2026-12-24), and a copy that was fast in its first runs stayed slow after them, so a
+# comparison of one copy of A with one copy of B can measure where the files landed rather
+# than the code (docs/perf.md).
 #
 # Usage: benches/ab.sh ROUNDS FILTER BINARY...
 #   e.g. cargo bench -p rac-benches --bench control --no-run, copy the executable it names

@@ -132,6 +132,12 @@ int main(int argc, char ** argv)
     pin::crba(model, data, q);
     keep(data);
   });
+  // rac's CRBA works in world axes; Pinocchio offers that convention too, and the comparison
+  // is against the faster of its two (LOCAL, the default, on ur5 and panda: docs/perf.md).
+  report("crba_world", [&] {
+    pin::crba(model, data, q, pin::Convention::WORLD);
+    keep(data);
+  });
   report("coriolis", [&] {
     pin::computeCoriolisMatrix(model, data, q, v);
     keep(data);

@@ -90,6 +90,20 @@ fn mass_matrix_from_world_inertias(model: &Model, data: &mut Data) {
     let n = model.nv();
     // On a chain every entry is a pair of a joint and an ancestor: all are written below.
     let chain = n > 0 && model.support(JointId(n - 1)).len() == n;
+    // Up to twelve joints on fixed-size arrays (the same numbers, ur5's CRBA 4 % faster:
+    // docs/perf.md); this loop for larger trees.
+    {
+        let m = &mut data.m.as_mut_slice()[..n * n];
+        if fixed_size!(
+            n,
+            composite_pass(model, chain, &data.psi, &mut data.ycrb_lanes, m)
+        )
+        .is_some()
+        {
+            data.factorized = false;
+            return;
+        }
+    }
     if !chain {
         data.m.as_mut_slice().fill(0.0);
     }
@@ -141,6 +155,81 @@ fn mass_matrix_from_world_inertias(model: &Model, data: &mut Data) {
         }
     }
     data.factorized = false;
+}
+
+/// The composite pass of [`mass_matrix_from_world_inertias`] for `N` joints on fixed-size
+/// arrays, which the compiler unrolls and indexes without bounds checks: the same operations
+/// in the same order as the loop there, so the same numbers. `None` (nothing written) when
+/// the lengths are not `N`.
+#[inline]
+fn composite_pass<const N: usize>(
+    model: &Model,
+    chain: bool,
+    psi: &[Vector6<f64>],
+    lanes: &mut [Lanes],
+    m: &mut [f64],
+) -> Option<()> {
+    let psi: &[Vector6<f64>; N] = psi.get(..N)?.try_into().ok()?;
+    let lanes: &mut [Lanes; N] = lanes.get_mut(..N)?.try_into().ok()?;
+    let (cols, _) = m.as_chunks_mut::<N>();
+    let cols: &mut [[f64; N]; N] = cols.get_mut(..N)?.try_into().ok()?;
+    let joints: &[rac_kinematics::Joint; N] = model.joints().get(..N)?.try_into().ok()?;
+    if chain {
+        // Joint j's parent is j − 1: the composite stays in registers from joint to joint,
+        // and every entry is a pair of a joint and an ancestor.
+        let mut yc = lanes[N - 1];
+        for j in (0..N).rev() {
+            if j + 1 < N {
+                yc = lanes[j].plus(&yc);
+            }
+            let f = yc.mul_vector(&psi[j]);
+            for i in 0..j {
+                let mij = dot6(&psi[i], &f);
+                cols[j][i] = mij;
+                cols[i][j] = mij;
+            }
+            cols[j][j] = dot6(&psi[j], &f) + joints[j].armature;
+        }
+        return Some(());
+    }
+    *cols = [[0.0; N]; N];
+    let mut carried = Lanes::zero();
+    let mut carry = false;
+    for j in (0..N).rev() {
+        let yc = if carry { carried } else { lanes[j] };
+        let f = yc.mul_vector(&psi[j]);
+        let support = model.support(JointId(j));
+        let ancestors = support.split_last().map_or(&[][..], |(_, a)| a);
+        // Supports run root first in increasing order: a last ancestor of len − 1 makes them
+        // 0..len (a chain's, a first branch's, and a leaf on it such as a gripper finger).
+        let k = ancestors.len();
+        if ancestors.last().is_none_or(|&a| a + 1 == k) {
+            for i in 0..k.min(N) {
+                let mij = dot6(&psi[i], &f);
+                cols[j][i] = mij;
+                cols[i][j] = mij;
+            }
+        } else {
+            for &i in ancestors {
+                let mij = dot6(&psi[i], &f);
+                cols[j][i] = mij;
+                cols[i][j] = mij;
+            }
+        }
+        cols[j][j] = dot6(&psi[j], &f) + joints[j].armature;
+        match joints[j].parent {
+            Some(p) if p.0 + 1 == j => {
+                carried = lanes[j - 1].plus(&yc);
+                carry = true;
+            }
+            Some(p) => {
+                lanes[p.0] = lanes[p.0].plus(&yc);
+                carry = false;
+            }
+            None => carry = false,
+        }
+    }
+    Some(())
 }
 
 /// The joint-space mass matrix `M(q)` (full symmetric, armature on the diagonal) by the

@@ -46,6 +46,49 @@ fn states(model: &Model, seed: u64) -> Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> {
 #[test]
 fn joint_space_identities_hold_on_every_model() {
     for (name, model) in bundled_models() {
+        joint_space_identities(&name, &model);
+    }
+}
+
+/// A URDF of `arms` arms of `links` links each on one base (revolute joints about changing
+/// axes, every third one prismatic), for models larger than the bundled ones.
+fn many_links_urdf(arms: usize, links: usize) -> String {
+    let mut urdf = String::from("<robot name=\"many\"><link name=\"base\"/>");
+    let axes = ["1 0 0", "0 1 0", "0 0 1", "0.6 0 0.8"];
+    for arm in 0..arms {
+        let mut parent = "base".to_string();
+        for k in 0..links {
+            let name = format!("a{arm}l{k}");
+            let kind = if k % 3 == 2 { "prismatic" } else { "revolute" };
+            let (m, l) = (2.0 - 0.1 * k as f64, 0.1 + 0.01 * k as f64);
+            urdf += &format!(
+                "<link name=\"{name}\"><inertial><origin xyz=\"0.01 0.02 {half}\" rpy=\"0.1 0.2 0.3\"/><mass value=\"{m}\"/><inertia ixx=\"0.03\" ixy=\"0.001\" ixz=\"0.002\" iyy=\"0.03\" iyz=\"0.003\" izz=\"0.02\"/></inertial></link>\
+                 <joint name=\"j{arm}_{k}\" type=\"{kind}\"><parent link=\"{parent}\"/><child link=\"{name}\"/><origin xyz=\"{x} 0 {l}\" rpy=\"0.3 -0.2 0.1\"/><axis xyz=\"{axis}\"/><limit lower=\"-2\" upper=\"2\" effort=\"100\" velocity=\"3\"/></joint>",
+                half = l / 2.0,
+                x = if k == 0 { 0.2 * arm as f64 } else { 0.0 },
+                axis = axes[(k + arm) % axes.len()],
+            );
+            parent = name;
+        }
+    }
+    urdf + "</robot>"
+}
+
+#[test]
+fn joint_space_identities_hold_beyond_the_fixed_size_kernels() {
+    // CRBA's composite pass, the LᵀDL factorisation and M⁻¹ run on fixed-size arrays up to
+    // twelve joints and on general loops beyond: a 14-joint chain and a 16-joint two-arm tree
+    // (whose second arm's supports are not 0..k) take the general loops.
+    for (arms, links) in [(1, 14), (2, 8)] {
+        let model = Model::from_urdf_str(&many_links_urdf(arms, links)).expect("model");
+        assert_eq!(model.nv(), arms * links);
+        joint_space_identities(&format!("{arms} arms of {links}"), &model);
+    }
+}
+
+fn joint_space_identities(name: &str, model: &Model) {
+    let model = model.clone();
+    {
         let mut d = Data::new(&model);
         let n = model.nv();
         for (q, v, a) in states(&model, 21) {

@@ -108,10 +108,19 @@ fn mass_matrix_from_world_inertias(model: &Model, data: &mut Data) {
         data.m.as_mut_slice().fill(0.0);
     }
     let m = &mut data.m.as_mut_slice()[..n * n];
-    let psi = &data.psi[..n];
+    tree_pass(model, n, &data.psi[..n], &mut data.ycrb_lanes[..n], m);
+    data.factorized = false;
+}
+
+/// The composite sweep from the last joint to the first on `n` joints (`m` zeroed where no
+/// pair of a joint and an ancestor lands, `lanes` the world body inertias, used as scratch: a
+/// joint's entry holds its body and the children added in memory). Inlined into the
+/// fixed-size pass, where `n` is a constant.
+#[inline(always)]
+fn tree_pass(model: &Model, n: usize, psi: &[Vector6<f64>], lanes: &mut [Lanes], m: &mut [f64]) {
+    let joints = model.joints();
     // The composite of j when it was formed in registers (`carry`: j's parent is j − 1, the
     // last of its children the reverse sweep reaches; see below).
-    let lanes = &mut data.ycrb_lanes[..n];
     let mut carried = Lanes::zero();
     let mut carry = false;
     for j in (0..n).rev() {
@@ -119,15 +128,15 @@ fn mass_matrix_from_world_inertias(model: &Model, data: &mut Data) {
         let f = yc.mul_vector(&psi[j]);
         let support = model.support(JointId(j));
         let ancestors = support.split_last().map_or(&[][..], |(_, a)| a);
-        if ancestors.len() == j {
-            // The support of j is 0..=j (every joint of a chain, and of a tree's first
-            // branch): column j's rows 0..j are contiguous, and their mirrors are row j of
-            // the columns before (the same numbers as the loop below).
-            let (before, from_j) = m.split_at_mut(j * n);
-            for (i, (psi_i, mij_slot)) in psi[..j].iter().zip(&mut from_j[..j]).enumerate() {
-                let mij = dot6(psi_i, &f);
-                *mij_slot = mij;
-                before[j + i * n] = mij;
+        // Supports run root first in increasing order: a last ancestor of len − 1 makes them
+        // 0..len (a chain's, a first branch's, and a leaf on it such as a gripper finger),
+        // rows the loop takes without reading the support.
+        let k = ancestors.len();
+        if ancestors.last().is_none_or(|&a| a + 1 == k) {
+            for i in 0..k.min(n) {
+                let mij = dot6(&psi[i], &f);
+                m[i + j * n] = mij;
+                m[j + i * n] = mij;
             }
         } else {
             for &i in ancestors {
@@ -137,8 +146,8 @@ fn mass_matrix_from_world_inertias(model: &Model, data: &mut Data) {
             }
         }
         // The diagonal with its armature, stored once (not stored, reloaded and stored again).
-        m[j + j * n] = dot6(&psi[j], &f) + model.joints()[j].armature;
-        match model.joints()[j].parent {
+        m[j + j * n] = dot6(&psi[j], &f) + joints[j].armature;
+        match joints[j].parent {
             // Joints are numbered parents first, so j − 1's other children come after j and
             // were added to its composite in memory already: j's share goes last, as in the
             // branch below, and the sum stays in registers for the next joint instead of
@@ -154,13 +163,13 @@ fn mass_matrix_from_world_inertias(model: &Model, data: &mut Data) {
             None => carry = false,
         }
     }
-    data.factorized = false;
 }
 
 /// The composite pass of [`mass_matrix_from_world_inertias`] for `N` joints on fixed-size
-/// arrays, which the compiler unrolls and indexes without bounds checks: the same operations
-/// in the same order as the loop there, so the same numbers. `None` (nothing written) when
-/// the lengths are not `N`.
+/// arrays, which the compiler unrolls and indexes without bounds checks: a chain's composite
+/// carried in registers, any other tree through [`tree_pass`] with `N` a constant. The same
+/// operations in the same order as the general sweep, so the same numbers. `None` (nothing
+/// written) when the lengths are not `N`.
 #[inline]
 fn composite_pass<const N: usize>(
     model: &Model,
@@ -193,42 +202,7 @@ fn composite_pass<const N: usize>(
         return Some(());
     }
     *cols = [[0.0; N]; N];
-    let mut carried = Lanes::zero();
-    let mut carry = false;
-    for j in (0..N).rev() {
-        let yc = if carry { carried } else { lanes[j] };
-        let f = yc.mul_vector(&psi[j]);
-        let support = model.support(JointId(j));
-        let ancestors = support.split_last().map_or(&[][..], |(_, a)| a);
-        // Supports run root first in increasing order: a last ancestor of len − 1 makes them
-        // 0..len (a chain's, a first branch's, and a leaf on it such as a gripper finger).
-        let k = ancestors.len();
-        if ancestors.last().is_none_or(|&a| a + 1 == k) {
-            for i in 0..k.min(N) {
-                let mij = dot6(&psi[i], &f);
-                cols[j][i] = mij;
-                cols[i][j] = mij;
-            }
-        } else {
-            for &i in ancestors {
-                let mij = dot6(&psi[i], &f);
-                cols[j][i] = mij;
-                cols[i][j] = mij;
-            }
-        }
-        cols[j][j] = dot6(&psi[j], &f) + joints[j].armature;
-        match joints[j].parent {
-            Some(p) if p.0 + 1 == j => {
-                carried = lanes[j - 1].plus(&yc);
-                carry = true;
-            }
-            Some(p) => {
-                lanes[p.0] = lanes[p.0].plus(&yc);
-                carry = false;
-            }
-            None => carry = false,
-        }
-    }
+    tree_pass(model, N, psi, lanes, cols.as_flattened_mut());
     Some(())
 }
 

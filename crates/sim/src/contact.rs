@@ -14,7 +14,11 @@
 //! normal, and [`contact_forces_from_anchors`] moves them with the bodies for the two middle
 //! stages (first-order in the motion over an eighth of a millisecond; parry's EPA on a
 //! cylinder's curved side was most of a contact step's cost). A plant step tried whole near
-//! the other robot queries parry at every stage. Every exact query runs on one kept
+//! the other robot queries the contacts exactly at every stage: parry at the first; at the
+//! later ones a pair that penetrated at the first with one cylinder's side on the other's rim
+//! (the RV-4F's collision in the paper cycle) is solved directly from its normal then
+//! ([`side_rim_contact`]: a Newton search on a circle of directions, to rounding, where EPA
+//! stops within about 1e-9 m of the depth), every other pair by parry ([`contact_forces_tracking`]). Every parry query runs on one kept
 //! [`NarrowPhase`] (GJK's simplex and EPA's polytope), so a contact allocates nothing once its
 //! buffers have grown.
 
@@ -433,7 +437,7 @@ pub fn contact_forces(
     narrow: &mut NarrowPhase,
     out: &mut [Force],
 ) -> ContactReport {
-    exact_contacts(model, kin, body, other, cfg, narrow, None, out)
+    exact_contacts(model, kin, body, other, cfg, narrow, Mode::Exact, out)
 }
 
 /// The narrow phase by parry for every pair the bounding spheres let through, forces into
@@ -447,18 +451,18 @@ fn exact_contacts(
     other: &OtherRobot<'_>,
     cfg: &ContactConfig,
     narrow: &mut NarrowPhase,
-    mut anchors: Option<&mut ContactAnchors>,
+    mut mode: Mode<'_>,
     out: &mut [Force],
 ) -> ContactReport {
     let mut report = ContactReport::default();
     let placed = other.placed;
     // Anchoring also keeps the pairs that may touch later in the step.
-    let margin = if anchors.is_some() {
+    let margin = if matches!(mode, Mode::Anchoring(_)) {
         ANCHOR_MARGIN
     } else {
         0.0
     };
-    if let Some(a) = anchors.as_deref_mut() {
+    if let Mode::Anchoring(a) = &mut mode {
         a.pairs.clear();
     }
     for (ia, sa) in body.shapes.iter().enumerate() {
@@ -475,27 +479,62 @@ fn exact_contacts(
             if (xa.translation - xb.translation).norm() > sa.bound + sb.bound + margin {
                 continue;
             }
-            let Some(c) = narrow.contact(
-                &to_pose(&xa),
-                sa.shape.as_ref(),
-                &to_pose(xb),
-                sb.shape.as_ref(),
-                margin,
-            ) else {
-                continue;
+            // A pair that touched side to rim at the step's first stage: the contact of that
+            // kind near its normal then, when it is one (`side_rim_contact`); parry else.
+            let tracked = match &mode {
+                Mode::Tracking(anchors) => anchors
+                    .pairs
+                    .iter()
+                    .find(|an| an.a == ia && an.b == ib)
+                    .and_then(|an| tracked_contact(an, &xa, sa, xb, sb)),
+                _ => None,
             };
-            let n = to_vec(c.normal1);
-            let (p1, p2) = (to_vec(c.point1), to_vec(c.point2));
-            if let Some(a) = anchors.as_deref_mut() {
+            let (n, p1, p2, dist) = match tracked {
+                Some(t) => t,
+                None => {
+                    let Some(c) = narrow.contact(
+                        &to_pose(&xa),
+                        sa.shape.as_ref(),
+                        &to_pose(xb),
+                        sb.shape.as_ref(),
+                        margin,
+                    ) else {
+                        continue;
+                    };
+                    (
+                        to_vec(c.normal1),
+                        to_vec(c.point1),
+                        to_vec(c.point2),
+                        c.dist,
+                    )
+                }
+            };
+            if let Mode::Anchoring(a) = &mut mode {
+                let (pa, pb) = (
+                    xa.rotation.transpose() * (p1 - xa.translation),
+                    xb.rotation.transpose() * (p2 - xb.translation),
+                );
+                let (track, side_normal) = if dist < 0.0 {
+                    side_and_rim(&pa, sa, &pb, sb).map_or((Track::None, Vector3::zeros()), |t| {
+                        match t {
+                            Track::SideOnA => (t, xa.rotation.transpose() * n),
+                            _ => (t, xb.rotation.transpose() * -n),
+                        }
+                    })
+                } else {
+                    (Track::None, Vector3::zeros())
+                };
                 a.pairs.push(Anchor {
                     a: ia,
                     b: ib,
-                    pa: xa.rotation.transpose() * (p1 - xa.translation),
-                    pb: xb.rotation.transpose() * (p2 - xb.translation),
+                    pa,
+                    pb,
                     n: xa.rotation.transpose() * n,
+                    track,
+                    side_normal,
                 });
             }
-            if c.dist >= 0.0 {
+            if dist >= 0.0 {
                 continue;
             }
             let p = (p1 + p2) * 0.5;
@@ -507,7 +546,7 @@ fn exact_contacts(
                 sb.frame,
                 &n,
                 &p,
-                -c.dist,
+                -dist,
                 cfg,
                 out,
                 &mut report,
@@ -564,6 +603,176 @@ struct Anchor {
     pa: Vector3<f64>,
     pb: Vector3<f64>,
     n: Vector3<f64>,
+    /// Whether the pair penetrated with one cylinder's side on the other's rim.
+    track: Track,
+    /// Then: the normal from the side's cylinder toward the rim's, in the side's shape frame.
+    side_normal: Vector3<f64>,
+}
+
+/// How [`exact_contacts`] treats the pairs.
+enum Mode<'a> {
+    /// parry for every pair.
+    Exact,
+    /// parry for every pair, each within [`ANCHOR_MARGIN`] recorded.
+    Anchoring(&'a mut ContactAnchors),
+    /// The anchored side-to-rim pairs by [`side_rim_contact`], parry for the rest.
+    Tracking(&'a ContactAnchors),
+}
+
+/// Which shape of a penetrating pair of cylinders touches with its side (the other then
+/// touches with its rim, the edge of a cap).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Track {
+    /// Not such a pair.
+    None,
+    /// Shape A's side, shape B's rim.
+    SideOnA,
+    /// Shape B's side, shape A's rim.
+    SideOnB,
+}
+
+/// How far (m) a witness point may be from a cylinder's side or cap to count as on it.
+const ON_SURFACE: f64 = 1e-9;
+
+/// Whether a witness point `p` (shape frame: parry's cylinders are along y) is on the side
+/// (`Some(false)`) or on a rim (`Some(true)`) of the cylinder `c`; `None` on a cap's face.
+fn side_or_rim(p: &Vector3<f64>, c: &Cylinder) -> Option<bool> {
+    let radial = (p.x * p.x + p.z * p.z).sqrt();
+    let on_side = (radial - c.radius).abs() <= ON_SURFACE;
+    let on_cap = (p.y.abs() - c.half_height).abs() <= ON_SURFACE;
+    on_side.then_some(on_cap)
+}
+
+/// The kind of a penetrating pair's contact from parry's witness points (in their shapes'
+/// frames): one cylinder's side on the other's rim, or `None`.
+fn side_and_rim(
+    pa: &Vector3<f64>,
+    sa: &LinkShape,
+    pb: &Vector3<f64>,
+    sb: &LinkShape,
+) -> Option<Track> {
+    let (ca, cb) = (sa.shape.as_cylinder()?, sb.shape.as_cylinder()?);
+    match (side_or_rim(pa, ca)?, side_or_rim(pb, cb)?) {
+        (false, true) => Some(Track::SideOnA),
+        (true, false) => Some(Track::SideOnB),
+        _ => None,
+    }
+}
+
+/// One pair's contact as parry gives it: `(normal from A toward B, witness on A, witness on
+/// B, signed distance)`, world frame.
+type PairContact = (Vector3<f64>, Vector3<f64>, Vector3<f64>, f64);
+
+/// The anchored side-to-rim pair `an` at the shapes' poses now, as parry would give it
+/// ([`PairContact`]), or `None` when the
+/// contact is no longer of that kind (or no longer penetrating) and parry must answer.
+fn tracked_contact(
+    an: &Anchor,
+    xa: &Se3,
+    sa: &LinkShape,
+    xb: &Se3,
+    sb: &LinkShape,
+) -> Option<PairContact> {
+    let (ca, cb) = (sa.shape.as_cylinder()?, sb.shape.as_cylinder()?);
+    match an.track {
+        Track::None => None,
+        Track::SideOnA => {
+            let c = side_rim_contact((xa, ca), (xb, cb), &(xa.rotation * an.side_normal))?;
+            Some((c.normal, c.on_side, c.on_rim, -c.depth))
+        }
+        Track::SideOnB => {
+            let c = side_rim_contact((xb, cb), (xa, ca), &(xb.rotation * an.side_normal))?;
+            Some((-c.normal, c.on_rim, c.on_side, -c.depth))
+        }
+    }
+}
+
+/// A penetrating contact of one cylinder's side with another's rim ([`side_rim_contact`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SideRimContact {
+    /// Unit normal from the side's cylinder toward the rim's (perpendicular to the side's
+    /// axis): the direction the rim's cylinder must move to part them.
+    pub normal: Vector3<f64>,
+    /// Penetration depth (m), positive.
+    pub depth: f64,
+    /// Witness point on the side's cylinder (world).
+    pub on_side: Vector3<f64>,
+    /// Witness point on the rim's cylinder, its deepest point (world).
+    pub on_rim: Vector3<f64>,
+}
+
+/// The penetration of a cylinder's side by another cylinder's rim, solved directly instead
+/// of by EPA: the minimum translation distance of two convex shapes is the least, over unit
+/// directions `n`, of their overlap along `n`, `f(n) = h_S(n) + h_R(−n)` (support
+/// functions). On the side `S` (centre `c_S`, axis `s`, radius `r_S`) the contact normal is
+/// radial, `n ⟂ s`, where `h_S(n) = c_S·n + r_S`; the rim's cylinder `R` (centre `c_R`, axis
+/// `ρ`, radius `r_R`, half-height `h_R`) is smooth there, `h_R(−n) = −c_R·n + h_R|ρ·n| +
+/// r_R √(1 − (ρ·n)²)`. So `f` is minimised over the circle `n ⟂ s` by Newton's method on its
+/// angle, from `guess` (the pair's normal at the step's first stage, carried with the side's
+/// cylinder), with `f′` and `f″` in closed form: three or four iterations to the last bit.
+///
+/// The answer is the shapes' contact when it is a minimum of `f` over all directions: `f″ >
+/// 0` on the circle, and across it the side's witness point `p_R + f n` within the side's
+/// length (`f` grows by `h_S|s·n| − t s·n` off the circle, `t` the witness point's axial
+/// position). `None` — parry must answer — when Newton does not settle within twelve steps,
+/// when the rim's point is not unique (`ρ·n` within 1e-6 of 0 or ±1: the contact is turning
+/// into side to side or cap to side), when the witness leaves the side, when the shapes no
+/// longer penetrate, or when the normal has turned more than 0.2 rad from `guess`. A local
+/// minimum, not a global search: the caller starts from an exact (EPA) answer of the same
+/// pair moments before (`crates/sim/tests/sim.rs` holds it to parry's EPA).
+pub fn side_rim_contact(
+    (side, cs): (&Se3, &Cylinder),
+    (rim, cr): (&Se3, &Cylinder),
+    guess: &Vector3<f64>,
+) -> Option<SideRimContact> {
+    let s: Vector3<f64> = side.rotation.column(1).into_owned();
+    let rho: Vector3<f64> = rim.rotation.column(1).into_owned();
+    let d = side.translation - rim.translation;
+    let (rr, hr) = (cr.radius, cr.half_height);
+    let start = (guess - s * s.dot(guess)).try_normalize(1e-9)?;
+    let (mut n, mut m) = (start, s.cross(&start));
+    let mut settled = false;
+    for _ in 0..12 {
+        // f(θ) along n(θ) = cos θ n + sin θ m: f′ = (c_S − p_R)·m, f″ in closed form.
+        let (beta, dbeta) = (rho.dot(&n), rho.dot(&m));
+        let w2 = 1.0 - beta * beta;
+        if !(beta.abs() > 1e-6 && w2 > 1e-12) {
+            return None;
+        }
+        let w = w2.sqrt();
+        let sign = beta.signum();
+        let f1 = d.dot(&m) + hr * sign * dbeta - rr * beta * dbeta / w;
+        let f2 = -d.dot(&n)
+            - hr * beta.abs()
+            - rr * ((dbeta * dbeta - beta * beta) / w + beta * beta * dbeta * dbeta / (w * w2));
+        if f2 <= 0.0 || f2.is_nan() {
+            return None;
+        }
+        let step = -f1 / f2;
+        let (sin, cos) = step.sin_cos();
+        (n, m) = (n * cos + m * sin, m * cos - n * sin);
+        if step.abs() <= 1e-12 {
+            settled = true;
+            break;
+        }
+    }
+    let n = n.try_normalize(0.0)?;
+    let beta = rho.dot(&n);
+    let w2 = 1.0 - beta * beta;
+    if !(settled && beta.abs() > 1e-6 && w2 > 1e-12 && n.dot(&start) > 0.2f64.cos()) {
+        return None;
+    }
+    let w = w2.sqrt();
+    let depth = d.dot(&n) + cs.radius + hr * beta.abs() + rr * w;
+    let on_rim = rim.translation - rho * (hr * beta.signum()) + (rho * beta - n) * (rr / w);
+    let on_side = on_rim + n * depth;
+    let axial = (on_side - side.translation).dot(&s);
+    (depth > 0.0 && depth.is_finite() && axial.abs() < cs.half_height).then_some(SideRimContact {
+        normal: n,
+        depth,
+        on_side,
+        on_rim,
+    })
 }
 
 /// The contacts found at a plant step's first stage, carried to its later stages by
@@ -606,7 +815,44 @@ pub fn contact_forces_anchoring(
     anchors: &mut ContactAnchors,
     out: &mut [Force],
 ) -> ContactReport {
-    exact_contacts(model, kin, body, other, cfg, narrow, Some(anchors), out)
+    exact_contacts(
+        model,
+        kin,
+        body,
+        other,
+        cfg,
+        narrow,
+        Mode::Anchoring(anchors),
+        out,
+    )
+}
+
+/// [`contact_forces`] at a later stage of a plant step tried whole, the step whose first
+/// stage recorded `anchors`: a pair that penetrated there with one cylinder's side on the
+/// other's rim is answered by [`side_rim_contact`] from its normal then (parry's EPA on the
+/// cylinders' curved sides costs some 7 µs a query), every other pair by parry as in
+/// [`contact_forces`].
+#[allow(clippy::too_many_arguments)]
+pub fn contact_forces_tracking(
+    model: &Model,
+    kin: &rac_kinematics::Data,
+    body: &CollisionBody,
+    other: &OtherRobot<'_>,
+    cfg: &ContactConfig,
+    narrow: &mut NarrowPhase,
+    anchors: &ContactAnchors,
+    out: &mut [Force],
+) -> ContactReport {
+    exact_contacts(
+        model,
+        kin,
+        body,
+        other,
+        cfg,
+        narrow,
+        Mode::Tracking(anchors),
+        out,
+    )
 }
 
 /// The contact forces at a later stage of the step that `anchors` were recorded at, without a

@@ -21,7 +21,7 @@ use crate::Error;
 use crate::contact::{
     CollisionBody, ContactAnchors, ContactConfig, NEAR_MARGIN, NarrowPhase, OtherRobot,
     PlacedShapes, contact_forces, contact_forces_anchoring, contact_forces_from_anchors,
-    contact_pieces, may_touch,
+    contact_forces_tracking, contact_pieces, may_touch,
 };
 use crate::faults::Fault;
 use crate::plant::{Plant, PlantConfig};
@@ -1067,8 +1067,11 @@ impl Simulation {
                     let cfg = intr.contact;
                     let body = &self.body;
                     let mut last = crate::contact::ContactReport::default();
-                    // Near (at the previous step): the whole step is tried first, with parry
-                    // at every stage, and kept when no contact begins or ends within it
+                    // Near (at the previous step): the whole step is tried first, with an
+                    // exact contact query at every stage (parry at the first; at the later
+                    // ones the direct side-to-rim solution for a pair that penetrated so at
+                    // the first, `contact_forces_tracking`, parry for every other pair),
+                    // and kept when no contact begins or ends within it
                     // (`ContactEvents::smooth`). Else it is taken again from the same state
                     // as RK4 steps of at most CONTACT_STEP, because the penalty force jumps
                     // at the instant a contact begins (k·0 + c·δ̇) and has kinks (the clip at
@@ -1088,8 +1091,8 @@ impl Simulation {
                     let mut near = false;
                     for (attempt, &pieces) in tries.iter().enumerate() {
                         let last_try = attempt + 1 == tries.len();
-                        // A tried whole step near the other robot: parry at every stage, the
-                        // first one recording which pairs are within ANCHOR_MARGIN.
+                        // A tried whole step near the other robot: exact contacts at every
+                        // stage, the first one recording which pairs are within ANCHOR_MARGIN.
                         let whole = self.near && pieces == 1;
                         if !last_try {
                             self.q_save.copy_from(&self.plant.q);
@@ -1150,6 +1153,10 @@ impl Simulation {
                                     } else if refined && stage != h {
                                         contact_forces_from_anchors(
                                             model, kin, body, &o, &cfg, anchors, out,
+                                        )
+                                    } else if whole {
+                                        contact_forces_tracking(
+                                            model, kin, body, &o, &cfg, narrow, anchors, out,
                                         )
                                     } else {
                                         contact_forces(model, kin, body, &o, &cfg, narrow, out)
@@ -1342,7 +1349,7 @@ impl ContactEvents {
     /// start was pushing then, and as many pushed at every stage and touched at its end.
     /// (Counts, not the pairs themselves: one pair ending as another begins within the same
     /// step would pass; the shapes move far less than their sizes in a step. Every stage
-    /// queries parry exactly, so a contact that begins after the first stage shows at a later
+    /// queries the contacts exactly, so a contact that begins after the first stage shows at a later
     /// one; one that began and ended between two stages, about 0.27 ms apart, would need the
     /// shapes to close and part again by more than ANCHOR_MARGIN, some 4 m/s.)
     fn smooth(&self) -> bool {

@@ -1068,3 +1068,135 @@ fn the_narrow_phase_scratch_gives_parrys_contacts_bit_for_bit() {
         "{penetrating} {apart} {none}"
     );
 }
+
+/// A pose of parry's from a rotation and a translation.
+fn parry_pose(x: &Se3) -> parry3d_f64::math::Pose {
+    let q = nalgebra::UnitQuaternion::from_rotation_matrix(
+        &nalgebra::Rotation3::from_matrix_unchecked(x.rotation),
+    );
+    nalgebra::Isometry3::from_parts(nalgebra::Translation3::from(x.translation), q).into()
+}
+
+/// The overlap of two cylinders (parry's: along their local y) along the unit direction `n`,
+/// `h_A(n) + h_B(−n)` from their support functions: how far B must move along `n` to part.
+fn overlap(
+    xa: &Se3,
+    a: &parry3d_f64::shape::Cylinder,
+    xb: &Se3,
+    b: &parry3d_f64::shape::Cylinder,
+    n: &Vector3<f64>,
+) -> f64 {
+    let support = |x: &Se3, c: &parry3d_f64::shape::Cylinder, n: &Vector3<f64>| {
+        let along = x.rotation.column(1).dot(n);
+        x.translation.dot(n) + c.half_height * along.abs() + c.radius * (1.0 - along * along).sqrt()
+    };
+    support(xa, a, n) + support(xb, b, &-n)
+}
+
+/// The side-to-rim contact solved directly (`side_rim_contact`) against parry's EPA, on 400
+/// random pairs of the RV-4F's cylinder sizes in which one's rim dips 0.1–4 mm into the
+/// other's side at a known point and normal: it finds that contact (depth to 1e-12 m, normal
+/// to 1e-9) from a guess 0.05 rad off, agrees with EPA within EPA's own truncation (EPA's
+/// polytope lies inside the shapes' Minkowski difference, so its depth is a lower bound that
+/// the direct answer may exceed by a hair), and declines what is not such a contact.
+#[test]
+fn the_direct_side_to_rim_contact_is_epas_answer_and_declines_the_rest() {
+    use parry3d_f64::shape::Cylinder;
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let unit = |rng: &mut rand_chacha::ChaCha8Rng| loop {
+        let v = Vector3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        );
+        if let Some(u) = v.try_normalize(1e-3).filter(|_| v.norm() <= 1.0) {
+            return u;
+        }
+    };
+    // A cylinder pose with its (parry) y axis along `axis`, turned about it by `spin`.
+    let placed = |axis: &Vector3<f64>, spin: f64, at: Vector3<f64>| {
+        let to = nalgebra::Rotation3::rotation_between(&Vector3::y(), axis).unwrap_or_else(|| {
+            nalgebra::Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
+        });
+        let turn = nalgebra::Rotation3::from_axis_angle(&Vector3::y_axis(), spin);
+        Se3::new(*(to * turn).matrix(), at)
+    };
+    let (mut accepted, mut worst_epa) = (0, 0.0f64);
+    let total = 400;
+    for case in 0..total {
+        let side = Cylinder::new(rng.random_range(0.04..0.16), rng.random_range(0.03..0.085));
+        let rim = Cylinder::new(rng.random_range(0.01..0.13), rng.random_range(0.03..0.06));
+        let s = unit(&mut rng);
+        let xs = placed(
+            &s,
+            rng.random_range(0.0..6.0),
+            Vector3::new(
+                rng.random_range(-0.1..0.1),
+                rng.random_range(-0.1..0.1),
+                0.3,
+            ),
+        );
+        let u = unit(&mut rng).cross(&s).normalize();
+        let t = rng.random_range(-0.8..0.8) * side.half_height;
+        let depth = rng.random_range(1e-4..4e-3);
+        // The rim's axis at β = ρ·u of 0.2–0.9 in size, either sign; its deepest point
+        // `depth` inside the side at axial position `t`.
+        let beta: f64 = rng.random_range(0.2..0.9) * if case % 2 == 0 { 1.0 } else { -1.0 };
+        let across = unit(&mut rng).cross(&u).normalize();
+        let rho = u * beta + across * (1.0 - beta * beta).sqrt();
+        let w = (1.0 - beta * beta).sqrt();
+        let deepest = xs.translation + s * t + u * (side.radius - depth);
+        let centre =
+            deepest + rho * (rim.half_height * beta.signum()) - (rho * beta - u) * (rim.radius / w);
+        let xr = placed(&rho, rng.random_range(0.0..6.0), centre);
+        let guess = (u + unit(&mut rng) * 0.05).normalize();
+        let epa = parry3d_f64::query::contact(&parry_pose(&xs), &side, &parry_pose(&xr), &rim, 0.0)
+            .expect("parry has the pair")
+            .expect("they penetrate");
+        let Some(c) = side_rim_contact((&xs, &side), (&xr, &rim), &guess) else {
+            continue;
+        };
+        accepted += 1;
+        assert!(
+            (c.depth - depth).abs() < 1e-12,
+            "case {case}: depth {} vs {depth}",
+            c.depth
+        );
+        assert!(
+            (c.normal - u).norm() < 1e-9,
+            "case {case}: normal {:?} vs {u:?}",
+            c.normal
+        );
+        assert!((c.on_rim - deepest).norm() < 1e-10, "case {case}");
+        assert!((c.on_side - c.on_rim - c.normal * c.depth).norm() < 1e-15);
+        let epa_depth = -epa.dist;
+        let epa_normal = Vector3::new(epa.normal1.x, epa.normal1.y, epa.normal1.z);
+        assert!(
+            epa_depth <= c.depth + 1e-15 && c.depth - epa_depth < 1e-8,
+            "case {case}: EPA depth {epa_depth} vs {}",
+            c.depth
+        );
+        // No direction EPA found overlaps less than the direct answer's.
+        assert!(overlap(&xs, &side, &xr, &rim, &epa_normal) >= c.depth - 1e-15);
+        assert!((epa_normal - c.normal).norm() < 1e-3, "case {case}");
+        worst_epa = worst_epa.max(c.depth - epa_depth);
+
+        // What it must decline, from the same pair moved: the rim past the end of the side,
+        // the rim's cylinder apart from the side's, a cap lying flat on the side (ρ = u: its
+        // deepest point is not unique).
+        let shifted = |by: Vector3<f64>| Se3::new(xr.rotation, xr.translation + by);
+        let beyond = shifted(s * (side.half_height - t + 0.01));
+        assert_eq!(
+            side_rim_contact((&xs, &side), (&beyond, &rim), &guess),
+            None
+        );
+        let apart = shifted(u * (depth + 1e-3));
+        assert_eq!(side_rim_contact((&xs, &side), (&apart, &rim), &guess), None);
+        let flat = placed(&u, 0.0, deepest + u * rim.half_height);
+        assert_eq!(side_rim_contact((&xs, &side), (&flat, &rim), &guess), None);
+    }
+    // Nearly every constructed contact is taken (the rest go to parry in the simulator).
+    assert!(accepted >= total * 9 / 10, "{accepted} of {total}");
+    assert!(worst_epa < 1e-8, "{worst_epa}");
+}

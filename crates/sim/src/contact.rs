@@ -368,6 +368,12 @@ pub fn contact_pieces(dt: f64) -> usize {
     }
 }
 
+/// Whether the points `a` and `b` are at most `r` apart (`r ≥ 0`), without a square root.
+#[inline]
+fn within(a: &Vector3<f64>, b: &Vector3<f64>, r: f64) -> bool {
+    (a - b).norm_squared() <= r * r
+}
+
 /// Whether any shape of `body` (at the placements `kin` of `model`) is within `margin` of a
 /// shape of the other robot (`other`, placed as `placed`), by bounding spheres: a
 /// conservative test, false only when no pair can be closer than `margin`.
@@ -384,12 +390,12 @@ pub fn may_touch(
             return false;
         }
         let ca = sa.centre(kin);
-        (ca - placed.centre).norm() <= sa.bound + placed.radius + margin
+        within(&ca, &placed.centre, sa.bound + placed.radius + margin)
             && other
                 .shapes
                 .iter()
                 .zip(&placed.poses)
-                .any(|(sb, xb)| (ca - xb.translation).norm() <= sa.bound + sb.bound + margin)
+                .any(|(sb, xb)| within(&ca, &xb.translation, sa.bound + sb.bound + margin))
     })
 }
 
@@ -471,12 +477,12 @@ fn exact_contacts(
         };
         // Broad phase: this shape's bounding sphere against the whole other robot's, then
         // against each of its shapes'; the narrow phase (parry) only for pairs that pass.
-        if (sa.centre(kin) - placed.centre).norm() > sa.bound + placed.radius + margin {
+        if !within(&sa.centre(kin), &placed.centre, sa.bound + placed.radius + margin) {
             continue;
         }
         let xa = sa.pose(kin);
         for (ib, (sb, xb)) in other.body.shapes.iter().zip(&placed.poses).enumerate() {
-            if (xa.translation - xb.translation).norm() > sa.bound + sb.bound + margin {
+            if !within(&xa.translation, &xb.translation, sa.bound + sb.bound + margin) {
                 continue;
             }
             // A pair that touched side to rim at the step's first stage: the contact of that

@@ -49,8 +49,11 @@ fn aba_impl(
             });
         }
         let uu = tau[i] - psi.dot(&data.pa[i]);
+        // One division a joint: its reciprocal scales u, uu and the forward pass's q̈ (eight
+        // divisions a joint before, whose throughput bounded the backward pass).
+        let inv_d = 1.0 / d;
         data.u[i] = u;
-        data.d[i] = d;
+        data.d[i] = inv_d;
         data.uu[i] = uu;
         if let Some(p) = joint.parent {
             // `I_art = I − u uᵀ/d` added into the parent's and `I_art c` accumulated, column
@@ -61,9 +64,10 @@ fn aba_impl(
             let (ia, ip) = (from_i[0].as_slice(), before[p.0].as_mut_slice());
             let c = &data.c_bias[i];
             let us: [f64; 6] = u.into();
+            let ws: [f64; 6] = (u * inv_d).into();
             let mut art_c = [0.0; 6];
             for (k, (col, pcol)) in ia.chunks_exact(6).zip(ip.chunks_exact_mut(6)).enumerate() {
-                let (w, ck) = (us[k] / d, c[k]);
+                let (w, ck) = (ws[k], c[k]);
                 for r in 0..6 {
                     let art = col[r] - us[r] * w;
                     pcol[r] += art;
@@ -74,7 +78,7 @@ fn aba_impl(
                     };
                 }
             }
-            let pa = data.pa[i] + Vector6::from(art_c) + u * (uu / d);
+            let pa = data.pa[i] + Vector6::from(art_c) + u * (uu * inv_d);
             data.pa[p.0] += pa;
         }
     }
@@ -85,7 +89,7 @@ fn aba_impl(
             None => a0,
         };
         let ai = ap + data.c_bias[i];
-        let qdd = (data.uu[i] - data.u[i].dot(&ai)) / data.d[i];
+        let qdd = (data.uu[i] - data.u[i].dot(&ai)) * data.d[i];
         data.ddq[i] = qdd;
         data.oa[i] = ai + data.psi[i] * qdd;
     }

@@ -28,6 +28,7 @@ pub struct Data {
     pub(crate) bc: Vec<CoriolisBlock>,
     pub(crate) pa: Vec<Vector6<f64>>,
     pub(crate) u: Vec<Vector6<f64>>,
+    /// ABA: the reciprocal of each joint's articulated pivot `1 / (ψᵀ I_A ψ + armature)`.
     pub(crate) d: Vec<f64>,
     pub(crate) uu: Vec<f64>,
     pub(crate) c_bias: Vec<Vector6<f64>>,

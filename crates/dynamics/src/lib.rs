@@ -84,5 +84,22 @@ pub const COULOMB_SPEED: f64 = 0.02;
 /// The friction torque `b q̇ + F tanh(q̇ / v_s)` of one joint ([`COULOMB_SPEED`]).
 #[inline]
 pub fn friction_torque(damping: f64, coulomb: f64, qdot: f64) -> f64 {
-    damping * qdot + coulomb * (qdot / COULOMB_SPEED).tanh()
+    damping * qdot + coulomb * smooth_sign(qdot / COULOMB_SPEED)
+}
+
+/// `tanh x`, the smooth Coulomb law's sign, within three units in the last place of the
+/// standard library's: for `|x| ≥ 0.55` as `(1 − e)/(1 + e)` with `e = exp(−2|x|) ≤ 1/3`
+/// (no cancellation), below by `f64::tanh`. The plant evaluates it for every joint at every
+/// integrator stage, and the library's `tanh` (an `expm1`, a division and their branches)
+/// was a tenth of a plant step; one `exp` and a division cost about half as much.
+/// NaN stays NaN, ±∞ gives ±1.
+#[inline]
+pub fn smooth_sign(x: f64) -> f64 {
+    let a = x.abs();
+    if a >= 0.55 {
+        let e = (-2.0 * a).exp();
+        ((1.0 - e) / (1.0 + e)).copysign(x)
+    } else {
+        x.tanh()
+    }
 }

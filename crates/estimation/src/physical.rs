@@ -448,7 +448,8 @@ impl PhysicalEstimator {
             let k0 = self.n_inertial;
             for r in 0..n {
                 self.gamma_t[(k0 + r, r)] = self.v_f[r];
-                self.gamma_t[(k0 + n + r, r)] = (self.v_f[r] / rac_dynamics::COULOMB_SPEED).tanh();
+                self.gamma_t[(k0 + n + r, r)] =
+                    rac_dynamics::smooth_sign(self.v_f[r] / rac_dynamics::COULOMB_SPEED);
             }
         }
         self.monitor.update(&self.gamma_t);

@@ -477,12 +477,20 @@ fn exact_contacts(
         };
         // Broad phase: this shape's bounding sphere against the whole other robot's, then
         // against each of its shapes'; the narrow phase (parry) only for pairs that pass.
-        if !within(&sa.centre(kin), &placed.centre, sa.bound + placed.radius + margin) {
+        if !within(
+            &sa.centre(kin),
+            &placed.centre,
+            sa.bound + placed.radius + margin,
+        ) {
             continue;
         }
         let xa = sa.pose(kin);
         for (ib, (sb, xb)) in other.body.shapes.iter().zip(&placed.poses).enumerate() {
-            if !within(&xa.translation, &xb.translation, sa.bound + sb.bound + margin) {
+            if !within(
+                &xa.translation,
+                &xb.translation,
+                sa.bound + sb.bound + margin,
+            ) {
                 continue;
             }
             // A pair that touched side to rim at the step's first stage: the contact of that

@@ -315,7 +315,8 @@ impl Plant {
         for (i, j) in model.joints().iter().enumerate() {
             let mut t = 0.0;
             if cfg.friction {
-                t -= j.damping * v[i] + j.friction * (v[i] / cfg.coulomb_speed).tanh();
+                t -= j.damping * v[i]
+                    + j.friction * rac_dynamics::smooth_sign(v[i] / cfg.coulomb_speed);
             }
             let (lo, hi) = (j.limits.lower, j.limits.upper);
             if q[i] < lo {

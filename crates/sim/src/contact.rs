@@ -9,16 +9,18 @@
 //! receives `−f n` at the contact point and the other robot (position-controlled, kinematic)
 //! is not affected. parry speaks glam: poses are converted at this boundary only.
 //!
-//! Within a refined plant step the simulator queries parry at the first and the last
-//! integrator stage only: [`contact_forces_anchoring`] records each pair's witness points and
-//! normal, and [`contact_forces_from_anchors`] moves them with the bodies for the two middle
-//! stages (first-order in the motion over an eighth of a millisecond; parry's EPA on a
-//! cylinder's curved side was most of a contact step's cost). A plant step tried whole near
-//! the other robot queries the contacts exactly at every stage: parry at the first; at the
-//! later ones a pair that penetrated at the first with one cylinder's side on the other's rim
-//! (the RV-4F's collision in the paper cycle) is solved directly from its normal then
-//! ([`side_rim_contact`]: a Newton search on a circle of directions, to rounding, where EPA
-//! stops within about 1e-9 m of the depth), every other pair by parry ([`contact_forces_tracking`]). Every parry query runs on one kept
+//! Every plant step near the other robot asks parry at its first integrator stage
+//! ([`contact_forces_anchoring`], which records each pair's witness points and normal). At
+//! the later stages of a step tried whole, and at the last stage of a refined step, a pair
+//! that penetrated at the first stage with one cylinder's side on the other's rim (every
+//! penetrating pair of the RV-4F's collisions in the verify scenarios but a few dozen in
+//! 1.4 million) is answered directly from its normal then ([`contact_forces_tracking`],
+//! [`side_rim_contact`]: a Newton search on a circle of directions, to rounding, where
+//! parry's EPA ends on its 100-expansion cap within 2e-7 m of the depth at 7 µs a query),
+//! guarded against the deepest direction having jumped to another kind of contact; every
+//! other pair by parry. The two middle stages of a refined step move the first stage's
+//! witness points and normal with the bodies ([`contact_forces_from_anchors`], first-order
+//! in the motion over an eighth of a millisecond). Every parry query runs on one kept
 //! [`NarrowPhase`] (GJK's simplex and EPA's polytope), so a contact allocates nothing once its
 //! buffers have grown.
 
@@ -678,8 +680,7 @@ fn side_and_rim(
 type PairContact = (Vector3<f64>, Vector3<f64>, Vector3<f64>, f64);
 
 /// The anchored side-to-rim pair `an` at the shapes' poses now, as parry would give it
-/// ([`PairContact`]), or `None` when the
-/// contact is no longer of that kind (or no longer penetrating) and parry must answer.
+/// ([`PairContact`]), or `None` when parry must answer ([`least_side_rim`]).
 fn tracked_contact(
     an: &Anchor,
     xa: &Se3,
@@ -688,17 +689,70 @@ fn tracked_contact(
     sb: &LinkShape,
 ) -> Option<PairContact> {
     let (ca, cb) = (sa.shape.as_cylinder()?, sb.shape.as_cylinder()?);
-    match an.track {
-        Track::None => None,
-        Track::SideOnA => {
-            let c = side_rim_contact((xa, ca), (xb, cb), &(xa.rotation * an.side_normal))?;
-            Some((c.normal, c.on_side, c.on_rim, -c.depth))
-        }
-        Track::SideOnB => {
-            let c = side_rim_contact((xb, cb), (xa, ca), &(xb.rotation * an.side_normal))?;
-            Some((-c.normal, c.on_rim, c.on_side, -c.depth))
-        }
+    let (side_on_a, guess) = match an.track {
+        Track::None => return None,
+        Track::SideOnA => (true, xa.rotation * an.side_normal),
+        Track::SideOnB => (false, xb.rotation * an.side_normal),
+    };
+    least_side_rim((xa, ca), (xb, cb), side_on_a, &guess)
+}
+
+/// The contact of cylinders A and B with A's side on B's rim (`side_on_a`; else B's side on
+/// A's rim) near the normal `guess` (from the side's cylinder toward the rim's), as parry
+/// gives a contact ([`PairContact`]), when it is the least overlap among the local minima
+/// within reach: `None` (parry must answer) when [`side_rim_contact`] declines, when the
+/// same pair with the roles swapped (the other side on this rim, from the opposite normal)
+/// has a lesser local minimum — in the verify scenarios' deep collisions the deepest
+/// direction jumped from one to the other within a plant step eight times in 1.4 million
+/// stages — or when a cap's axis or the side-to-side direction `±a × b` overlaps less.
+/// Not a global search (a rim-to-rim minimum is not looked for): the simulator uses it only
+/// within a plant step whose first stage asked parry's EPA, which searches every direction.
+fn least_side_rim(
+    (xa, ca): (&Se3, &Cylinder),
+    (xb, cb): (&Se3, &Cylinder),
+    side_on_a: bool,
+    guess: &Vector3<f64>,
+) -> Option<PairContact> {
+    let (c, swapped) = if side_on_a {
+        let c = side_rim_contact((xa, ca), (xb, cb), guess)?;
+        (c, side_rim_contact((xb, cb), (xa, ca), &-c.normal))
+    } else {
+        let c = side_rim_contact((xb, cb), (xa, ca), guess)?;
+        (c, side_rim_contact((xa, ca), (xb, cb), &-c.normal))
+    };
+    if swapped.is_some_and(|o| o.depth < c.depth) {
+        return None;
     }
+    let (a, b): (Vector3<f64>, Vector3<f64>) =
+        (xa.rotation.column(1).into(), xb.rotation.column(1).into());
+    let overlap = |n: &Vector3<f64>| cylinder_overlap(xa, ca, xb, cb, n);
+    let across = a.cross(&b).try_normalize(1e-9);
+    let mut special = [a, -a, b, -b]
+        .into_iter()
+        .chain(across)
+        .chain(across.map(|m| -m));
+    if special.any(|m| overlap(&m) < c.depth) {
+        return None;
+    }
+    Some(if side_on_a {
+        (c.normal, c.on_side, c.on_rim, -c.depth)
+    } else {
+        (-c.normal, c.on_rim, c.on_side, -c.depth)
+    })
+}
+
+/// How far cylinder B (at `xb`) must move along the unit direction `n` to part from cylinder
+/// A (at `xa`): `h_A(n) + h_B(−n)`, from their support functions (parry's cylinders lie
+/// along their local y). The least over all `n` is the penetration depth; any one is an
+/// upper bound of it.
+fn cylinder_overlap(xa: &Se3, a: &Cylinder, xb: &Se3, b: &Cylinder, n: &Vector3<f64>) -> f64 {
+    let support = |x: &Se3, c: &Cylinder, n: &Vector3<f64>| {
+        let along = x.rotation.column(1).dot(n);
+        x.translation.dot(n)
+            + c.half_height * along.abs()
+            + c.radius * (1.0 - along * along).max(0.0).sqrt()
+    };
+    support(xa, a, n) + support(xb, b, &-n)
 }
 
 /// A penetrating contact of one cylinder's side with another's rim ([`side_rim_contact`]).
@@ -746,6 +800,8 @@ pub fn side_rim_contact(
     let start = (guess - s * s.dot(guess)).try_normalize(1e-9)?;
     let (mut n, mut m) = (start, s.cross(&start));
     let mut settled = false;
+    // The angle turned from `start`: past 0.2 rad the answer is declined, so stop there.
+    let mut turned = 0.0f64;
     for _ in 0..12 {
         // f(θ) along n(θ) = cos θ n + sin θ m: f′ = (c_S − p_R)·m, f″ in closed form.
         let (beta, dbeta) = (rho.dot(&n), rho.dot(&m));
@@ -763,6 +819,10 @@ pub fn side_rim_contact(
             return None;
         }
         let step = -f1 / f2;
+        turned += step;
+        if turned.abs() > 0.2 {
+            return None;
+        }
         let (sin, cos) = step.sin_cos();
         (n, m) = (n * cos + m * sin, m * cos - n * sin);
         if step.abs() <= 1e-12 {
@@ -841,11 +901,13 @@ pub fn contact_forces_anchoring(
     )
 }
 
-/// [`contact_forces`] at a later stage of a plant step tried whole, the step whose first
-/// stage recorded `anchors`: a pair that penetrated there with one cylinder's side on the
-/// other's rim is answered by [`side_rim_contact`] from its normal then (parry's EPA on the
-/// cylinders' curved sides costs some 7 µs a query), every other pair by parry as in
-/// [`contact_forces`].
+/// [`contact_forces`] at a later stage of a plant step (the simulator: every later stage of
+/// a step tried whole, the last of a refined one), the step whose first stage recorded
+/// `anchors`: a pair that penetrated there with one cylinder's side on the other's rim is
+/// answered from its normal then by [`side_rim_contact`] when that is the least overlap
+/// among the local minima within reach (the same pair with the roles swapped, the caps'
+/// axes, the side-to-side direction), every other pair by parry as in [`contact_forces`]
+/// (parry's EPA on the cylinders' curved sides costs some 7 µs a query).
 #[allow(clippy::too_many_arguments)]
 pub fn contact_forces_tracking(
     model: &Model,
@@ -918,4 +980,116 @@ pub fn contact_forces_from_anchors(
         );
     }
     report
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    fn unit(rng: &mut rand_chacha::ChaCha8Rng) -> Vector3<f64> {
+        loop {
+            let v = Vector3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            );
+            if v.norm() <= 1.0
+                && let Some(u) = v.try_normalize(1e-3)
+            {
+                return u;
+            }
+        }
+    }
+
+    /// A cylinder pose with its (parry) y axis along `axis`.
+    fn along(axis: &Vector3<f64>, at: Vector3<f64>) -> Se3 {
+        let r = Rotation3::rotation_between(&Vector3::y(), axis).unwrap_or_else(|| {
+            Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
+        });
+        Se3::new(*r.matrix(), at)
+    }
+
+    /// On 20 000 random pairs in which one cylinder's rim is pressed 0.1–25 mm into the
+    /// other's side at a known local minimum (short and long cylinders, either as shape A),
+    /// started cold from near that minimum: the unguarded `side_rim_contact` returns another
+    /// minimum than EPA's (deeper by more than 1 µm) in 380 of them, and the guards of
+    /// `least_side_rim` turn 298 of those down. The 82 left are all deeper than a fifth of
+    /// the pair's smallest radius or half-height, where a rim-to-rim minimum (not looked for)
+    /// lies lower; the simulator never starts cold: every plant step's first stage is EPA's.
+    /// Every other answer is EPA's minimum: EPA's depth a lower bound of it (its polytope
+    /// lies inside the Minkowski difference) within 1 µm, the normals within 0.01.
+    #[test]
+    fn the_guards_turn_down_the_other_minima_a_cold_start_finds() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let (mut answered, mut other_minima, mut missed_deep) = (0, 0, 0);
+        let total = 20_000;
+        for case in 0..total {
+            let side = Cylinder::new(rng.random_range(0.01..0.16), rng.random_range(0.02..0.085));
+            let rim = Cylinder::new(rng.random_range(0.005..0.13), rng.random_range(0.02..0.06));
+            let s = unit(&mut rng);
+            let xs = along(&s, Vector3::new(0.1, -0.2, 0.3));
+            let u = unit(&mut rng).cross(&s).normalize();
+            let t = rng.random_range(-0.95..0.95) * side.half_height;
+            let depth = rng.random_range(1e-4..2.5e-2);
+            let beta: f64 = rng.random_range(0.1..0.95) * if case % 2 == 0 { 1.0 } else { -1.0 };
+            let across = unit(&mut rng).cross(&u).normalize();
+            let rho = u * beta + across * (1.0 - beta * beta).sqrt();
+            let w = (1.0 - beta * beta).sqrt();
+            let deepest = xs.translation + s * t + u * (side.radius - depth);
+            let centre = deepest + rho * (rim.half_height * beta.signum())
+                - (rho * beta - u) * (rim.radius / w);
+            let xr = along(&rho, centre);
+            let guess = (u + unit(&mut rng) * 0.05).normalize();
+            let side_on_a = case % 3 != 0;
+            let ((xa, ca), (xb, cb)) = if side_on_a {
+                ((&xs, &side), (&xr, &rim))
+            } else {
+                ((&xr, &rim), (&xs, &side))
+            };
+            let epa = parry3d_f64::query::contact(&to_pose(xa), ca, &to_pose(xb), cb, 0.0)
+                .expect("parry has the pair")
+                .expect("they penetrate");
+            let epa_depth = -epa.dist;
+            if let Some(local) = side_rim_contact((&xs, &side), (&xr, &rim), &guess)
+                && local.depth - epa_depth > 1e-6
+            {
+                other_minima += 1;
+            }
+            let Some((n, p1, p2, dist)) = least_side_rim((xa, ca), (xb, cb), side_on_a, &guess)
+            else {
+                continue;
+            };
+            answered += 1;
+            let got = -dist;
+            assert!((p2 - p1 - n * dist).norm() < 1e-14);
+            // EPA's depth is a lower bound up to its own rounding (seen: 1.5e-13 m over it on
+            // 0.1 m coordinates).
+            assert!(
+                epa_depth <= got + 1e-12,
+                "case {case}: EPA {epa_depth}, direct {got}"
+            );
+            if got - epa_depth < 1e-6 {
+                assert!((n - to_vec(epa.normal1)).norm() < 1e-2, "case {case}");
+                continue;
+            }
+            let smallest = side
+                .radius
+                .min(side.half_height)
+                .min(rim.radius)
+                .min(rim.half_height);
+            assert!(
+                got > 0.2 * smallest,
+                "case {case}: another minimum at {got} m, {:.3} of the smallest dimension",
+                got / smallest
+            );
+            missed_deep += 1;
+        }
+        assert!(other_minima >= 100, "{other_minima}");
+        assert!(
+            missed_deep * 4 <= other_minima,
+            "{missed_deep} of {other_minima}"
+        );
+        assert!(answered >= total * 9 / 10, "{answered} answered");
+    }
 }

@@ -1076,9 +1076,10 @@ impl Simulation {
                     // as RK4 steps of at most CONTACT_STEP, because the penalty force jumps
                     // at the instant a contact begins (k·0 + c·δ̇) and has kinks (the clip at
                     // zero): an integrator across those is first-order. In a refined step
-                    // parry runs at the first and the last stage (the plant passes the step's
-                    // own `h` as the last one's time); the two middle stages move the first
-                    // one's contacts with the bodies (`contact_forces_from_anchors`).
+                    // parry runs at the first stage, the last one (the plant passes the
+                    // step's own `h` as its time) is exact as a whole step's later stages
+                    // are, and the two middle stages move the first one's contacts with the
+                    // bodies (`contact_forces_from_anchors`).
                     let dt = h;
                     let tries: &[usize] = if self.near {
                         &[1, contact_pieces(dt)]
@@ -1154,7 +1155,7 @@ impl Simulation {
                                         contact_forces_from_anchors(
                                             model, kin, body, &o, &cfg, anchors, out,
                                         )
-                                    } else if whole {
+                                    } else if whole || refined {
                                         contact_forces_tracking(
                                             model, kin, body, &o, &cfg, narrow, anchors, out,
                                         )

@@ -87,19 +87,15 @@ pub fn friction_torque(damping: f64, coulomb: f64, qdot: f64) -> f64 {
     damping * qdot + coulomb * smooth_sign(qdot / COULOMB_SPEED)
 }
 
-/// `tanh x`, the smooth Coulomb law's sign, within three units in the last place of the
-/// standard library's: for `|x| ≥ 0.55` as `(1 − e)/(1 + e)` with `e = exp(−2|x|) ≤ 1/3`
-/// (no cancellation), below by `f64::tanh`. The plant evaluates it for every joint at every
-/// integrator stage, and the library's `tanh` (an `expm1`, a division and their branches)
-/// was a tenth of a plant step; one `exp` and a division cost about half as much.
-/// NaN stays NaN, ±∞ gives ±1.
+/// `tanh x`, the smooth Coulomb law's sign, as `(1 − e)/(1 + e)` with `e = exp(−2|x|)`: one
+/// `exp` and a division, where the standard library's `tanh` (an `expm1`, a division and
+/// their branches) costs about twice as much, and the plant evaluates it for every joint at
+/// every integrator stage. Within 3 units in the last place of `f64::tanh` for `|x| ≥
+/// 0.55` (`e ≤ 1/3`: nothing cancels); nearer zero `1 − e` cancels, and the error is
+/// absolute, within 4e-16 — a friction torque off by 4e-16 of the Coulomb level, below the
+/// rounding of the torques it is added to. Odd; NaN stays NaN, ±∞ gives ±1.
 #[inline]
 pub fn smooth_sign(x: f64) -> f64 {
-    let a = x.abs();
-    if a >= 0.55 {
-        let e = (-2.0 * a).exp();
-        ((1.0 - e) / (1.0 + e)).copysign(x)
-    } else {
-        x.tanh()
-    }
+    let e = (-2.0 * x.abs()).exp();
+    ((1.0 - e) / (1.0 + e)).copysign(x)
 }

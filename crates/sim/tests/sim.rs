@@ -1200,3 +1200,37 @@ fn the_direct_side_to_rim_contact_is_epas_answer_and_declines_the_rest() {
     assert!(accepted >= total * 9 / 10, "{accepted} of {total}");
     assert!(worst_epa < 1e-8, "{worst_epa}");
 }
+
+/// The direct side-to-rim contact declines what it cannot stand behind: a non-finite pose or
+/// guess, a zero guess, and a guess along the side's axis (no direction on the circle).
+#[test]
+fn the_direct_contact_declines_non_finite_and_degenerate_input() {
+    use parry3d_f64::shape::Cylinder;
+    let (side, rim) = (Cylinder::new(0.1, 0.05), Cylinder::new(0.04, 0.03));
+    let xs = Se3::identity();
+    // The rim's cylinder tilted, its lowest point 1 mm inside the side (along +x).
+    let tilt = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), 0.6);
+    let xr = Se3::new(*tilt.matrix(), Vector3::new(0.05 + 0.03, 0.0, 0.0));
+    let guess = Vector3::x();
+    let good = side_rim_contact((&xs, &side), (&xr, &rim), &guess);
+    assert!(good.is_some_and(|c| c.depth > 0.0 && c.depth.is_finite()));
+    let mut bad = xr;
+    bad.translation.y = f64::NAN;
+    assert_eq!(side_rim_contact((&xs, &side), (&bad, &rim), &guess), None);
+    bad.translation.y = f64::INFINITY;
+    assert_eq!(side_rim_contact((&xs, &side), (&bad, &rim), &guess), None);
+    let mut spun = xs;
+    spun.rotation[(0, 1)] = f64::NAN; // the (parry) axis
+    assert_eq!(side_rim_contact((&spun, &side), (&xr, &rim), &guess), None);
+    for g in [
+        Vector3::new(f64::NAN, 0.0, 0.0),
+        Vector3::zeros(),
+        Vector3::y(), // the side's (parry) axis
+    ] {
+        assert_eq!(
+            side_rim_contact((&xs, &side), (&xr, &rim), &g),
+            None,
+            "{g:?}"
+        );
+    }
+}

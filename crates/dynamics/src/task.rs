@@ -152,7 +152,7 @@ pub fn task_space_with_inertias<'d>(
 ///
 /// `M`, `C` and `g` are linear in the inertias, so when `bodies` differs from the model's
 /// own in one body only (a payload estimate) they are the nominal ones plus that body's
-/// share ([`mass_coriolis_gravity_one_body`]): equal to the separate call to rounding
+/// share (`mass_coriolis_gravity_one_body`): equal to the separate call to rounding
 /// (`tests/tests/dynamics_identities.rs` holds them to 1e-12 of their scale), and a
 /// quarter of the separate sweep's work. With no body different they are the nominal ones,
 /// and with two or more the separate sweep runs: both equal the separate call bit for bit.

@@ -12,9 +12,9 @@
 //! Every plant step near the other robot asks parry at its first integrator stage
 //! ([`contact_forces_anchoring`], which records each pair's witness points and normal). At
 //! the later stages of a step tried whole, and at the last stage of a refined step, a pair
-//! that penetrated at the first stage with one cylinder's side on the other's rim (every
-//! penetrating pair of the RV-4F's collisions in the verify scenarios but a few dozen in
-//! 1.4 million) is answered directly from its normal then ([`contact_forces_tracking`],
+//! that penetrated at the first stage with one cylinder's side on the other's rim (each of
+//! the paper cycle's 1 714 penetrating queries, all but 24 of the 31 058 of `verify
+//! --quick`'s robustness runs) is answered directly from its normal then ([`contact_forces_tracking`],
 //! [`side_rim_contact`]: a Newton search on a circle of directions, to rounding, where
 //! parry's EPA ends on its 100-expansion cap within 2e-7 m of the depth at 7 µs a query),
 //! guarded against the deepest direction having jumped to another kind of contact; every

@@ -8,6 +8,12 @@
 //! `rv4f/plant_step/*`: one plant step of 1 ms alone (no contact, zero torque, from the same
 //! moving state every iteration), per integrator: the share of a simulated tick that is the
 //! plant's integration.
+//!
+//! `rv4f/contact_query/*`: the penetration of the RV-4F's forearm cylinder (radius 6 cm,
+//! 32 cm long) by the rim of the other robot's tool cylinder (radius 3 cm, 6 cm long), 2 mm
+//! deep, tilted, as in the paper cycle's collision: parry's GJK and EPA on the simulator's
+//! kept scratch (`epa`), and the direct side-to-rim solution from a normal 0.01 rad off
+//! (`direct`, what the later stages of a plant step take).
 
 use std::path::Path;
 
@@ -68,5 +74,43 @@ fn plant_step(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, sim, plant_step);
+fn contact_query(c: &mut Criterion) {
+    use rac_sim::nalgebra::{Rotation3, Vector3};
+    use rac_sim::parry3d_f64::shape::Cylinder;
+    use rac_sim::{NarrowPhase, Se3, side_rim_contact};
+    let (side, rim) = (Cylinder::new(0.16, 0.06), Cylinder::new(0.03, 0.03));
+    let xs = Se3::identity();
+    // The rim cylinder's axis 0.5 rad off the side's normal +x; its deepest point 2 mm in.
+    let (u, beta) = (Vector3::x(), 0.5f64.cos());
+    let rho = Vector3::new(beta, 0.0, (1.0 - beta * beta).sqrt());
+    let w = (1.0 - beta * beta).sqrt();
+    let deepest = Vector3::new(0.06 - 2e-3, 0.05, 0.0);
+    let centre = deepest + rho * rim.half_height - (rho * beta - u) * (rim.radius / w);
+    let to_rho = Rotation3::rotation_between(&Vector3::y(), &rho).expect("rotation");
+    let xr = Se3::new(*to_rho.matrix(), centre);
+    let pose = |x: &Se3| -> rac_sim::parry3d_f64::math::Pose {
+        let q = rac_sim::nalgebra::UnitQuaternion::from_rotation_matrix(
+            &Rotation3::from_matrix_unchecked(x.rotation),
+        );
+        rac_sim::nalgebra::Isometry3::from_parts(x.translation.into(), q).into()
+    };
+    let (ps, pr) = (pose(&xs), pose(&xr));
+    let guess = Vector3::new(1.0, 0.0, 0.01).normalize();
+    let mut narrow = NarrowPhase::default();
+    let epa = narrow
+        .contact(&ps, &side, &pr, &rim, 0.0)
+        .expect("they penetrate");
+    let direct = side_rim_contact((&xs, &side), (&xr, &rim), &guess).expect("side to rim");
+    assert!((direct.depth - 2e-3).abs() < 1e-12 && (-epa.dist - 2e-3).abs() < 1e-8);
+    let mut g = c.benchmark_group("rv4f/contact_query");
+    g.bench_function("epa", |b| {
+        b.iter(|| narrow.contact(&ps, &side, &pr, &rim, 0.0).expect("contact"))
+    });
+    g.bench_function("direct", |b| {
+        b.iter(|| side_rim_contact((&xs, &side), (&xr, &rim), &guess).expect("contact"))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, sim, plant_step, contact_query);
 criterion_main!(benches);

@@ -684,7 +684,8 @@ fn add(x: &[f64; 6], d: &[f64; 6], h: f64) -> [f64; 6] {
 }
 
 /// Longest step (s) of the discrete design's observer when it integrates the controller's
-/// model over a period (rac-sim's plant uses the same bound by default).
+/// model over a period (RK4: the controller's smooth Coulomb friction is stiff, and RK4 is
+/// stable for it at this step; rac-sim's plant takes 1 ms Rosenbrock–W steps instead).
 pub const OBSERVER_STEP: f64 = 5e-4;
 
 /// The model terms of the law, `M̂ ẍ_eq + Ĉ ẋ_eq + Ĝ` with `ẍ_eq = ẍ_d + Λ_g ė`,

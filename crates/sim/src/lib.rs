@@ -43,10 +43,10 @@ pub use scenario::{
 };
 pub use sensors::{SensorConfig, Sensors};
 
-// The types a `Scenario` mentions, so that a user needs no other rac crate to build one.
 /// The collision library whose shapes and queries the contact API takes (`LinkShape::shape`,
 /// `NarrowPhase::contact`, `side_rim_contact`'s cylinders).
 pub use parry3d_f64;
+// The types a `Scenario` mentions, so that a user needs no other rac crate to build one.
 pub use rac_control::{BoundaryLayer, Law, RobustGains, StateEstimate, SuitedSpec};
 pub use rac_dynamics::TaskSpaceConfig;
 pub use rac_estimation::{PaperEstimatorConfig, PhysicalEstimatorConfig, PhysicalMode};

@@ -496,7 +496,8 @@ fn exact_contacts(
                 continue;
             }
             // A pair that touched side to rim at the step's first stage: the contact of that
-            // kind near its normal then, when it is one (`side_rim_contact`); parry else.
+            // kind near its normal then, when it is the least overlap within reach
+            // (`least_side_rim`); parry else.
             let tracked = match &mode {
                 Mode::Tracking(anchors) => anchors
                     .pairs
@@ -631,7 +632,7 @@ enum Mode<'a> {
     Exact,
     /// parry for every pair, each within [`ANCHOR_MARGIN`] recorded.
     Anchoring(&'a mut ContactAnchors),
-    /// The anchored side-to-rim pairs by [`side_rim_contact`], parry for the rest.
+    /// The anchored side-to-rim pairs by [`least_side_rim`], parry for the rest.
     Tracking(&'a ContactAnchors),
 }
 

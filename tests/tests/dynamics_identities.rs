@@ -447,6 +447,22 @@ fn external_forces_enter_rnea_and_aba_as_jacobian_transpose() {
         )
         .expect("aba");
         assert_eq!(again.as_slice(), ddq.as_slice());
+        // And the torques (the plant's later stages), bit for bit; a wrong length is refused.
+        rac_kinematics::forward_kinematics(&model, &mut d.kin, &q).expect("fk");
+        let torques =
+            rac_dynamics::rnea_with_external_forces_from_placements(&model, &mut d, &v, &a, &fext)
+                .expect("rnea");
+        assert_eq!(torques.as_slice(), tau1.as_slice());
+        assert!(
+            rac_dynamics::rnea_with_external_forces_from_placements(
+                &model,
+                &mut d,
+                &v,
+                &a[..5],
+                &fext
+            )
+            .is_err()
+        );
     }
 }
 

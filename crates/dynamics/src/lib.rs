@@ -64,7 +64,8 @@ pub use regressor::{
     model_with_parameters,
 };
 pub use rnea::{
-    energy, gravity, nonlinear_effects, rnea, rnea_with_external_forces, world_force_in_joint_frame,
+    energy, gravity, nonlinear_effects, rnea, rnea_with_external_forces,
+    rnea_with_external_forces_from_placements, world_force_in_joint_frame,
 };
 pub use task::{TaskSpaceConfig, task_space, task_space_pair, task_space_with_inertias};
 pub use task_types::{TaskSpace, TaskSpaceModel};

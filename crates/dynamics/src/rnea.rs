@@ -241,6 +241,29 @@ pub fn rnea_with_external_forces<'d>(
     Ok(&data.tau)
 }
 
+/// [`rnea_with_external_forces`] on the placements already in `data.kin` (after
+/// [`rac_kinematics::forward_kinematics_unchecked`] or [`joint_placements_unchecked`] at the
+/// same `q`): the plant's later integrator stages, which place the joints for their contact
+/// forces first, as [`crate::aba_with_external_forces_from_placements`] does for ABA.
+/// Placements from another `q` give another configuration's torques: the caller guarantees
+/// they match.
+pub fn rnea_with_external_forces_from_placements<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    v: &[f64],
+    a: &[f64],
+    fext: &[Force],
+) -> Result<&'d DVector<f64>, Error> {
+    data.check(model)?;
+    check_vector("v", v, model.nv())?;
+    check_vector("a", a, model.nv())?;
+    check_fext(model, fext)?;
+    rnea_passes(model, data, v, a, Some(fext));
+    rnea_backward(model, data, a, Out::Tau);
+    crate::error::finite_result("rnea", data.tau.as_slice())?;
+    Ok(&data.tau)
+}
+
 /// Generalized gravity `g(q) = rnea(q, 0, 0)`, the torque that holds the arm still, in
 /// [`Data::gravity`]. Computed from composite masses and first moments only (no velocity
 /// or acceleration terms), which is several times cheaper than the full RNEA.

@@ -16,10 +16,23 @@
 //! with `y = (q, q̇)`, `f = (q̇, a)` and `J = [[0, I], [−M⁻¹K, −M⁻¹D]]` (`D = ∂(−τ_f)/∂q̇`
 //! per joint, the limit stops' `K` and `d_l` when beyond a limit), each stage solves
 //! `(I − γhJ) u = r`, which is `(M + γh D + γ²h² K) z = M r_v − γh K r_q` for a 6-vector: one
-//! CRBA and one `LᵀDL` factorisation per step, four ABA calls and four solves. A W-method
-//! keeps its order (3) with this approximate Jacobian (the inertial, Coriolis, gravity and
-//! contact terms are left out of `J`, and the time dependence of the contact forces with it);
-//! `crates/sim/tests/sim.rs` measures the order and the stability.
+//! CRBA and one `LᵀDL` factorisation per step (`M = M(qₙ)`, the step's start) and four
+//! solves. A W-method keeps its order (3) with this approximate Jacobian (the inertial,
+//! Coriolis, gravity and contact terms are left out of `J`, and the time dependence of the
+//! contact forces with it); `crates/sim/tests/sim.rs` measures the order and the stability.
+//!
+//! **Two of the four stages without ABA.** A stage needs only `M(qₙ) a` of its acceleration
+//! `a = M(qᵢ)⁻¹ (τ − h(qᵢ, q̇ᵢ) + Jᵀf)`. The first two stages take `a` from ABA; the last two
+//! predict it as `z`, on the line through the first two stages' accelerations at the stage's
+//! time, and correct the prediction with the residual of the dynamics, one RNEA:
+//! `M(qₙ) z + (τ − RNEA(qᵢ, q̇ᵢ, z))` (friction, limit stops and contact forces included), which
+//! is `M(qₙ) a` up to `(M(qᵢ) − M(qₙ))(a − z)`, the product of an O(h) change of the mass matrix
+//! and an O(h²) error of the line: an O(h³) error of the stage's derivative, within the
+//! method's order. An RNEA on the stage's placements costs about 60 % of an ABA. Predicting
+//! the second stage too (from the first alone, an O(h) line) brings the order down to about
+//! 2.3, measured; the method as it is keeps the all-ABA errors to three digits
+//! (`the_rosenbrock_plant_is_third_order_and_stable_where_rk4_is_not`: 3.476e-8 against
+//! 3.474e-8 at 1 ms with a mild friction, 5.553e-6 both with the plant's own).
 
 use nalgebra::DVector;
 use rac_dynamics::{Data, aba_with_external_forces_from_placements, energy};
@@ -101,6 +114,11 @@ pub struct Plant {
     shift: Vec<f64>,
     stiffness: Vec<f64>,
     acc: DVector<f64>,
+    /// Rosenbrock: the accelerations of the first two stages (ABA), the later stages'
+    /// predicted accelerations and their dynamics residuals.
+    exact: [DVector<f64>; 2],
+    z: DVector<f64>,
+    resid: DVector<f64>,
 }
 
 /// `out = M x` column by column: `out = M₀ x₀`, then `out += M_j x_j` in column order, the
@@ -277,6 +295,9 @@ impl Plant {
             shift: vec![0.0; n],
             stiffness: vec![0.0; n],
             acc: z(),
+            exact: [z(), z()],
+            z: z(),
+            resid: z(),
         })
     }
 
@@ -401,6 +422,7 @@ impl Plant {
                          stage_time: f64,
                          q: &DVector<f64>,
                          v: &DVector<f64>,
+                         z: Option<&DVector<f64>>,
                          tau_total: &mut DVector<f64>,
                          out: &mut DVector<f64>|
          -> Result<(), Error> {
@@ -413,14 +435,30 @@ impl Plant {
             }
             fext(model, &data.kin, stage_time, forces);
             // The placements just computed for the contact forces serve ABA too.
-            let a = aba_with_external_forces_from_placements(
-                model,
-                data,
-                v.as_slice(),
-                tau_total.as_slice(),
-                forces,
-            )?;
-            out.copy_from(a);
+            match z {
+                None => {
+                    let a = aba_with_external_forces_from_placements(
+                        model,
+                        data,
+                        v.as_slice(),
+                        tau_total.as_slice(),
+                        forces,
+                    )?;
+                    out.copy_from(a);
+                }
+                Some(z) => {
+                    // The residual τ − (M z + h − Jᵀ f) of the index-1 form.
+                    let t = rac_dynamics::rnea_with_external_forces_from_placements(
+                        model,
+                        data,
+                        v.as_slice(),
+                        z.as_slice(),
+                        forces,
+                    )?;
+                    out.copy_from(tau_total);
+                    *out -= t;
+                }
+            }
             Ok(())
         };
         match integrator {
@@ -431,6 +469,7 @@ impl Plant {
                     0.0,
                     &self.q,
                     &self.v,
+                    None,
                     &mut self.tau_total,
                     a,
                 )?;
@@ -452,6 +491,7 @@ impl Plant {
                     0.0,
                     &self.q,
                     &self.v,
+                    None,
                     &mut self.tau_total,
                     &mut self.acc,
                 )?;
@@ -473,6 +513,8 @@ impl Plant {
                     &self.shift,
                 )?;
                 let (uq, uv) = self.k.split_at_mut(STAGES);
+                // Stages 1 and 2 by ABA; stages 3 and 4 from a predicted acceleration `z`
+                // (module doc): `M(qₙ) f ≈ M(qₙ) z + (τ − RNEA(q, q̇, z))`, to O(h³).
                 for i in 0..STAGES {
                     self.tmp_q.copy_from(&self.q);
                     self.tmp_v.copy_from(&self.v);
@@ -480,15 +522,38 @@ impl Plant {
                         self.tmp_q.axpy(tab.a[i][j], &uq[j], 1.0);
                         self.tmp_v.axpy(tab.a[i][j], &uv[j], 1.0);
                     }
-                    if i > 0 {
+                    let predicted = i >= 2;
+                    if !predicted {
+                        if i > 0 {
+                            accel(
+                                &mut self.data,
+                                tab.alpha[i] * dt,
+                                &self.tmp_q,
+                                &self.tmp_v,
+                                None,
+                                &mut self.tau_total,
+                                &mut self.acc,
+                            )?;
+                        }
+                        self.exact[i].copy_from(&self.acc);
+                    } else {
+                        // z: the line through the first two stages' accelerations, at this
+                        // stage's time.
+                        let [a0, a1] = &self.exact;
+                        let w = tab.alpha[i] / tab.alpha[1];
+                        for ((z, x0), x1) in self.z.iter_mut().zip(a0.iter()).zip(a1.iter()) {
+                            *z = x0 + w * (x1 - x0);
+                        }
                         accel(
                             &mut self.data,
                             tab.alpha[i] * dt,
                             &self.tmp_q,
                             &self.tmp_v,
+                            Some(&self.z),
                             &mut self.tau_total,
-                            &mut self.acc,
+                            &mut self.resid,
                         )?;
+                        self.acc.copy_from(&self.z);
                     }
                     // The residual (rq, rv) in (tmp_v, acc).
                     for j in 0..i {
@@ -497,6 +562,9 @@ impl Plant {
                     }
                     let (kq, kv) = (&mut uq[i], &mut uv[i]);
                     mass_times(self.data.mass_matrix(), &self.acc, kv);
+                    if predicted {
+                        *kv += &self.resid;
+                    }
                     let r = self.tmp_v.as_slice();
                     for ((x, k), r) in kv.as_mut_slice().iter_mut().zip(&self.stiffness).zip(r) {
                         *x -= gh * k * r;
@@ -519,6 +587,7 @@ impl Plant {
                     0.0,
                     &self.q,
                     &self.v,
+                    None,
                     &mut self.tau_total,
                     a1,
                 )?;
@@ -532,6 +601,7 @@ impl Plant {
                     dt / 2.0,
                     &self.tmp_q,
                     v2,
+                    None,
                     &mut self.tau_total,
                     a2,
                 )?;
@@ -545,6 +615,7 @@ impl Plant {
                     dt / 2.0,
                     &self.tmp_q,
                     v3,
+                    None,
                     &mut self.tau_total,
                     a3,
                 )?;
@@ -553,7 +624,15 @@ impl Plant {
                 self.tmp_q.axpy(dt, v3, 1.0);
                 v4.copy_from(&self.v);
                 v4.axpy(dt, a3, 1.0);
-                accel(&mut self.data, dt, &self.tmp_q, v4, &mut self.tau_total, a4)?;
+                accel(
+                    &mut self.data,
+                    dt,
+                    &self.tmp_q,
+                    v4,
+                    None,
+                    &mut self.tau_total,
+                    a4,
+                )?;
                 // q += dt/6 (v + 2 v2 + 2 v3 + v4), v += dt/6 (a1 + 2 a2 + 2 a3 + a4)
                 self.tmp_v.copy_from(&self.v);
                 self.tmp_v.axpy(2.0, v2, 1.0);

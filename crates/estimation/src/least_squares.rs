@@ -190,9 +190,23 @@ fn gamma_g_fixed<const P: usize>(m: &[f64], g: &[f64], out: &mut [f64]) -> Optio
     Some(())
 }
 
-/// `Σ aᵢ bᵢ`, in order.
+/// `Σ aᵢ bᵢ` in four lanes: entry `i` into lane `i mod 4` by fused multiply-adds, then
+/// `(l₀ + l₁) + (l₂ + l₃)`: four chains of a quarter of the length where one sum in order is
+/// a chain of every entry (the payload estimator's 22, some 90 cycles of latency each).
+#[inline(always)]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+    let (ca, ra) = a.as_chunks::<4>();
+    let (cb, rb) = b.as_chunks::<4>();
+    let mut acc = [0.0; 4];
+    for (x, y) in ca.iter().zip(cb) {
+        for l in 0..4 {
+            acc[l] = x[l].mul_add(y[l], acc[l]);
+        }
+    }
+    for (l, (x, y)) in ra.iter().zip(rb).enumerate() {
+        acc[l] = x.mul_add(*y, acc[l]);
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3])
 }
 
 /// Blocks of at most this size always take the pairwise (sparse) downdate.

@@ -81,9 +81,14 @@ pub fn rotation_vector_near(r: &Matrix3<f64>, near: &Vector3<f64>) -> Vector3<f6
     }
     let axis = principal / theta;
     let tau = 2.0 * std::f64::consts::PI;
+    // The nearest by squared distance (the same order as the distance, without its roots).
     [principal, axis * (theta - tau), axis * (theta + tau)]
         .into_iter()
-        .min_by(|a, b| (a - near).norm().total_cmp(&(b - near).norm()))
+        .min_by(|a, b| {
+            (a - near)
+                .norm_squared()
+                .total_cmp(&(b - near).norm_squared())
+        })
         .unwrap_or(principal)
 }
 

@@ -376,6 +376,56 @@ fn within(a: &Vector3<f64>, b: &Vector3<f64>, r: f64) -> bool {
     (a - b).norm_squared() <= r * r
 }
 
+/// The segment and radius of a capsule that contains the shape `c` placed at `x` (world),
+/// for the swept-sphere test of [`apart_beyond`]: a cylinder (parry's, along its local y)
+/// lies within the capsule of its axis and radius, a capsule and a ball are their own;
+/// `None` for any other shape.
+fn enclosing_capsule(x: &Se3, c: &dyn ParryShape) -> Option<(Vector3<f64>, Vector3<f64>, f64)> {
+    if let Some(cyl) = c.as_cylinder() {
+        let half = x.rotation.column(1) * cyl.half_height;
+        return Some((x.translation - half, x.translation + half, cyl.radius));
+    }
+    if let Some(cap) = c.as_capsule() {
+        let (a, b) = (cap.segment.a, cap.segment.b);
+        let (a, b) = (Vector3::new(a.x, a.y, a.z), Vector3::new(b.x, b.y, b.z));
+        return Some((x.transform_point(&a), x.transform_point(&b), cap.radius));
+    }
+    c.as_ball()
+        .map(|ball| (x.translation, x.translation, ball.radius))
+}
+
+/// How far beyond the margin a pair must be, by [`apart_beyond`], to skip parry: a micrometre,
+/// far above GJK's tolerance, so that a pair parry would still report within the margin is
+/// never skipped.
+const APART_SLACK: f64 = 1e-6;
+
+/// Whether shapes `a` at `xa` and `b` at `xb` are farther apart than `margin` (plus
+/// [`APART_SLACK`]) by the distance of their enclosing capsules (parry's segment-to-segment
+/// closest points): a pair that passed the bounding spheres but that parry's GJK would find
+/// apart — four in five of `verify --quick`'s robustness queries — answered without GJK.
+/// `false` (parry must answer) for shapes without an enclosing capsule here.
+fn apart_beyond(xa: &Se3, a: &dyn ParryShape, xb: &Se3, b: &dyn ParryShape, margin: f64) -> bool {
+    let (Some((a0, a1, ra)), Some((b0, b1, rb))) =
+        (enclosing_capsule(xa, a), enclosing_capsule(xb, b))
+    else {
+        return false;
+    };
+    let g = |v: Vector3<f64>| parry3d_f64::math::Vector::new(v.x, v.y, v.z);
+    let (ga0, ga1, gb0, gb1) = (g(a0), g(a1), g(b0), g(b1));
+    let (la, lb) =
+        parry3d_f64::query::closest_points::closest_points_segment_segment_with_locations_nD(
+            (&ga0, &ga1),
+            (&gb0, &gb1),
+        );
+    let at = |p0: parry3d_f64::math::Vector, p1: parry3d_f64::math::Vector, l| match l {
+        parry3d_f64::shape::SegmentPointLocation::OnVertex(0) => p0,
+        parry3d_f64::shape::SegmentPointLocation::OnVertex(_) => p1,
+        parry3d_f64::shape::SegmentPointLocation::OnEdge(w) => p0 * w[0] + p1 * w[1],
+    };
+    let gap = at(ga0, ga1, la).distance(at(gb0, gb1, lb)) - ra - rb;
+    gap > margin + APART_SLACK
+}
+
 /// Whether any shape of `body` (at the placements `kin` of `model`) is within `margin` of a
 /// shape of the other robot (`other`, placed as `placed`), by bounding spheres: a
 /// conservative test, false only when no pair can be closer than `margin`.
@@ -509,6 +559,9 @@ fn exact_contacts(
             let (n, p1, p2, dist) = match tracked {
                 Some(t) => t,
                 None => {
+                    if apart_beyond(&xa, sa.shape.as_ref(), xb, sb.shape.as_ref(), margin) {
+                        continue;
+                    }
                     let Some(c) = narrow.contact(
                         &to_pose(&xa),
                         sa.shape.as_ref(),
@@ -1092,5 +1145,43 @@ mod tests {
             "{missed_deep} of {other_minima}"
         );
         assert!(answered >= total * 9 / 10, "{answered} answered");
+    }
+    /// The capsule test skips a pair only when parry finds it farther apart than the margin:
+    /// 20 000 random pairs of cylinders, capsules and balls of 1–15 cm at 0–30 cm from each
+    /// other, in random orientations, margins 0 and 1 mm.
+    #[test]
+    fn the_capsule_test_skips_only_pairs_parry_finds_apart() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let (mut skipped, mut total) = (0, 0);
+        for case in 0..20_000 {
+            let mut shape = |k: usize| -> SharedShape {
+                let (r, h) = (rng.random_range(0.01..0.15), rng.random_range(0.01..0.15));
+                match k % 3 {
+                    0 => SharedShape::cylinder(h, r),
+                    1 => SharedShape::capsule_y(h, r),
+                    _ => SharedShape::ball(r),
+                }
+            };
+            let (a, b) = (shape(case), shape(case / 3));
+            let xa = along(&unit(&mut rng), Vector3::new(0.1, -0.2, 0.3));
+            let offset = unit(&mut rng) * rng.random_range(0.0..0.3);
+            let xb = along(&unit(&mut rng), xa.translation + offset);
+            let margin = if case % 2 == 0 { 0.0 } else { 1e-3 };
+            total += 1;
+            if apart_beyond(&xa, a.as_ref(), &xb, b.as_ref(), margin) {
+                skipped += 1;
+                let parry = parry3d_f64::query::contact(
+                    &to_pose(&xa),
+                    a.as_ref(),
+                    &to_pose(&xb),
+                    b.as_ref(),
+                    margin,
+                )
+                .expect("parry has the pair");
+                assert!(parry.is_none(), "case {case}: skipped, parry {parry:?}");
+            }
+        }
+        // Most pairs at up to 30 cm are apart (7 031 of the 20 000 skipped).
+        assert!(skipped * 3 > total, "{skipped} of {total} skipped");
     }
 }

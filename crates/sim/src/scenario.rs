@@ -1089,7 +1089,9 @@ impl Simulation {
                     let anchors = &mut self.anchors;
                     let narrow = &mut self.narrow;
                     let mut stepped = Ok(());
-                    let mut near = false;
+                    // Whether the step began within NEAR_MARGIN (set at its first stage; read
+                    // by the plant to skip the later stages' contact kinematics when not).
+                    let near = std::cell::Cell::new(false);
                     for (attempt, &pieces) in tries.iter().enumerate() {
                         let last_try = attempt + 1 == tries.len();
                         // A tried whole step near the other robot: exact contacts at every
@@ -1114,7 +1116,7 @@ impl Simulation {
                         for piece in 0..pieces {
                             let t0 = ts + piece as f64 * h;
                             place(t0, okin, placed);
-                            stepped = self.plant.step_with(
+                            stepped = self.plant.step_with_forces_at(
                                 integrator,
                                 h,
                                 applied,
@@ -1123,14 +1125,20 @@ impl Simulation {
                                         // Apart by more than NEAR_MARGIN at the start of the
                                         // step: no contact can begin within it; no stage
                                         // needs the other robot.
-                                        near =
-                                            may_touch(model, kin, body, obody, placed, NEAR_MARGIN);
-                                    } else if near {
+                                        near.set(may_touch(
+                                            model,
+                                            kin,
+                                            body,
+                                            obody,
+                                            placed,
+                                            NEAR_MARGIN,
+                                        ));
+                                    } else if near.get() {
                                         // The other robot where it is at this stage's time,
                                         // not held at the step's start.
                                         place(t0 + stage, okin, placed);
                                     }
-                                    if !near {
+                                    if !near.get() {
                                         last = crate::contact::ContactReport::default();
                                         return;
                                     }
@@ -1164,6 +1172,7 @@ impl Simulation {
                                     };
                                     events.see(stage, h, &last);
                                 },
+                                &|stage| stage == 0.0 || near.get(),
                             );
                             if stepped.is_err() {
                                 break;
@@ -1174,7 +1183,7 @@ impl Simulation {
                         }
                         // Kept: the last try, or a whole step that began apart by more than
                         // NEAR_MARGIN or in which no contact began or ended.
-                        if last_try || (stepped.is_ok() && (!near || events.smooth())) {
+                        if last_try || (stepped.is_ok() && (!near.get() || events.smooth())) {
                             if strongest.force > report.force {
                                 report = strongest;
                             }
@@ -1183,7 +1192,7 @@ impl Simulation {
                         self.plant.q.copy_from(&self.q_save);
                         self.plant.v.copy_from(&self.v_save);
                     }
-                    self.near = near;
+                    self.near = near.get();
                     if let Err(e) = stepped {
                         blew_up = Some(e.to_string());
                         break;

@@ -18,9 +18,12 @@
 //! [`side_rim_contact`]: a Newton search on a circle of directions, to rounding, where
 //! parry's EPA ends on its 100-expansion cap within 2e-7 m of the depth at 7 µs a query),
 //! guarded against the deepest direction having jumped to another kind of contact; every
-//! other pair by parry. The two middle stages of a refined step move the first stage's
-//! witness points and normal with the bodies ([`contact_forces_from_anchors`], first-order
-//! in the motion over an eighth of a millisecond). Every parry query runs on one kept
+//! other pair by parry. A refined step's pieces after its first answer such pairs at their
+//! first stage in the same way from the piece before ([`contact_forces_reanchoring`]), so
+//! EPA runs once a plant step of the configured length either way. The two middle stages of
+//! a refined piece move its first stage's witness points and normal with the bodies
+//! ([`contact_forces_from_anchors`], first-order in the motion over an eighth of a
+//! millisecond). Every parry query runs on one kept
 //! [`NarrowPhase`] (GJK's simplex and EPA's polytope), so a contact allocates nothing once its
 //! buffers have grown.
 
@@ -515,13 +518,14 @@ fn exact_contacts(
     let mut report = ContactReport::default();
     let placed = other.placed;
     // Anchoring also keeps the pairs that may touch later in the step.
-    let margin = if matches!(mode, Mode::Anchoring(_)) {
+    let margin = if matches!(mode, Mode::Anchoring(_) | Mode::Reanchoring { .. }) {
         ANCHOR_MARGIN
     } else {
         0.0
     };
-    if let Mode::Anchoring(a) = &mut mode {
-        a.pairs.clear();
+    match &mut mode {
+        Mode::Anchoring(a) | Mode::Reanchoring { next: a, .. } => a.pairs.clear(),
+        _ => {}
     }
     for (ia, sa) in body.shapes.iter().enumerate() {
         let Some(ja) = model.frame(sa.frame).parent else {
@@ -549,7 +553,10 @@ fn exact_contacts(
             // kind near its normal then, when it is the least overlap within reach
             // (`least_side_rim`); parry else.
             let tracked = match &mode {
-                Mode::Tracking(anchors) => anchors
+                Mode::Tracking(anchors)
+                | Mode::Reanchoring {
+                    previous: anchors, ..
+                } => anchors
                     .pairs
                     .iter()
                     .find(|an| an.a == ia && an.b == ib)
@@ -579,7 +586,7 @@ fn exact_contacts(
                     )
                 }
             };
-            if let Mode::Anchoring(a) = &mut mode {
+            if let Mode::Anchoring(a) | Mode::Reanchoring { next: a, .. } = &mut mode {
                 let (pa, pb) = (
                     xa.rotation.transpose() * (p1 - xa.translation),
                     xb.rotation.transpose() * (p2 - xb.translation),
@@ -687,6 +694,12 @@ enum Mode<'a> {
     Anchoring(&'a mut ContactAnchors),
     /// The anchored side-to-rim pairs by [`least_side_rim`], parry for the rest.
     Tracking(&'a ContactAnchors),
+    /// [`Mode::Tracking`] from `previous`, every pair within [`ANCHOR_MARGIN`] recorded in
+    /// `next` (the later pieces of a refined step).
+    Reanchoring {
+        previous: &'a ContactAnchors,
+        next: &'a mut ContactAnchors,
+    },
 }
 
 /// Which shape of a penetrating pair of cylinders touches with its side (the other then
@@ -981,6 +994,36 @@ pub fn contact_forces_tracking(
         cfg,
         narrow,
         Mode::Tracking(anchors),
+        out,
+    )
+}
+
+/// [`contact_forces_anchoring`] at the first stage of a refined step's later pieces: a pair
+/// that penetrated side to rim at the piece before is answered from its normal there as
+/// [`contact_forces_tracking`] answers it, every other pair by parry, and every pair within
+/// [`ANCHOR_MARGIN`] is recorded in `next` for this piece's later stages. parry's EPA then
+/// runs at a refined step's first piece only, as at a whole step's first stage: once a
+/// plant step of the configured length.
+#[allow(clippy::too_many_arguments)]
+pub fn contact_forces_reanchoring(
+    model: &Model,
+    kin: &rac_kinematics::Data,
+    body: &CollisionBody,
+    other: &OtherRobot<'_>,
+    cfg: &ContactConfig,
+    narrow: &mut NarrowPhase,
+    previous: &ContactAnchors,
+    next: &mut ContactAnchors,
+    out: &mut [Force],
+) -> ContactReport {
+    exact_contacts(
+        model,
+        kin,
+        body,
+        other,
+        cfg,
+        narrow,
+        Mode::Reanchoring { previous, next },
         out,
     )
 }

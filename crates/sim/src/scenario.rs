@@ -21,7 +21,7 @@ use crate::Error;
 use crate::contact::{
     CollisionBody, ContactAnchors, ContactConfig, NEAR_MARGIN, NarrowPhase, OtherRobot,
     PlacedShapes, contact_forces, contact_forces_anchoring, contact_forces_from_anchors,
-    contact_forces_tracking, contact_pieces, may_touch,
+    contact_forces_reanchoring, contact_forces_tracking, contact_pieces, may_touch,
 };
 use crate::faults::Fault;
 use crate::plant::{Plant, PlantConfig};
@@ -539,6 +539,8 @@ pub struct Simulation {
     near: bool,
     /// The contacts of a refined step's first stage, for its later stages.
     anchors: ContactAnchors,
+    /// The anchors of a refined step's piece before (swapped with `anchors` a piece).
+    anchors_before: ContactAnchors,
     /// parry's scratch for the exact queries.
     narrow: NarrowPhase,
     /// The plant's state before a whole step tried near the other robot (restored when the
@@ -761,6 +763,7 @@ impl Simulation {
             rv_ref: Vector3::zeros(),
             near: false,
             anchors: ContactAnchors::with_capacity(anchor_pairs),
+            anchors_before: ContactAnchors::with_capacity(anchor_pairs),
             narrow: NarrowPhase::default(),
             q_save: DVector::zeros(n),
             v_save: DVector::zeros(n),
@@ -1076,10 +1079,12 @@ impl Simulation {
                     // as RK4 steps of at most CONTACT_STEP, because the penalty force jumps
                     // at the instant a contact begins (k·0 + c·δ̇) and has kinks (the clip at
                     // zero): an integrator across those is first-order. In a refined step
-                    // parry runs at the first stage, the last one (the plant passes the
-                    // step's own `h` as its time) is exact as a whole step's later stages
-                    // are, and the two middle stages move the first one's contacts with the
-                    // bodies (`contact_forces_from_anchors`).
+                    // parry runs at the first piece's first stage, and the later pieces'
+                    // first stages track its side-to-rim pairs from the piece before
+                    // (`contact_forces_reanchoring`); a piece's last stage (the plant passes
+                    // the piece's own `h` as its time) is exact as a whole step's later
+                    // stages are, and its two middle stages move its first stage's contacts
+                    // with the bodies (`contact_forces_from_anchors`).
                     let dt = h;
                     let tries: &[usize] = if self.near {
                         &[1, contact_pieces(dt)]
@@ -1087,6 +1092,7 @@ impl Simulation {
                         &[1]
                     };
                     let anchors = &mut self.anchors;
+                    let anchors_before = &mut self.anchors_before;
                     let narrow = &mut self.narrow;
                     let mut stepped = Ok(());
                     // Whether the step began within NEAR_MARGIN (set at its first stage; read
@@ -1115,6 +1121,8 @@ impl Simulation {
                         };
                         for piece in 0..pieces {
                             let t0 = ts + piece as f64 * h;
+                            // The piece before's anchors, for this piece's first stage.
+                            std::mem::swap(anchors, anchors_before);
                             place(t0, okin, placed);
                             stepped = self.plant.step_with_forces_at(
                                 integrator,
@@ -1153,7 +1161,21 @@ impl Simulation {
                                     // or refined step and read by a refined step's middle
                                     // stages; every other stage asks parry.
                                     let first = stage == 0.0;
-                                    last = if (refined || whole) && first {
+                                    last = if refined && first && piece > 0 {
+                                        let r = contact_forces_reanchoring(
+                                            model,
+                                            kin,
+                                            body,
+                                            &o,
+                                            &cfg,
+                                            narrow,
+                                            anchors_before,
+                                            anchors,
+                                            out,
+                                        );
+                                        events.anchored = anchors.len();
+                                        r
+                                    } else if (refined || whole) && first {
                                         let r = contact_forces_anchoring(
                                             model, kin, body, &o, &cfg, narrow, anchors, out,
                                         );

@@ -409,23 +409,6 @@ impl Plant {
         tau: &DVector<f64>,
         fext: &mut ExternalForces<'_>,
     ) -> Result<(), Error> {
-        self.step_with_forces_at(integrator, dt, tau, fext, &|_| true)
-    }
-
-    /// [`Plant::step_with`] with `fext` asked only at the stages `active(stage_time)` says
-    /// (stage times as for [`ExternalForces`]); at every other stage the external forces are
-    /// zero, and the plant computes only the kinematics its own dynamics read (no frames, no
-    /// body velocities, and at a stage that runs RNEA no world placements either). The
-    /// simulator's forces come from contacts, which a step that begins far from the other
-    /// robot cannot have after its first stage.
-    pub fn step_with_forces_at(
-        &mut self,
-        integrator: Integrator,
-        dt: f64,
-        tau: &DVector<f64>,
-        fext: &mut ExternalForces<'_>,
-        active: &dyn Fn(f64) -> bool,
-    ) -> Result<(), Error> {
         if !(dt > 0.0 && dt.is_finite()) {
             return Err(Error::Config(format!("plant step {dt} must be positive")));
         }
@@ -445,20 +428,12 @@ impl Plant {
          -> Result<(), Error> {
             tau_total.copy_from(tau);
             Self::passive_torque(model, &self.cfg, q, v, tau_total);
+            rac_kinematics::forward_kinematics_unchecked(model, &mut data.kin, q.as_slice());
+            rac_kinematics::velocities_unchecked(model, &mut data.kin, v.as_slice());
             for f in forces.iter_mut() {
                 *f = Force::zero();
             }
-            if active(stage_time) {
-                rac_kinematics::forward_kinematics_unchecked(model, &mut data.kin, q.as_slice());
-                rac_kinematics::velocities_unchecked(model, &mut data.kin, v.as_slice());
-                fext(model, &data.kin, stage_time, forces);
-            } else if z.is_none() {
-                // ABA reads the joints' world placements and axes.
-                rac_kinematics::joint_placements_unchecked(model, &mut data.kin, q.as_slice());
-            } else {
-                // RNEA runs in the joint frames.
-                rac_kinematics::local_placements_unchecked(model, &mut data.kin, q.as_slice());
-            }
+            fext(model, &data.kin, stage_time, forces);
             // The placements just computed for the contact forces serve ABA too.
             match z {
                 None => {

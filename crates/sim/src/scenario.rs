@@ -1095,9 +1095,7 @@ impl Simulation {
                     let anchors_before = &mut self.anchors_before;
                     let narrow = &mut self.narrow;
                     let mut stepped = Ok(());
-                    // Whether the step began within NEAR_MARGIN (set at its first stage; read
-                    // by the plant to skip the later stages' contact kinematics when not).
-                    let near = std::cell::Cell::new(false);
+                    let mut near = false;
                     for (attempt, &pieces) in tries.iter().enumerate() {
                         let last_try = attempt + 1 == tries.len();
                         // A tried whole step near the other robot: exact contacts at every
@@ -1124,7 +1122,7 @@ impl Simulation {
                             // The piece before's anchors, for this piece's first stage.
                             std::mem::swap(anchors, anchors_before);
                             place(t0, okin, placed);
-                            stepped = self.plant.step_with_forces_at(
+                            stepped = self.plant.step_with(
                                 integrator,
                                 h,
                                 applied,
@@ -1133,20 +1131,14 @@ impl Simulation {
                                         // Apart by more than NEAR_MARGIN at the start of the
                                         // step: no contact can begin within it; no stage
                                         // needs the other robot.
-                                        near.set(may_touch(
-                                            model,
-                                            kin,
-                                            body,
-                                            obody,
-                                            placed,
-                                            NEAR_MARGIN,
-                                        ));
-                                    } else if near.get() {
+                                        near =
+                                            may_touch(model, kin, body, obody, placed, NEAR_MARGIN);
+                                    } else if near {
                                         // The other robot where it is at this stage's time,
                                         // not held at the step's start.
                                         place(t0 + stage, okin, placed);
                                     }
-                                    if !near.get() {
+                                    if !near {
                                         last = crate::contact::ContactReport::default();
                                         return;
                                     }
@@ -1194,7 +1186,6 @@ impl Simulation {
                                     };
                                     events.see(stage, h, &last);
                                 },
-                                &|stage| stage == 0.0 || near.get(),
                             );
                             if stepped.is_err() {
                                 break;
@@ -1205,7 +1196,7 @@ impl Simulation {
                         }
                         // Kept: the last try, or a whole step that began apart by more than
                         // NEAR_MARGIN or in which no contact began or ended.
-                        if last_try || (stepped.is_ok() && (!near.get() || events.smooth())) {
+                        if last_try || (stepped.is_ok() && (!near || events.smooth())) {
                             if strongest.force > report.force {
                                 report = strongest;
                             }
@@ -1214,7 +1205,7 @@ impl Simulation {
                         self.plant.q.copy_from(&self.q_save);
                         self.plant.v.copy_from(&self.v_save);
                     }
-                    self.near = near.get();
+                    self.near = near;
                     if let Err(e) = stepped {
                         blew_up = Some(e.to_string());
                         break;

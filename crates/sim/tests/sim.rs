@@ -101,26 +101,6 @@ fn the_rosenbrock_plant_is_third_order_and_stable_where_rk4_is_not() {
     }
 }
 
-/// A stage the external forces are not asked at gets only the kinematics the dynamics
-/// read: with no forces the same states bit for bit, with either integrator.
-#[test]
-fn stages_without_forces_skip_their_kinematics_and_change_nothing() {
-    let m = model("rv4f.urdf");
-    for integ in [Integrator::RosenbrockW, Integrator::Rk4] {
-        let mut full = free_plant(&m, &[0.2, 0.4, 1.2, 0.3, 0.8, 0.1], integ, true);
-        let mut lean = full.clone();
-        let tau = DVector::from_element(6, 0.7);
-        for _ in 0..300 {
-            full.step(&tau, &mut |_, _, _, _| {}).expect("step");
-            lean.step_with_forces_at(integ, 5e-4, &tau, &mut |_, _, _, _| {}, &|_| false)
-                .expect("step");
-        }
-        assert_eq!(full.q, lean.q, "{integ:?}");
-        assert_eq!(full.v, lean.v, "{integ:?}");
-        assert!(full.v.norm() > 0.1, "{integ:?}: the arm moved");
-    }
-}
-
 #[test]
 fn friction_never_increases_energy() {
     let m = model("rv4f.urdf");

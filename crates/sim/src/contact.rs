@@ -10,16 +10,16 @@
 //! is not affected. parry speaks glam: poses are converted at this boundary only.
 //!
 //! Every plant step near the other robot asks parry at its first integrator stage
-//! ([`contact_forces_anchoring`], which records each pair's witness points and normal). At
+//! ([`ContactStage::Anchoring`], which records each pair's witness points and normal). At
 //! the later stages of a step tried whole, and at the last stage of a refined step, a pair
 //! that penetrated at the first stage with one cylinder's side on the other's rim (each of
 //! the paper cycle's 1 714 penetrating queries, all but 24 of the 31 058 of `verify
-//! --quick`'s robustness runs) is answered directly from its normal then ([`contact_forces_tracking`],
+//! --quick`'s robustness runs) is answered directly from its normal then ([`ContactStage::Tracking`],
 //! [`side_rim_contact`]: a Newton search on a circle of directions, to rounding, where
 //! parry's EPA ends on its 100-expansion cap within 2e-7 m of the depth at 7 µs a query),
 //! guarded against the deepest direction having jumped to another kind of contact; every
 //! other pair by parry. A refined step's pieces after its first answer such pairs at their
-//! first stage in the same way from the piece before ([`contact_forces_reanchoring`]), so
+//! first stage in the same way from the piece before ([`ContactStage::Reanchoring`]), so
 //! EPA runs once a plant step of the configured length either way. The two middle stages of
 //! a refined piece move its first stage's witness points and normal with the bodies
 //! ([`contact_forces_from_anchors`], first-order in the motion over an eighth of a
@@ -498,12 +498,36 @@ pub fn contact_forces(
     narrow: &mut NarrowPhase,
     out: &mut [Force],
 ) -> ContactReport {
-    exact_contacts(model, kin, body, other, cfg, narrow, Mode::Exact, out)
+    exact_contacts(
+        model,
+        kin,
+        body,
+        other,
+        cfg,
+        narrow,
+        ContactStage::Exact,
+        out,
+    )
 }
 
-/// The narrow phase by parry for every pair the bounding spheres let through, forces into
-/// `out`; with `anchors`, also every pair within [`ANCHOR_MARGIN`] recorded for
-/// [`contact_forces_from_anchors`].
+/// [`contact_forces`] at an integrator stage of a plant step: the same forces, with anchors
+/// recorded or read as `stage` says ([`ContactStage`]).
+#[allow(clippy::too_many_arguments)]
+pub fn contact_forces_at(
+    model: &Model,
+    kin: &rac_kinematics::Data,
+    body: &CollisionBody,
+    other: &OtherRobot<'_>,
+    cfg: &ContactConfig,
+    narrow: &mut NarrowPhase,
+    stage: ContactStage<'_>,
+    out: &mut [Force],
+) -> ContactReport {
+    exact_contacts(model, kin, body, other, cfg, narrow, stage, out)
+}
+
+/// The narrow phase by parry for every pair the bounding spheres let through (or the direct
+/// solution of a tracked pair), forces into `out`; anchors recorded or read as `mode` says.
 #[allow(clippy::too_many_arguments)]
 fn exact_contacts(
     model: &Model,
@@ -512,19 +536,22 @@ fn exact_contacts(
     other: &OtherRobot<'_>,
     cfg: &ContactConfig,
     narrow: &mut NarrowPhase,
-    mut mode: Mode<'_>,
+    mut mode: ContactStage<'_>,
     out: &mut [Force],
 ) -> ContactReport {
     let mut report = ContactReport::default();
     let placed = other.placed;
     // Anchoring also keeps the pairs that may touch later in the step.
-    let margin = if matches!(mode, Mode::Anchoring(_) | Mode::Reanchoring { .. }) {
+    let margin = if matches!(
+        mode,
+        ContactStage::Anchoring(_) | ContactStage::Reanchoring { .. }
+    ) {
         ANCHOR_MARGIN
     } else {
         0.0
     };
     match &mut mode {
-        Mode::Anchoring(a) | Mode::Reanchoring { next: a, .. } => a.pairs.clear(),
+        ContactStage::Anchoring(a) | ContactStage::Reanchoring { next: a, .. } => a.pairs.clear(),
         _ => {}
     }
     for (ia, sa) in body.shapes.iter().enumerate() {
@@ -553,8 +580,8 @@ fn exact_contacts(
             // kind near its normal then, when it is the least overlap within reach
             // (`least_side_rim`); parry else.
             let tracked = match &mode {
-                Mode::Tracking(anchors)
-                | Mode::Reanchoring {
+                ContactStage::Tracking(anchors)
+                | ContactStage::Reanchoring {
                     previous: anchors, ..
                 } => anchors
                     .pairs
@@ -586,7 +613,9 @@ fn exact_contacts(
                     )
                 }
             };
-            if let Mode::Anchoring(a) | Mode::Reanchoring { next: a, .. } = &mut mode {
+            if let ContactStage::Anchoring(a) | ContactStage::Reanchoring { next: a, .. } =
+                &mut mode
+            {
                 let (pa, pb) = (
                     xa.rotation.transpose() * (p1 - xa.translation),
                     xb.rotation.transpose() * (p2 - xb.translation),
@@ -667,7 +696,7 @@ fn penalty(
 }
 
 /// How near (m) two shapes must be at a refined plant step's first stage for the step's later
-/// stages to consider them ([`contact_forces_anchoring`]): far more than the robots move
+/// stages to consider them ([`ContactStage::Anchoring`]): far more than the robots move
 /// relative to each other in one refined step (2 m/s for 0.125 ms is 0.25 mm).
 pub const ANCHOR_MARGIN: f64 = 1e-3;
 
@@ -686,18 +715,31 @@ struct Anchor {
     side_normal: Vector3<f64>,
 }
 
-/// How [`exact_contacts`] treats the pairs.
-enum Mode<'a> {
-    /// parry for every pair.
+/// How [`contact_forces_at`] answers the pairs at an integrator stage (the simulator's use in
+/// the module doc).
+pub enum ContactStage<'a> {
+    /// parry for every pair (as [`contact_forces`]).
     Exact,
-    /// parry for every pair, each within [`ANCHOR_MARGIN`] recorded.
+    /// A plant step's first stage: parry for every pair, each within [`ANCHOR_MARGIN`]
+    /// recorded for the step's later stages.
     Anchoring(&'a mut ContactAnchors),
-    /// The anchored side-to-rim pairs by [`least_side_rim`], parry for the rest.
+    /// A later stage of a step tried whole, or the last stage of a refined piece, of the
+    /// step whose first stage recorded the anchors: a pair that penetrated there with one
+    /// cylinder's side on the other's rim is answered from its normal then by
+    /// [`side_rim_contact`] when that is the least overlap among the local minima within reach
+    /// (the same pair with the roles swapped, the caps' axes, the side-to-side direction),
+    /// every other pair by parry (parry's EPA on the cylinders' curved sides costs some 7 µs
+    /// a query).
     Tracking(&'a ContactAnchors),
-    /// [`Mode::Tracking`] from `previous`, every pair within [`ANCHOR_MARGIN`] recorded in
-    /// `next` (the later pieces of a refined step).
+    /// The first stage of a refined step's later pieces: [`ContactStage::Tracking`] from the
+    /// piece before's anchors (`previous`), every pair within [`ANCHOR_MARGIN`] recorded in
+    /// `next` for this piece's later stages. parry's EPA then runs at a refined step's first
+    /// piece only, as at a whole step's first stage: once a plant step of the configured
+    /// length.
     Reanchoring {
+        /// The piece before's anchors.
         previous: &'a ContactAnchors,
+        /// This piece's, recorded here.
         next: &'a mut ContactAnchors,
     },
 }
@@ -941,91 +983,6 @@ impl ContactAnchors {
     pub fn is_empty(&self) -> bool {
         self.pairs.is_empty()
     }
-}
-
-/// [`contact_forces`] at the first stage of a plant step (the same forces), which also records
-/// in `anchors` every pair within [`ANCHOR_MARGIN`] for the step's later stages.
-#[allow(clippy::too_many_arguments)]
-pub fn contact_forces_anchoring(
-    model: &Model,
-    kin: &rac_kinematics::Data,
-    body: &CollisionBody,
-    other: &OtherRobot<'_>,
-    cfg: &ContactConfig,
-    narrow: &mut NarrowPhase,
-    anchors: &mut ContactAnchors,
-    out: &mut [Force],
-) -> ContactReport {
-    exact_contacts(
-        model,
-        kin,
-        body,
-        other,
-        cfg,
-        narrow,
-        Mode::Anchoring(anchors),
-        out,
-    )
-}
-
-/// [`contact_forces`] at a later stage of a plant step (the simulator: every later stage of
-/// a step tried whole, the last of a refined one), the step whose first stage recorded
-/// `anchors`: a pair that penetrated there with one cylinder's side on the other's rim is
-/// answered from its normal then by [`side_rim_contact`] when that is the least overlap
-/// among the local minima within reach (the same pair with the roles swapped, the caps'
-/// axes, the side-to-side direction), every other pair by parry as in [`contact_forces`]
-/// (parry's EPA on the cylinders' curved sides costs some 7 µs a query).
-#[allow(clippy::too_many_arguments)]
-pub fn contact_forces_tracking(
-    model: &Model,
-    kin: &rac_kinematics::Data,
-    body: &CollisionBody,
-    other: &OtherRobot<'_>,
-    cfg: &ContactConfig,
-    narrow: &mut NarrowPhase,
-    anchors: &ContactAnchors,
-    out: &mut [Force],
-) -> ContactReport {
-    exact_contacts(
-        model,
-        kin,
-        body,
-        other,
-        cfg,
-        narrow,
-        Mode::Tracking(anchors),
-        out,
-    )
-}
-
-/// [`contact_forces_anchoring`] at the first stage of a refined step's later pieces: a pair
-/// that penetrated side to rim at the piece before is answered from its normal there as
-/// [`contact_forces_tracking`] answers it, every other pair by parry, and every pair within
-/// [`ANCHOR_MARGIN`] is recorded in `next` for this piece's later stages. parry's EPA then
-/// runs at a refined step's first piece only, as at a whole step's first stage: once a
-/// plant step of the configured length.
-#[allow(clippy::too_many_arguments)]
-pub fn contact_forces_reanchoring(
-    model: &Model,
-    kin: &rac_kinematics::Data,
-    body: &CollisionBody,
-    other: &OtherRobot<'_>,
-    cfg: &ContactConfig,
-    narrow: &mut NarrowPhase,
-    previous: &ContactAnchors,
-    next: &mut ContactAnchors,
-    out: &mut [Force],
-) -> ContactReport {
-    exact_contacts(
-        model,
-        kin,
-        body,
-        other,
-        cfg,
-        narrow,
-        Mode::Reanchoring { previous, next },
-        out,
-    )
 }
 
 /// The contact forces at a later stage of the step that `anchors` were recorded at, without a

@@ -29,9 +29,9 @@ mod trajectory;
 
 pub use contact::{
     ANCHOR_MARGIN, CONTACT_REFINEMENT, CONTACT_STEP, CollisionBody, ContactAnchors, ContactConfig,
-    ContactReport, LinkShape, NEAR_MARGIN, NarrowPhase, OtherRobot, PlacedShapes, SideRimContact,
-    contact_forces, contact_forces_anchoring, contact_forces_from_anchors,
-    contact_forces_reanchoring, contact_forces_tracking, contact_pieces, side_rim_contact,
+    ContactReport, ContactStage, LinkShape, NEAR_MARGIN, NarrowPhase, OtherRobot, PlacedShapes,
+    SideRimContact, contact_forces, contact_forces_at, contact_forces_from_anchors, contact_pieces,
+    side_rim_contact,
 };
 pub use faults::Fault;
 pub use paper::{PaperCycle, RV4F_START, paper_cycle, paper_intruder};

@@ -19,9 +19,9 @@ use rac_kinematics::{Data, FrameId, Inertia, Model, Se3, forward_kinematics_with
 
 use crate::Error;
 use crate::contact::{
-    CollisionBody, ContactAnchors, ContactConfig, NEAR_MARGIN, NarrowPhase, OtherRobot,
-    PlacedShapes, contact_forces, contact_forces_anchoring, contact_forces_from_anchors,
-    contact_forces_reanchoring, contact_forces_tracking, contact_pieces, may_touch,
+    CollisionBody, ContactAnchors, ContactConfig, ContactStage, NEAR_MARGIN, NarrowPhase,
+    OtherRobot, PlacedShapes, contact_forces, contact_forces_at, contact_forces_from_anchors,
+    contact_pieces, may_touch,
 };
 use crate::faults::Fault;
 use crate::plant::{Plant, PlantConfig};
@@ -1073,7 +1073,7 @@ impl Simulation {
                     // Near (at the previous step): the whole step is tried first, with an
                     // exact contact query at every stage (parry at the first; at the later
                     // ones the direct side-to-rim solution for a pair that penetrated so at
-                    // the first, `contact_forces_tracking`, parry for every other pair),
+                    // the first, `ContactStage::Tracking`, parry for every other pair),
                     // and kept when no contact begins or ends within it
                     // (`ContactEvents::smooth`). Else it is taken again from the same state
                     // as RK4 steps of at most CONTACT_STEP, because the penalty force jumps
@@ -1081,7 +1081,7 @@ impl Simulation {
                     // zero): an integrator across those is first-order. In a refined step
                     // parry runs at the first piece's first stage, and the later pieces'
                     // first stages track its side-to-rim pairs from the piece before
-                    // (`contact_forces_reanchoring`); a piece's last stage (the plant passes
+                    // (`ContactStage::Reanchoring`); a piece's last stage (the plant passes
                     // the piece's own `h` as its time) is exact as a whole step's later
                     // stages are, and its two middle stages move its first stage's contacts
                     // with the bodies (`contact_forces_from_anchors`).
@@ -1153,34 +1153,27 @@ impl Simulation {
                                     // or refined step and read by a refined step's middle
                                     // stages; every other stage asks parry.
                                     let first = stage == 0.0;
-                                    last = if refined && first && piece > 0 {
-                                        let r = contact_forces_reanchoring(
-                                            model,
-                                            kin,
-                                            body,
-                                            &o,
-                                            &cfg,
-                                            narrow,
-                                            anchors_before,
-                                            anchors,
-                                            out,
-                                        );
-                                        events.anchored = anchors.len();
-                                        r
-                                    } else if (refined || whole) && first {
-                                        let r = contact_forces_anchoring(
-                                            model, kin, body, &o, &cfg, narrow, anchors, out,
-                                        );
-                                        events.anchored = anchors.len();
-                                        r
-                                    } else if refined && stage != h {
+                                    last = if refined && stage != h && !first {
                                         contact_forces_from_anchors(
                                             model, kin, body, &o, &cfg, anchors, out,
                                         )
-                                    } else if whole || refined {
-                                        contact_forces_tracking(
-                                            model, kin, body, &o, &cfg, narrow, anchors, out,
-                                        )
+                                    } else if refined || whole {
+                                        let anchoring = first;
+                                        let stage = match (first, refined && piece > 0) {
+                                            (true, true) => ContactStage::Reanchoring {
+                                                previous: anchors_before,
+                                                next: anchors,
+                                            },
+                                            (true, false) => ContactStage::Anchoring(anchors),
+                                            _ => ContactStage::Tracking(anchors),
+                                        };
+                                        let r = contact_forces_at(
+                                            model, kin, body, &o, &cfg, narrow, stage, out,
+                                        );
+                                        if anchoring {
+                                            events.anchored = anchors.len();
+                                        }
+                                        r
                                     } else {
                                         contact_forces(model, kin, body, &o, &cfg, narrow, out)
                                     };

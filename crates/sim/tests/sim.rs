@@ -273,9 +273,16 @@ fn anchored_contacts_follow_the_exact_ones() {
         let mut out = vec![Force::zero(); 6];
         let r = match anchors {
             None => contact_forces(&m, &kin, &body, &other, &cfg, &mut narrow, &mut out),
-            Some((a, true)) => {
-                contact_forces_anchoring(&m, &kin, &body, &other, &cfg, &mut narrow, a, &mut out)
-            }
+            Some((a, true)) => contact_forces_at(
+                &m,
+                &kin,
+                &body,
+                &other,
+                &cfg,
+                &mut narrow,
+                ContactStage::Anchoring(a),
+                &mut out,
+            ),
             Some((a, false)) => {
                 contact_forces_from_anchors(&m, &kin, &body, &other, &cfg, a, &mut out)
             }

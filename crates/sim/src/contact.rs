@@ -498,7 +498,7 @@ pub fn contact_forces(
     narrow: &mut NarrowPhase,
     out: &mut [Force],
 ) -> ContactReport {
-    exact_contacts(
+    contact_forces_at(
         model,
         kin,
         body,
@@ -510,26 +510,11 @@ pub fn contact_forces(
     )
 }
 
-/// [`contact_forces`] at an integrator stage of a plant step: the same forces, with anchors
-/// recorded or read as `stage` says ([`ContactStage`]).
+/// [`contact_forces`] at an integrator stage of a plant step: the same forces (parry for
+/// every pair the bounding spheres let through, or the direct solution of a tracked pair),
+/// with anchors recorded or read as `mode` says ([`ContactStage`]).
 #[allow(clippy::too_many_arguments)]
 pub fn contact_forces_at(
-    model: &Model,
-    kin: &rac_kinematics::Data,
-    body: &CollisionBody,
-    other: &OtherRobot<'_>,
-    cfg: &ContactConfig,
-    narrow: &mut NarrowPhase,
-    stage: ContactStage<'_>,
-    out: &mut [Force],
-) -> ContactReport {
-    exact_contacts(model, kin, body, other, cfg, narrow, stage, out)
-}
-
-/// The narrow phase by parry for every pair the bounding spheres let through (or the direct
-/// solution of a tracked pair), forces into `out`; anchors recorded or read as `mode` says.
-#[allow(clippy::too_many_arguments)]
-fn exact_contacts(
     model: &Model,
     kin: &rac_kinematics::Data,
     body: &CollisionBody,

@@ -447,7 +447,7 @@ impl Plant {
                     out.copy_from(a);
                 }
                 Some(z) => {
-                    // The residual τ − (M z + h − Jᵀ f) of the index-1 form.
+                    // The dynamics' residual τ − (M z + h − Jᵀ f) at the predicted z.
                     let t = rac_dynamics::rnea_with_external_forces_from_placements(
                         model,
                         data,

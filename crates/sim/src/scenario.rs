@@ -337,12 +337,59 @@ pub fn joint_reference(
     Ok(out)
 }
 
+/// A tool path sampled at a run's control ticks, what every tick of a run reads of it: the
+/// controller's reference at the tick, the pose at the end of its period and that pose as
+/// the record's row (position and rotation vector, continuous along the path). Computed
+/// once per path, period and duration ([`JointReference`] carries it), with the same calls
+/// at the same times as a run would make, so a run that reads it records the same bits.
+#[derive(Debug)]
+struct ToolReference {
+    /// `path.sample(t_k)`, `t_k = k·T`.
+    at_tick: Vec<TaskReference>,
+    /// `path.sample(t_k + T).pose`.
+    at_end: Vec<Se3>,
+    /// `at_end` as the record's `[p; r]`, `r` nearest the row before's (the principal log at
+    /// the first).
+    rows: Vec<[f64; 6]>,
+}
+
+impl ToolReference {
+    fn of(path: &CartesianPath, period: f64, ticks: usize) -> Self {
+        let (mut at_tick, mut at_end, mut rows) = (
+            Vec::with_capacity(ticks),
+            Vec::with_capacity(ticks),
+            Vec::with_capacity(ticks),
+        );
+        let mut near = Vector3::zeros();
+        for k in 0..ticks {
+            let t = k as f64 * period;
+            at_tick.push(path.sample(t));
+            let end = path.sample(t + period).pose;
+            if k == 0 {
+                near = so3_log(&end.rotation);
+            }
+            let row = pose6(&end, &near);
+            near = Vector3::new(row[3], row[4], row[5]);
+            at_end.push(end);
+            rows.push(row);
+        }
+        Self {
+            at_tick,
+            at_end,
+            rows,
+        }
+    }
+}
+
 /// The joint reference of a tool path, computed once ([`joint_reference`]) and shared by
 /// every run that follows the same path with the same robot kinematics, start, control
 /// period and duration: the runs of a Monte Carlo study or of a sweep over controllers. Put
 /// it in [`Scenario::joint_reference`] and [`Simulation::new`] copies it instead of solving
 /// the IK again (one solve per control tick), after checking that it belongs to the
-/// scenario; the record is the same bit for bit. Cloning shares the positions.
+/// scenario; the record is the same bit for bit. It also carries the tool path sampled at
+/// the ticks (the controller's reference, the pose at each period's end and the record's
+/// rows of it), which the runs read instead of sampling the path and taking its rotation
+/// vectors every tick (2 % of `verify --quick`'s time). Cloning shares both.
 #[derive(Clone)]
 pub struct JointReference {
     path: CartesianPath,
@@ -350,6 +397,8 @@ pub struct JointReference {
     period: f64,
     ticks: usize,
     q: std::sync::Arc<[f64]>,
+    /// The path at the ticks (shared like the positions).
+    tool: std::sync::Arc<ToolReference>,
 }
 
 /// How far (m, rad) a joint reference's tool pose may be from its path's at the rows
@@ -383,6 +432,7 @@ impl JointReference {
             period: sc.control_period,
             ticks,
             q: q.into(),
+            tool: ToolReference::of(path, sc.control_period, ticks).into(),
         })
     }
 
@@ -535,6 +585,8 @@ pub struct Simulation {
     tau: DVector<f64>,
     /// The last recorded reference rotation vector (continuity of the record's orientation).
     rv_ref: Vector3<f64>,
+    /// The tool path at the ticks (tool tracking): the shared reference's, or this run's.
+    tool: Option<std::sync::Arc<ToolReference>>,
     /// The robots were near each other at the last plant step (its steps are refined).
     near: bool,
     /// The contacts of a refined step's first stage, for its later stages.
@@ -703,6 +755,14 @@ impl Simulation {
         rec.excitation = cap(1);
         rec.estimates = cap(n_est);
         rec.load_cell = cap(6);
+        let tool =
+            match (&sc.tracking, &sc.joint_reference) {
+                (_, Some(r)) => Some(r.tool.clone()),
+                (Tracking::Tool { path, .. }, None) => Some(std::sync::Arc::new(
+                    ToolReference::of(path, sc.control_period, ticks),
+                )),
+                (Tracking::Joint { .. }, None) => None,
+            };
         rec.q_ref = match (&sc.tracking, &sc.joint_reference) {
             (_, Some(r)) => {
                 r.belongs_to(sc)?;
@@ -761,6 +821,7 @@ impl Simulation {
             tau_pred: DVector::zeros(n),
             tau: DVector::zeros(n),
             rv_ref: Vector3::zeros(),
+            tool,
             near: false,
             anchors: ContactAnchors::with_capacity(anchor_pairs),
             anchors_before: ContactAnchors::with_capacity(anchor_pairs),
@@ -917,7 +978,11 @@ impl Simulation {
         match (&mut self.ctl, &sc.tracking) {
             _ if missed => {}
             (Ctl::Task(ctl), Tracking::Tool { path, .. }) => {
-                let reference: TaskReference = path.sample(t);
+                let reference: TaskReference =
+                    match self.tool.as_ref().and_then(|r| r.at_tick.get(self.k)) {
+                        Some(r) => *r,
+                        None => path.sample(t),
+                    };
                 let paper_model: TaskSpaceModel;
                 let source = match &self.est {
                     Est::None => ModelSource::Nominal,
@@ -1228,7 +1293,12 @@ impl Simulation {
         )?;
         let x = *self.kin.world_from_frame(self.tip);
         let next_ref = match &sc.tracking {
-            Tracking::Tool { path, .. } => path.sample(t + period).pose,
+            Tracking::Tool { path, .. } => {
+                match self.tool.as_ref().and_then(|r| r.at_end.get(self.k)) {
+                    Some(pose) => *pose,
+                    None => path.sample(t + period).pose,
+                }
+            }
             Tracking::Joint { .. } => {
                 // The tool pose of the joint reference at the end of the period (the
                 // kinematics workspace is free again: `x` is a copy).
@@ -1277,10 +1347,15 @@ impl Simulation {
         // Orientations as rotation vectors continuous along the reference: the reference's
         // nearest its previous sample (the principal log at the first), the tool's nearest
         // the reference's, so a tool pitch that crosses π does not flip the record.
-        if self.k == 0 {
-            self.rv_ref = so3_log(&next_ref.rotation);
-        }
-        let xr = pose6(&next_ref, &self.rv_ref);
+        let xr = match self.tool.as_ref().and_then(|r| r.rows.get(self.k)) {
+            Some(row) => *row,
+            None => {
+                if self.k == 0 {
+                    self.rv_ref = so3_log(&next_ref.rotation);
+                }
+                pose6(&next_ref, &self.rv_ref)
+            }
+        };
         self.rv_ref = Vector3::new(xr[3], xr[4], xr[5]);
         rec.x_ref.extend_from_slice(&xr);
         rec.x.extend_from_slice(&pose6(&x, &self.rv_ref));

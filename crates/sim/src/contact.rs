@@ -702,6 +702,7 @@ struct Anchor {
 
 /// How [`contact_forces_at`] answers the pairs at an integrator stage (the simulator's use in
 /// the module doc).
+#[derive(Debug)]
 pub enum ContactStage<'a> {
     /// parry for every pair (as [`contact_forces`]).
     Exact,

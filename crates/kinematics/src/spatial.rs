@@ -183,9 +183,12 @@ impl Motion {
     /// The zero motion.
     #[inline]
     pub fn zero() -> Self {
+        // `new` rather than `zeros`: nalgebra builds `zeros` from an iterator through a stack
+        // temporary whose two narrow stores a 32-byte load then cannot forward (a
+        // store-forwarding stall per zeroed force in the plant's stage loop, docs/perf.md).
         Self {
-            linear: Vector3::zeros(),
-            angular: Vector3::zeros(),
+            linear: Vector3::new(0.0, 0.0, 0.0),
+            angular: Vector3::new(0.0, 0.0, 0.0),
         }
     }
 
@@ -289,9 +292,12 @@ impl Force {
     /// The zero force.
     #[inline]
     pub fn zero() -> Self {
+        // `new` rather than `zeros`: nalgebra builds `zeros` from an iterator through a stack
+        // temporary whose two narrow stores a 32-byte load then cannot forward (a
+        // store-forwarding stall per zeroed force in the plant's stage loop, docs/perf.md).
         Self {
-            linear: Vector3::zeros(),
-            angular: Vector3::zeros(),
+            linear: Vector3::new(0.0, 0.0, 0.0),
+            angular: Vector3::new(0.0, 0.0, 0.0),
         }
     }
 

@@ -142,17 +142,29 @@ pub(crate) fn rnea_backward_tau(model: &Model, data: &mut Data, a: &[f64]) {
 }
 
 /// Backward pass: projects the body forces on the joint axes into `out`.
+///
+/// A joint whose parent is the joint before it (every joint of a chain) hands the parent's
+/// force on in registers instead of through `data.f`: that parent's other children come
+/// after it and were added in memory already, so the sum is the same, term by term, and
+/// the next step does not wait on a store and its reload (`data.f` keeps the forward
+/// pass's forces for those joints; nothing reads it after this pass).
 fn rnea_backward(model: &Model, data: &mut Data, a: &[f64], out: Out) {
+    let mut carried: Option<Force> = None;
     for i in (0..model.nv()).rev() {
         let joint = &model.joints()[i];
-        let t = subspace_dot(joint, &data.f[i]) + joint.armature * a[i];
+        let fi = carried.take().unwrap_or(data.f[i]);
+        let t = subspace_dot(joint, &fi) + joint.armature * a[i];
         match out {
             Out::Tau => data.tau[i] = t,
             Out::Nle => data.nle[i] = t,
         }
         if let Some(p) = joint.parent {
-            let fp = data.kin.parent_from_joint(i).act_force(&data.f[i]);
-            data.f[p.0] += fp;
+            let fp = data.kin.parent_from_joint(i).act_force(&fi);
+            if p.0 + 1 == i {
+                carried = Some(data.f[p.0] + fp);
+            } else {
+                data.f[p.0] += fp;
+            }
         }
     }
 }

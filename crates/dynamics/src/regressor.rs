@@ -142,8 +142,10 @@ pub fn body_torque_regressor<'d>(
     data.body_regressor[i] = w;
     data.body_columns.as_mut_slice().fill(0.0);
     for &j in model.support(body) {
+        // Not kept in `data.psi`: nothing reads it after this function, and the copy read
+        // back the axis' just-stored parts as one wider load, which waits for the stores
+        // (a quarter of this function's time).
         let psi = world_motion_axis(model, data, j);
-        data.psi[j] = psi;
         let row = w.tr_mul(&psi);
         for k in 0..10 {
             data.body_columns[(j, k)] = row[k];

@@ -104,18 +104,15 @@ fn mass_matrix_from_world_inertias(model: &Model, data: &mut Data) {
             return;
         }
     }
-    if !chain {
-        data.m.as_mut_slice().fill(0.0);
-    }
     let m = &mut data.m.as_mut_slice()[..n * n];
     tree_pass(model, n, &data.psi[..n], &mut data.ycrb_lanes[..n], m);
     data.factorized = false;
 }
 
-/// The composite sweep from the last joint to the first on `n` joints (`m` zeroed where no
-/// pair of a joint and an ancestor lands, `lanes` the world body inertias, used as scratch: a
-/// joint's entry holds its body and the children added in memory). Inlined into the
-/// fixed-size pass, where `n` is a constant.
+/// The composite sweep from the last joint to the first on `n` joints (every entry of `m`
+/// written, zero where a pair is not a joint and its ancestor; `lanes` the world body
+/// inertias, used as scratch: a joint's entry holds its body and the children added in
+/// memory). Inlined into the fixed-size pass, where `n` is a constant.
 #[inline(always)]
 fn tree_pass(model: &Model, n: usize, psi: &[Vector6<f64>], lanes: &mut [Lanes], m: &mut [f64]) {
     let joints = model.joints();
@@ -131,16 +128,28 @@ fn tree_pass(model: &Model, n: usize, psi: &[Vector6<f64>], lanes: &mut [Lanes],
         // Supports run root first in increasing order: a last ancestor of len − 1 makes them
         // 0..len (a chain's, a first branch's, and a leaf on it such as a gripper finger),
         // rows the loop takes without reading the support.
+        // Every entry of column and row j before the diagonal is written: the ancestors'
+        // products, zero for the other joints (a finger beside its twin), so `m` needs no
+        // zeroing beforehand.
         let k = ancestors.len();
         if ancestors.last().is_none_or(|&a| a + 1 == k) {
-            for i in 0..k.min(n) {
+            for i in 0..k.min(j) {
                 let mij = dot6(&psi[i], &f);
                 m[i + j * n] = mij;
                 m[j + i * n] = mij;
             }
+            for i in k..j {
+                m[i + j * n] = 0.0;
+                m[j + i * n] = 0.0;
+            }
         } else {
-            for &i in ancestors {
-                let mij = dot6(&psi[i], &f);
+            let mut next = ancestors.iter().peekable();
+            for i in 0..j {
+                let mij = if next.next_if_eq(&&i).is_some() {
+                    dot6(&psi[i], &f)
+                } else {
+                    0.0
+                };
                 m[i + j * n] = mij;
                 m[j + i * n] = mij;
             }
@@ -201,7 +210,6 @@ fn composite_pass<const N: usize>(
         }
         return Some(());
     }
-    *cols = [[0.0; N]; N];
     tree_pass(model, N, psi, lanes, cols.as_flattened_mut());
     Some(())
 }

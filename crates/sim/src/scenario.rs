@@ -15,7 +15,7 @@ use rac_dynamics::{TaskSpaceConfig, TaskSpaceModel, task_space};
 use rac_estimation::{
     PaperEstimator, PaperEstimatorConfig, PhysicalEstimator, PhysicalEstimatorConfig,
 };
-use rac_kinematics::{Data, FrameId, Inertia, Model, Se3, forward_kinematics_with_velocity};
+use rac_kinematics::{Data, FrameId, Inertia, Model, Se3};
 
 use crate::Error;
 use crate::contact::{
@@ -1284,12 +1284,12 @@ impl Simulation {
             self.done = true;
             return Ok(StepStatus::Diverged);
         }
-        // Record the state reached at the end of the period.
-        forward_kinematics_with_velocity(
+        // Record the state reached at the end of the period: the tool pose (its velocity is
+        // not recorded, so the joints' velocities are not computed).
+        rac_kinematics::forward_kinematics(
             self.plant.model(),
             &mut self.kin,
             self.plant.q.as_slice(),
-            self.plant.v.as_slice(),
         )?;
         let x = *self.kin.world_from_frame(self.tip);
         let next_ref = match &sc.tracking {

@@ -739,6 +739,32 @@ mod tests {
         }
     }
 
+    /// The pass writes every entry (zero where two joints are on different branches)
+    /// instead of clearing `M` first: a workspace that last held a chain's full `M` gives a
+    /// tree of the same size the same `M` as a new one, on the fixed sizes and beyond.
+    #[test]
+    fn a_tree_after_a_chain_in_one_workspace_has_no_stale_entries() {
+        for (c, b) in [(3, 3), (1, 4), (6, 4)] {
+            let n = c + 2 * b;
+            let chain = Model::from_urdf_str(&tree_urdf(n, 0)).expect("chain");
+            let tree = Model::from_urdf_str(&tree_urdf(c, b)).expect("tree");
+            assert_eq!((chain.nv(), tree.nv()), (n, n));
+            let mut shared = Data::new(&chain);
+            for k in 0..3 {
+                let full = crba(&chain, &mut shared, &q_of(&chain, k)).expect("chain");
+                assert!(full.iter().all(|x| *x != 0.0), "a chain's M is full");
+                let q = q_of(&tree, k);
+                let reused = crba(&tree, &mut shared, &q).expect("tree").clone();
+                let fresh = crba(&tree, &mut Data::new(&tree), &q)
+                    .expect("tree")
+                    .clone();
+                assert_eq!(reused, fresh, "c = {c}, b = {b}");
+                // The two branches' joints do not couple.
+                assert_eq!(fresh[(n - 1, c + b - 1)], 0.0);
+            }
+        }
+    }
+
     #[test]
     fn the_general_loops_invert_and_refuse_as_the_fixed_sizes_do() {
         let (_, model) = models().pop().expect("tree14");

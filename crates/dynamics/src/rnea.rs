@@ -292,9 +292,11 @@ pub fn gravity<'d>(
         data.mass_c[i] = b.mass;
         data.h_c[i] = data.kin.world_from_joint(i).transform_point(&b.com) * b.mass;
     }
+    // A chain parent's composite handed on in registers, as in `rnea_backward`.
+    let mut carried = None;
     for j in (0..model.nv()).rev() {
         let joint = &model.joints()[j];
-        let (m, h) = (data.mass_c[j], data.h_c[j]);
+        let (m, h) = carried.take().unwrap_or((data.mass_c[j], data.h_c[j]));
         let a = data.kin.world_axis(j);
         data.g[j] = match joint.kind {
             JointType::Prismatic => a.dot(&minus_g) * m,
@@ -304,8 +306,12 @@ pub fn gravity<'d>(
             }
         };
         if let Some(p) = joint.parent {
-            data.mass_c[p.0] += m;
-            data.h_c[p.0] += h;
+            if p.0 + 1 == j {
+                carried = Some((data.mass_c[p.0] + m, data.h_c[p.0] + h));
+            } else {
+                data.mass_c[p.0] += m;
+                data.h_c[p.0] += h;
+            }
         }
     }
     Ok(&data.g)

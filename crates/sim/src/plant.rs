@@ -168,6 +168,17 @@ fn mass_times_fixed<const N: usize>(m: &[f64], x: &[f64], o: &mut [f64]) -> bool
     true
 }
 
+/// `y += a x` entry by entry: nalgebra's `y.axpy(a, x, 1.0)` (`a x + 1·y`, the same numbers)
+/// as a plain loop over the slices. nalgebra's strided loop is generic, so it compiles into
+/// this crate with its per-entry index arithmetic, which the test profile (`cargo xtask
+/// verify`'s) checks for overflow: the plant's stage loop ran 28 % slower for it there.
+#[inline]
+fn add_scaled(y: &mut DVector<f64>, a: f64, x: &DVector<f64>) {
+    for (y, x) in y.as_mut_slice().iter_mut().zip(x.as_slice()) {
+        *y += a * x;
+    }
+}
+
 /// Stages of [`Integrator::RosenbrockW`].
 const STAGES: usize = 4;
 
@@ -473,8 +484,8 @@ impl Plant {
                     &mut self.tau_total,
                     a,
                 )?;
-                self.v.axpy(dt, a, 1.0);
-                self.q.axpy(dt, &self.v, 1.0);
+                add_scaled(&mut self.v, dt, a);
+                add_scaled(&mut self.q, dt, &self.v);
             }
             Integrator::RosenbrockW => {
                 // y = (q, v), f = (v, a), J = [[0, I], [−M⁻¹K, −M⁻¹D]] (module doc). In the
@@ -516,11 +527,11 @@ impl Plant {
                 // Stages 1 and 2 by ABA; stages 3 and 4 from a predicted acceleration `z`
                 // (module doc): `M(qₙ) f ≈ M(qₙ) z + (τ − RNEA(q, q̇, z))`, to O(h³).
                 for i in 0..STAGES {
-                    self.tmp_q.copy_from(&self.q);
-                    self.tmp_v.copy_from(&self.v);
+                    self.tmp_q.as_mut_slice().copy_from_slice(self.q.as_slice());
+                    self.tmp_v.as_mut_slice().copy_from_slice(self.v.as_slice());
                     for j in 0..i {
-                        self.tmp_q.axpy(tab.a[i][j], &uq[j], 1.0);
-                        self.tmp_v.axpy(tab.a[i][j], &uv[j], 1.0);
+                        add_scaled(&mut self.tmp_q, tab.a[i][j], &uq[j]);
+                        add_scaled(&mut self.tmp_v, tab.a[i][j], &uv[j]);
                     }
                     let predicted = i >= 2;
                     if !predicted {
@@ -557,27 +568,35 @@ impl Plant {
                     }
                     // The residual (rq, rv) in (tmp_v, acc).
                     for j in 0..i {
-                        self.tmp_v.axpy(tab.c[i][j] / dt, &uq[j], 1.0);
-                        self.acc.axpy(tab.c[i][j] / dt, &uv[j], 1.0);
+                        add_scaled(&mut self.tmp_v, tab.c[i][j] / dt, &uq[j]);
+                        add_scaled(&mut self.acc, tab.c[i][j] / dt, &uv[j]);
                     }
                     let (kq, kv) = (&mut uq[i], &mut uv[i]);
                     mass_times(self.data.mass_matrix(), &self.acc, kv);
                     if predicted {
-                        *kv += &self.resid;
+                        for (x, r) in kv.as_mut_slice().iter_mut().zip(self.resid.as_slice()) {
+                            *x += r;
+                        }
                     }
                     let r = self.tmp_v.as_slice();
                     for ((x, k), r) in kv.as_mut_slice().iter_mut().zip(&self.stiffness).zip(r) {
                         *x -= gh * k * r;
                     }
                     rac_dynamics::solve_mass_matrix(model, &self.data, kv)?;
-                    *kv *= gh;
-                    kq.copy_from(&self.tmp_v);
-                    *kq += &*kv;
-                    *kq *= gh;
+                    // uv = γh z, uq = γh (rq + uv), entry by entry.
+                    for ((q, v), r) in kq
+                        .as_mut_slice()
+                        .iter_mut()
+                        .zip(kv.as_mut_slice())
+                        .zip(self.tmp_v.as_slice())
+                    {
+                        *v *= gh;
+                        *q = (r + *v) * gh;
+                    }
                 }
                 for j in 0..STAGES {
-                    self.q.axpy(tab.m[j], &uq[j], 1.0);
-                    self.v.axpy(tab.m[j], &uv[j], 1.0);
+                    add_scaled(&mut self.q, tab.m[j], &uq[j]);
+                    add_scaled(&mut self.v, tab.m[j], &uv[j]);
                 }
             }
             Integrator::Rk4 => {
@@ -593,9 +612,9 @@ impl Plant {
                 )?;
                 // stage 2
                 self.tmp_q.copy_from(&self.q);
-                self.tmp_q.axpy(dt / 2.0, &self.v, 1.0);
+                add_scaled(&mut self.tmp_q, dt / 2.0, &self.v);
                 v2.copy_from(&self.v);
-                v2.axpy(dt / 2.0, a1, 1.0);
+                add_scaled(v2, dt / 2.0, a1);
                 accel(
                     &mut self.data,
                     dt / 2.0,
@@ -607,9 +626,9 @@ impl Plant {
                 )?;
                 // stage 3
                 self.tmp_q.copy_from(&self.q);
-                self.tmp_q.axpy(dt / 2.0, v2, 1.0);
+                add_scaled(&mut self.tmp_q, dt / 2.0, v2);
                 v3.copy_from(&self.v);
-                v3.axpy(dt / 2.0, a2, 1.0);
+                add_scaled(v3, dt / 2.0, a2);
                 accel(
                     &mut self.data,
                     dt / 2.0,
@@ -621,9 +640,9 @@ impl Plant {
                 )?;
                 // stage 4
                 self.tmp_q.copy_from(&self.q);
-                self.tmp_q.axpy(dt, v3, 1.0);
+                add_scaled(&mut self.tmp_q, dt, v3);
                 v4.copy_from(&self.v);
-                v4.axpy(dt, a3, 1.0);
+                add_scaled(v4, dt, a3);
                 accel(
                     &mut self.data,
                     dt,
@@ -635,15 +654,15 @@ impl Plant {
                 )?;
                 // q += dt/6 (v + 2 v2 + 2 v3 + v4), v += dt/6 (a1 + 2 a2 + 2 a3 + a4)
                 self.tmp_v.copy_from(&self.v);
-                self.tmp_v.axpy(2.0, v2, 1.0);
-                self.tmp_v.axpy(2.0, v3, 1.0);
-                self.tmp_v.axpy(1.0, v4, 1.0);
-                self.q.axpy(dt / 6.0, &self.tmp_v, 1.0);
+                add_scaled(&mut self.tmp_v, 2.0, v2);
+                add_scaled(&mut self.tmp_v, 2.0, v3);
+                add_scaled(&mut self.tmp_v, 1.0, v4);
+                add_scaled(&mut self.q, dt / 6.0, &self.tmp_v);
                 self.tmp_v.copy_from(a1);
-                self.tmp_v.axpy(2.0, a2, 1.0);
-                self.tmp_v.axpy(2.0, a3, 1.0);
-                self.tmp_v.axpy(1.0, a4, 1.0);
-                self.v.axpy(dt / 6.0, &self.tmp_v, 1.0);
+                add_scaled(&mut self.tmp_v, 2.0, a2);
+                add_scaled(&mut self.tmp_v, 2.0, a3);
+                add_scaled(&mut self.tmp_v, 1.0, a4);
+                add_scaled(&mut self.v, dt / 6.0, &self.tmp_v);
             }
         }
         if !self

@@ -437,7 +437,7 @@ impl Plant {
                          tau_total: &mut DVector<f64>,
                          out: &mut DVector<f64>|
          -> Result<(), Error> {
-            tau_total.copy_from(tau);
+            tau_total.as_mut_slice().copy_from_slice(tau.as_slice());
             Self::passive_torque(model, &self.cfg, q, v, tau_total);
             rac_kinematics::forward_kinematics_unchecked(model, &mut data.kin, q.as_slice());
             rac_kinematics::velocities_unchecked(model, &mut data.kin, v.as_slice());
@@ -455,7 +455,7 @@ impl Plant {
                         tau_total.as_slice(),
                         forces,
                     )?;
-                    out.copy_from(a);
+                    out.as_mut_slice().copy_from_slice(a.as_slice());
                 }
                 Some(z) => {
                     // The dynamics' residual τ − (M z + h − Jᵀ f) at the predicted z.
@@ -466,8 +466,14 @@ impl Plant {
                         z.as_slice(),
                         forces,
                     )?;
-                    out.copy_from(tau_total);
-                    *out -= t;
+                    for ((o, total), t) in out
+                        .as_mut_slice()
+                        .iter_mut()
+                        .zip(tau_total.as_slice())
+                        .zip(t.as_slice())
+                    {
+                        *o = total - t;
+                    }
                 }
             }
             Ok(())
@@ -546,7 +552,9 @@ impl Plant {
                                 &mut self.acc,
                             )?;
                         }
-                        self.exact[i].copy_from(&self.acc);
+                        self.exact[i]
+                            .as_mut_slice()
+                            .copy_from_slice(self.acc.as_slice());
                     } else {
                         // z: the line through the first two stages' accelerations, at this
                         // stage's time.
@@ -564,7 +572,7 @@ impl Plant {
                             &mut self.tau_total,
                             &mut self.resid,
                         )?;
-                        self.acc.copy_from(&self.z);
+                        self.acc.as_mut_slice().copy_from_slice(self.z.as_slice());
                     }
                     // The residual (rq, rv) in (tmp_v, acc).
                     for j in 0..i {
@@ -611,9 +619,9 @@ impl Plant {
                     a1,
                 )?;
                 // stage 2
-                self.tmp_q.copy_from(&self.q);
+                self.tmp_q.as_mut_slice().copy_from_slice(self.q.as_slice());
                 add_scaled(&mut self.tmp_q, dt / 2.0, &self.v);
-                v2.copy_from(&self.v);
+                v2.as_mut_slice().copy_from_slice(self.v.as_slice());
                 add_scaled(v2, dt / 2.0, a1);
                 accel(
                     &mut self.data,
@@ -625,9 +633,9 @@ impl Plant {
                     a2,
                 )?;
                 // stage 3
-                self.tmp_q.copy_from(&self.q);
+                self.tmp_q.as_mut_slice().copy_from_slice(self.q.as_slice());
                 add_scaled(&mut self.tmp_q, dt / 2.0, v2);
-                v3.copy_from(&self.v);
+                v3.as_mut_slice().copy_from_slice(self.v.as_slice());
                 add_scaled(v3, dt / 2.0, a2);
                 accel(
                     &mut self.data,
@@ -639,9 +647,9 @@ impl Plant {
                     a3,
                 )?;
                 // stage 4
-                self.tmp_q.copy_from(&self.q);
+                self.tmp_q.as_mut_slice().copy_from_slice(self.q.as_slice());
                 add_scaled(&mut self.tmp_q, dt, v3);
-                v4.copy_from(&self.v);
+                v4.as_mut_slice().copy_from_slice(self.v.as_slice());
                 add_scaled(v4, dt, a3);
                 accel(
                     &mut self.data,
@@ -653,12 +661,12 @@ impl Plant {
                     a4,
                 )?;
                 // q += dt/6 (v + 2 v2 + 2 v3 + v4), v += dt/6 (a1 + 2 a2 + 2 a3 + a4)
-                self.tmp_v.copy_from(&self.v);
+                self.tmp_v.as_mut_slice().copy_from_slice(self.v.as_slice());
                 add_scaled(&mut self.tmp_v, 2.0, v2);
                 add_scaled(&mut self.tmp_v, 2.0, v3);
                 add_scaled(&mut self.tmp_v, 1.0, v4);
                 add_scaled(&mut self.q, dt / 6.0, &self.tmp_v);
-                self.tmp_v.copy_from(a1);
+                self.tmp_v.as_mut_slice().copy_from_slice(a1.as_slice());
                 add_scaled(&mut self.tmp_v, 2.0, a2);
                 add_scaled(&mut self.tmp_v, 2.0, a3);
                 add_scaled(&mut self.tmp_v, 1.0, a4);

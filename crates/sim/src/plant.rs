@@ -179,6 +179,13 @@ fn add_scaled(y: &mut DVector<f64>, a: f64, x: &DVector<f64>) {
     }
 }
 
+/// `y = x` (both of the plant's size), as a slice copy: nalgebra's generic `copy_from` has
+/// the same overflow-checked index arithmetic in the test profile as its `axpy`.
+#[inline]
+fn copy_into(y: &mut DVector<f64>, x: &DVector<f64>) {
+    y.as_mut_slice().copy_from_slice(x.as_slice());
+}
+
 /// Stages of [`Integrator::RosenbrockW`].
 const STAGES: usize = 4;
 
@@ -437,7 +444,7 @@ impl Plant {
                          tau_total: &mut DVector<f64>,
                          out: &mut DVector<f64>|
          -> Result<(), Error> {
-            tau_total.as_mut_slice().copy_from_slice(tau.as_slice());
+            copy_into(tau_total, tau);
             Self::passive_torque(model, &self.cfg, q, v, tau_total);
             rac_kinematics::forward_kinematics_unchecked(model, &mut data.kin, q.as_slice());
             rac_kinematics::velocities_unchecked(model, &mut data.kin, v.as_slice());
@@ -455,7 +462,7 @@ impl Plant {
                         tau_total.as_slice(),
                         forces,
                     )?;
-                    out.as_mut_slice().copy_from_slice(a.as_slice());
+                    copy_into(out, a);
                 }
                 Some(z) => {
                     // The dynamics' residual τ − (M z + h − Jᵀ f) at the predicted z.
@@ -533,8 +540,8 @@ impl Plant {
                 // Stages 1 and 2 by ABA; stages 3 and 4 from a predicted acceleration `z`
                 // (module doc): `M(qₙ) f ≈ M(qₙ) z + (τ − RNEA(q, q̇, z))`, to O(h³).
                 for i in 0..STAGES {
-                    self.tmp_q.as_mut_slice().copy_from_slice(self.q.as_slice());
-                    self.tmp_v.as_mut_slice().copy_from_slice(self.v.as_slice());
+                    copy_into(&mut self.tmp_q, &self.q);
+                    copy_into(&mut self.tmp_v, &self.v);
                     for j in 0..i {
                         add_scaled(&mut self.tmp_q, tab.a[i][j], &uq[j]);
                         add_scaled(&mut self.tmp_v, tab.a[i][j], &uv[j]);
@@ -552,9 +559,7 @@ impl Plant {
                                 &mut self.acc,
                             )?;
                         }
-                        self.exact[i]
-                            .as_mut_slice()
-                            .copy_from_slice(self.acc.as_slice());
+                        copy_into(&mut self.exact[i], &self.acc);
                     } else {
                         // z: the line through the first two stages' accelerations, at this
                         // stage's time.
@@ -572,7 +577,7 @@ impl Plant {
                             &mut self.tau_total,
                             &mut self.resid,
                         )?;
-                        self.acc.as_mut_slice().copy_from_slice(self.z.as_slice());
+                        copy_into(&mut self.acc, &self.z);
                     }
                     // The residual (rq, rv) in (tmp_v, acc).
                     for j in 0..i {
@@ -619,9 +624,9 @@ impl Plant {
                     a1,
                 )?;
                 // stage 2
-                self.tmp_q.as_mut_slice().copy_from_slice(self.q.as_slice());
+                copy_into(&mut self.tmp_q, &self.q);
                 add_scaled(&mut self.tmp_q, dt / 2.0, &self.v);
-                v2.as_mut_slice().copy_from_slice(self.v.as_slice());
+                copy_into(v2, &self.v);
                 add_scaled(v2, dt / 2.0, a1);
                 accel(
                     &mut self.data,
@@ -633,9 +638,9 @@ impl Plant {
                     a2,
                 )?;
                 // stage 3
-                self.tmp_q.as_mut_slice().copy_from_slice(self.q.as_slice());
+                copy_into(&mut self.tmp_q, &self.q);
                 add_scaled(&mut self.tmp_q, dt / 2.0, v2);
-                v3.as_mut_slice().copy_from_slice(self.v.as_slice());
+                copy_into(v3, &self.v);
                 add_scaled(v3, dt / 2.0, a2);
                 accel(
                     &mut self.data,
@@ -647,9 +652,9 @@ impl Plant {
                     a3,
                 )?;
                 // stage 4
-                self.tmp_q.as_mut_slice().copy_from_slice(self.q.as_slice());
+                copy_into(&mut self.tmp_q, &self.q);
                 add_scaled(&mut self.tmp_q, dt, v3);
-                v4.as_mut_slice().copy_from_slice(self.v.as_slice());
+                copy_into(v4, &self.v);
                 add_scaled(v4, dt, a3);
                 accel(
                     &mut self.data,
@@ -661,12 +666,12 @@ impl Plant {
                     a4,
                 )?;
                 // q += dt/6 (v + 2 v2 + 2 v3 + v4), v += dt/6 (a1 + 2 a2 + 2 a3 + a4)
-                self.tmp_v.as_mut_slice().copy_from_slice(self.v.as_slice());
+                copy_into(&mut self.tmp_v, &self.v);
                 add_scaled(&mut self.tmp_v, 2.0, v2);
                 add_scaled(&mut self.tmp_v, 2.0, v3);
                 add_scaled(&mut self.tmp_v, 1.0, v4);
                 add_scaled(&mut self.q, dt / 6.0, &self.tmp_v);
-                self.tmp_v.as_mut_slice().copy_from_slice(a1.as_slice());
+                copy_into(&mut self.tmp_v, a1);
                 add_scaled(&mut self.tmp_v, 2.0, a2);
                 add_scaled(&mut self.tmp_v, 2.0, a3);
                 add_scaled(&mut self.tmp_v, 1.0, a4);

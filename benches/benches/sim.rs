@@ -67,7 +67,9 @@ fn plant_step(c: &mut Criterion) {
             b.iter(|| {
                 plant.q.as_mut_slice().copy_from_slice(&q0);
                 plant.v.copy_from(&v0);
-                plant.step(&tau, &mut |_, _, _, _| {}).expect("plant step");
+                plant
+                    .step(&tau, &mut |_, _, _, _| false)
+                    .expect("plant step");
             })
         });
     }

@@ -40,12 +40,19 @@ use rac_kinematics::{Force, Model};
 
 use crate::Error;
 
-/// External forces on the bodies, evaluated at every integrator stage from the model, its
-/// kinematics (placements and velocities at the stage state) and the stage's time since the
-/// start of the step (s: 0, dt/2, dt/2, dt for RK4; 0, 0.872 dt, 0.732 dt, dt for the
-/// Rosenbrock–W method, so `dt` last for both; 0 for Euler); written
+/// External forces on the bodies, evaluated at the integrator stages from the model, its
+/// kinematics (placements of joints and frames, and velocities, at the stage state) and the
+/// stage's time since the start of the step (s: 0, dt/2, dt/2, dt for RK4; 0, 0.872 dt,
+/// 0.732 dt, dt for the Rosenbrock–W method, so `dt` last for both; 0 for Euler); written
 /// into the per-joint spatial forces (joint frames, pre-zeroed).
-pub type ExternalForces<'a> = dyn FnMut(&Model, &rac_kinematics::Data, f64, &mut [Force]) + 'a;
+///
+/// What it returns at a step's first stage says whether the step's later stages may have
+/// forces: `false` (the simulator's answer while the robots are farther apart than a step can
+/// close) and the later stages have none and are not asked, and the plant computes for them
+/// only what the dynamics read — the joints' placements, not the frames' or the velocities.
+/// The answer at a later stage is not read.
+pub type ExternalForces<'a> =
+    dyn FnMut(&Model, &rac_kinematics::Data, f64, &mut [Force]) -> bool + 'a;
 
 /// Integration scheme of the plant.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -436,6 +443,9 @@ impl Plant {
             &self.unloaded
         };
         let forces = &mut self.forces;
+        // Whether this step's later stages may have external forces (the callback's answer
+        // at the first stage).
+        let mut later_forces = true;
         let mut accel = |data: &mut Data,
                          stage_time: f64,
                          q: &DVector<f64>,
@@ -446,12 +456,23 @@ impl Plant {
          -> Result<(), Error> {
             copy_into(tau_total, tau);
             Self::passive_torque(model, &self.cfg, q, v, tau_total);
-            rac_kinematics::forward_kinematics_unchecked(model, &mut data.kin, q.as_slice());
-            rac_kinematics::velocities_unchecked(model, &mut data.kin, v.as_slice());
             for f in forces.iter_mut() {
                 *f = Force::zero();
             }
-            fext(model, &data.kin, stage_time, forces);
+            // Every integrator's first stage is at the step's start, and only there.
+            let first = stage_time == 0.0;
+            if first || later_forces {
+                rac_kinematics::forward_kinematics_unchecked(model, &mut data.kin, q.as_slice());
+                rac_kinematics::velocities_unchecked(model, &mut data.kin, v.as_slice());
+                let later = fext(model, &data.kin, stage_time, forces);
+                if first {
+                    later_forces = later;
+                }
+            } else {
+                // No external force at this stage: the joints' placements are all ABA and
+                // RNEA read (no frames, no velocities).
+                rac_kinematics::joint_placements_unchecked(model, &mut data.kin, q.as_slice());
+            }
             // The placements just computed for the contact forces serve ABA too.
             match z {
                 None => {

@@ -1204,8 +1204,10 @@ impl Simulation {
                                         place(t0 + stage, okin, placed);
                                     }
                                     if !near {
+                                        // Nothing at this stage, nor (the answer at the
+                                        // first) at the step's later ones.
                                         last = crate::contact::ContactReport::default();
-                                        return;
+                                        return false;
                                     }
                                     let o = OtherRobot {
                                         model: &intr.model,
@@ -1243,6 +1245,7 @@ impl Simulation {
                                         contact_forces(model, kin, body, &o, &cfg, narrow, out)
                                     };
                                     events.see(stage, h, &last);
+                                    true
                                 },
                             );
                             if stepped.is_err() {
@@ -1270,7 +1273,7 @@ impl Simulation {
                     }
                 }
                 _ => {
-                    if let Err(e) = self.plant.step_by(h, applied, &mut |_, _, _, _| {}) {
+                    if let Err(e) = self.plant.step_by(h, applied, &mut |_, _, _, _| false) {
                         blew_up = Some(e.to_string());
                         break;
                     }

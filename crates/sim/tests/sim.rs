@@ -39,7 +39,7 @@ fn energy_drift_with_rk4_is_below_1e_6_joule_per_second() {
         let e0 = p.energy().expect("energy");
         let mut worst = 0.0f64;
         for _ in 0..4000 {
-            p.step(&zero, &mut |_, _, _, _| {}).expect("step");
+            p.step(&zero, &mut |_, _, _, _| false).expect("step");
             worst = worst.max((p.energy().expect("energy") - e0).abs());
         }
         // 2 s of free fall at 0.5 ms steps: RK4's local error is O(dt⁵).
@@ -48,6 +48,52 @@ fn energy_drift_with_rk4_is_below_1e_6_joule_per_second() {
             "{file}: energy drift {worst:e} J over 2 s"
         );
         assert!(p.v.norm() > 0.5, "{file}: the arm should be swinging");
+    }
+}
+
+/// A callback that answers `false` at a step's first stage is not asked again within the
+/// step, and the step is the same, bit for bit, as with one that answers `true` and adds no
+/// force: the later stages' leaner kinematics (joints only) change nothing the dynamics
+/// read. One that answers `true` is asked at every stage. Every integrator; the RV-4F
+/// swinging from rest under a torque, with friction.
+#[test]
+fn a_step_without_later_forces_asks_once_and_changes_nothing() {
+    let m = model("rv4f.urdf");
+    for (integrator, stages) in [
+        (Integrator::RosenbrockW, 4),
+        (Integrator::Rk4, 4),
+        (Integrator::SemiImplicitEuler, 1),
+    ] {
+        let cfg = PlantConfig {
+            integrator,
+            ..Default::default()
+        };
+        let mut lean = Plant::new(&m, &m, &[0.3; 6], cfg.clone()).expect("plant");
+        let mut full = Plant::new(&m, &m, &[0.3; 6], cfg).expect("plant");
+        let tau = DVector::from_element(6, 4.0);
+        let (mut asked_lean, mut asked_full) = (Vec::new(), 0usize);
+        for _ in 0..300 {
+            lean.step(&tau, &mut |_, _, t, _| {
+                asked_lean.push(t);
+                false
+            })
+            .expect("step");
+            full.step(&tau, &mut |_, _, _, _| {
+                asked_full += 1;
+                true
+            })
+            .expect("step");
+        }
+        let bits =
+            |p: &Plant| -> Vec<u64> { p.q.iter().chain(p.v.iter()).map(|x| x.to_bits()).collect() };
+        assert_eq!(bits(&lean), bits(&full), "{integrator:?}");
+        assert!(lean.v.norm() > 0.1, "{integrator:?}: the arm should move");
+        assert_eq!(asked_lean.len(), 300, "{integrator:?}: once a step");
+        assert!(
+            asked_lean.iter().all(|&t| t == 0.0),
+            "{integrator:?}: at the first stage"
+        );
+        assert_eq!(asked_full, 300 * stages, "{integrator:?}: at every stage");
     }
 }
 
@@ -63,7 +109,7 @@ fn pushed_state(m: &Model, integrator: Integrator, dt: f64, coulomb_speed: f64) 
     let mut p = Plant::new(m, m, &[0.3; 6], cfg).expect("plant");
     let tau = DVector::from_element(6, 0.5);
     for _ in 0..(0.2 / dt).round() as usize {
-        p.step(&tau, &mut |_, _, _, _| {}).expect("step");
+        p.step(&tau, &mut |_, _, _, _| false).expect("step");
     }
     DVector::from_iterator(12, p.q.iter().chain(p.v.iter()).copied())
 }
@@ -114,7 +160,7 @@ fn friction_never_increases_energy() {
         let mut e = p.energy().expect("energy");
         let e0 = e;
         for _ in 0..4000 {
-            p.step(&zero, &mut |_, _, _, _| {}).expect("step");
+            p.step(&zero, &mut |_, _, _, _| false).expect("step");
             let e1 = p.energy().expect("energy");
             // Allow the integrator's own error (measured < 1e-6 J per step above).
             assert!(e1 <= e + 1e-6, "{integ:?}: energy rose from {e} to {e1}");
@@ -774,7 +820,7 @@ fn the_discrete_designs_reconstruction_recovers_the_velocity_at_the_sample() {
             q_prev = q;
             let v0 = plant.v.clone();
             for _ in 0..substeps {
-                plant.step(&tau, &mut |_, _, _, _| {}).expect("step");
+                plant.step(&tau, &mut |_, _, _, _| false).expect("step");
             }
             worst_acc = worst_acc.max(((&plant.v - &v0) / t).amax());
         }
@@ -826,6 +872,7 @@ fn with_a_push_on_the_tool_the_observer_needs_the_wrench_estimate() {
             let arm = r * (p - x.translation);
             let n = r * push.fixed_rows::<3>(3) + arm.cross(&f);
             out[joint] += Force::new(f, n);
+            true
         };
         for tick in 0..6 {
             let q = plant.q.clone();

@@ -15,56 +15,97 @@ fn aba_impl(
     fext: Option<&[Force]>,
 ) -> Result<(), Error> {
     world_axes_and_inertias(model, model.body_inertias(), data);
-    let n = model.nv();
+    // The arms rac ships with the size a constant (loops unrolled); any other the same body.
+    match model.nv() {
+        6 => aba_passes(model, data, v, tau, fext, 6),
+        7 => aba_passes(model, data, v, tau, fext, 7),
+        n => aba_passes(model, data, v, tau, fext, n),
+    }
+}
+
+/// ABA's three passes on `n` joints, after the world axes and inertias. Every array is cut
+/// to `n` entries first, so that the loops' indices need no bounds checks (and, inlined with
+/// `n` a constant, unroll); a parent's index is checked still.
+#[inline(always)]
+fn aba_passes(
+    model: &Model,
+    data: &mut Data,
+    v: &[f64],
+    tau: &[f64],
+    fext: Option<&[Force]>,
+    n: usize,
+) -> Result<(), Error> {
+    let Data {
+        kin,
+        psi,
+        ov,
+        oa,
+        ycrb,
+        ic,
+        pa,
+        u,
+        d,
+        uu,
+        c_bias,
+        ddq,
+        ..
+    } = data;
+    let joints = &model.joints()[..n];
+    let (psi, ycrb) = (&psi[..n], &ycrb[..n]);
+    let (ov, oa, ic, pa) = (&mut ov[..n], &mut oa[..n], &mut ic[..n], &mut pa[..n]);
+    let (u, d, uu, c_bias) = (&mut u[..n], &mut d[..n], &mut uu[..n], &mut c_bias[..n]);
+    let ddq = &mut ddq.as_mut_slice()[..n];
+    let (v, tau) = (&v[..n], &tau[..n]);
+    let fext = fext.map(|f| &f[..n]);
     for i in 0..n {
-        let parent_v = match model.joints()[i].parent {
-            Some(p) => data.ov[p.0],
+        let parent_v = match joints[i].parent {
+            Some(p) => ov[p.0],
             None => Motion::zero(),
         };
-        let vj = motion(&data.psi[i]) * v[i];
-        let ov = parent_v + vj;
-        data.ov[i] = ov;
-        data.c_bias[i] = ov.cross_motion(&vj).to_vector();
-        let yi = data.ycrb[i];
-        let mut pa = ov.cross_force(&yi.mul(&ov));
+        let vj = motion(&psi[i]) * v[i];
+        let ovi = parent_v + vj;
+        ov[i] = ovi;
+        c_bias[i] = ovi.cross_motion(&vj).to_vector();
+        let yi = ycrb[i];
+        let mut pai = ovi.cross_force(&yi.mul(&ovi));
         // A body no force acts on (every body while the robot touches nothing) skips the
         // transform: `pa − X·0` is `pa` (up to the sign of an exact zero).
         if let Some(fe) = fext
             && (fe[i].linear != Vector3::zeros() || fe[i].angular != Vector3::zeros())
         {
-            pa = pa - data.kin.world_from_joint(i).act_force(&fe[i]);
+            pai = pai - kin.world_from_joint(i).act_force(&fe[i]);
         }
-        data.pa[i] = pa.to_vector();
-        yi.write_matrix(&mut data.ic[i]);
+        pa[i] = pai.to_vector();
+        yi.write_matrix(&mut ic[i]);
     }
     for i in (0..n).rev() {
-        let joint = &model.joints()[i];
-        let psi = data.psi[i];
-        let u = data.ic[i] * psi;
-        let d = psi.dot(&u) + joint.armature;
-        if !(d > 0.0 && d.is_finite()) {
+        let joint = &joints[i];
+        let psii = psi[i];
+        let ui = ic[i] * psii;
+        let di = psii.dot(&ui) + joint.armature;
+        if !(di > 0.0 && di.is_finite()) {
             return Err(Error::MassMatrixNotPositive {
                 joint: joint.name.clone(),
-                pivot: d,
+                pivot: di,
             });
         }
-        let uu = tau[i] - psi.dot(&data.pa[i]);
+        let uui = tau[i] - psii.dot(&pa[i]);
         // One division a joint: its reciprocal scales u, uu and the forward pass's q̈ (eight
         // divisions a joint before, whose throughput bounded the backward pass).
-        let inv_d = 1.0 / d;
-        data.u[i] = u;
-        data.d[i] = inv_d;
-        data.uu[i] = uu;
+        let inv_d = 1.0 / di;
+        u[i] = ui;
+        d[i] = inv_d;
+        uu[i] = uui;
         if let Some(p) = joint.parent {
             // `I_art = I − u uᵀ/d` added into the parent's and `I_art c` accumulated, column
             // by column in one pass: the same operations in the same order as the matrix
             // expressions `ia − u (uᵀ/d)` and `ia_art * c` (nalgebra's product sums the
             // columns in order), without the two 6×6 temporaries.
-            let (before, from_i) = data.ic.split_at_mut(i);
+            let (before, from_i) = ic.split_at_mut(i);
             let (ia, ip) = (from_i[0].as_slice(), before[p.0].as_mut_slice());
-            let c = &data.c_bias[i];
-            let us: [f64; 6] = u.into();
-            let ws: [f64; 6] = (u * inv_d).into();
+            let c = &c_bias[i];
+            let us: [f64; 6] = ui.into();
+            let ws: [f64; 6] = (ui * inv_d).into();
             let mut art_c = [0.0; 6];
             for (k, (col, pcol)) in ia.chunks_exact(6).zip(ip.chunks_exact_mut(6)).enumerate() {
                 let (w, ck) = (ws[k], c[k]);
@@ -78,20 +119,20 @@ fn aba_impl(
                     };
                 }
             }
-            let pa = data.pa[i] + Vector6::from(art_c) + u * (uu * inv_d);
-            data.pa[p.0] += pa;
+            let pai = pa[i] + Vector6::from(art_c) + ui * (uui * inv_d);
+            pa[p.0] += pai;
         }
     }
     let a0 = Motion::new(-model.gravity(), Vector3::zeros()).to_vector();
     for i in 0..n {
-        let ap: Vector6<f64> = match model.joints()[i].parent {
-            Some(p) => data.oa[p.0],
+        let ap: Vector6<f64> = match joints[i].parent {
+            Some(p) => oa[p.0],
             None => a0,
         };
-        let ai = ap + data.c_bias[i];
-        let qdd = (data.uu[i] - data.u[i].dot(&ai)) * data.d[i];
-        data.ddq[i] = qdd;
-        data.oa[i] = ai + data.psi[i] * qdd;
+        let ai = ap + c_bias[i];
+        let qdd = (uu[i] - u[i].dot(&ai)) * d[i];
+        ddq[i] = qdd;
+        oa[i] = ai + psi[i] * qdd;
     }
     Ok(())
 }

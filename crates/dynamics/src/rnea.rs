@@ -93,17 +93,49 @@ pub(crate) fn rnea_passes(
     a: &[f64],
     fext: Option<&[Force]>,
 ) {
+    // The arms rac ships with the size a constant (the loop unrolled); any other the same
+    // body.
+    match model.nv() {
+        6 => rnea_forward(model, data, v, a, fext, 6),
+        7 => rnea_forward(model, data, v, a, fext, 7),
+        n => rnea_forward(model, data, v, a, fext, n),
+    }
+}
+
+/// [`rnea_passes`] on `n` joints, every array cut to `n` entries first so that the loop's
+/// indices need no bounds checks (a parent's index is checked still).
+#[inline(always)]
+fn rnea_forward(
+    model: &Model,
+    data: &mut Data,
+    v: &[f64],
+    a: &[f64],
+    fext: Option<&[Force]>,
+    n: usize,
+) {
     let g = model.gravity();
     let a0 = Pair3::new(&Vector3::zeros(), &-g);
     let zero = Pair3::new(&Vector3::zeros(), &Vector3::zeros());
-    for (i, joint) in model.joints().iter().enumerate() {
-        let x = data.kin.parent_from_joint(i);
+    let Data {
+        kin,
+        v: body_v,
+        a: body_a,
+        f: body_f,
+        ..
+    } = data;
+    let (joints, inertias) = (&model.joints()[..n], &model.body_inertias()[..n]);
+    let (body_v, body_a, body_f) = (&mut body_v[..n], &mut body_a[..n], &mut body_f[..n]);
+    let (v, a) = (&v[..n], &a[..n]);
+    let fext = fext.map(|f| &f[..n]);
+    for i in 0..n {
+        let joint = &joints[i];
+        let x = kin.parent_from_joint(i);
         // The body's velocity in lane 0 and its acceleration in lane 1, moved together:
         // v_i = X⁻¹ v_p + S q̇_i, a_i = X⁻¹ a_p + S q̈_i + v_i ×ₘ S q̇_i (the root's parent is
         // at rest, accelerating at −g), with `S`'s zeros left out.
         let (l, w) = match joint.parent {
             Some(p) => {
-                let (vp, ap) = (&data.v[p.0], &data.a[p.0]);
+                let (vp, ap) = (&body_v[p.0], &body_a[p.0]);
                 (
                     Pair3::new(&vp.linear, &ap.linear),
                     Pair3::new(&vp.angular, &ap.angular),
@@ -120,7 +152,7 @@ pub(crate) fn rnea_passes(
         ang = ang.add(&Pair3::new(&Vector3::zeros(), &c.angular));
         // The body's momentum `I v_i` in lane 0 and `I a_i` in lane 1 (`Inertia::mul_motion`
         // lane by lane).
-        let inertia = &model.body_inertias()[i];
+        let inertia = &inertias[i];
         let hl = lin.sub(&ang.crossed_by(&inertia.com)).scale(inertia.mass);
         let ha = ang
             .mul_by(&inertia.rot_inertia)
@@ -130,9 +162,9 @@ pub(crate) fn rnea_passes(
         if let Some(fe) = fext {
             f = f - fe[i];
         }
-        data.v[i] = vi;
-        data.a[i] = Motion::new(lin.lane(1), ang.lane(1));
-        data.f[i] = f;
+        body_v[i] = vi;
+        body_a[i] = Motion::new(lin.lane(1), ang.lane(1));
+        body_f[i] = f;
     }
 }
 

@@ -36,9 +36,17 @@ pub(crate) fn world_axes_and_inertias(
     bodies: &[rac_kinematics::Inertia],
     data: &mut Data,
 ) {
-    for i in 0..model.nv() {
-        data.psi[i] = world_motion_axis(model, data, i);
-        data.ycrb[i] = OriginInertia::from_body(&bodies[i], data.kin.world_from_joint(i));
+    // Every array cut to the joint count first: the loop's indices need no bounds checks.
+    let n = model.nv();
+    let (joints, bodies) = (&model.joints()[..n], &bodies[..n]);
+    let (world, axes) = (
+        &data.kin.world_from_joints()[..n],
+        &data.kin.world_axes()[..n],
+    );
+    let (psi, ycrb) = (&mut data.psi[..n], &mut data.ycrb[..n]);
+    for i in 0..n {
+        psi[i] = motion_axis(joints[i].kind, &world[i], &axes[i]);
+        ycrb[i] = OriginInertia::from_body(&bodies[i], &world[i]);
     }
 }
 
@@ -46,11 +54,25 @@ pub(crate) fn world_axes_and_inertias(
 /// through `p`), after placements.
 #[inline]
 pub(crate) fn world_motion_axis(model: &Model, data: &Data, i: usize) -> Vector6<f64> {
-    let a = *data.kin.world_axis(i);
-    match model.joints()[i].kind {
+    motion_axis(
+        model.joints()[i].kind,
+        data.kin.world_from_joint(i),
+        data.kin.world_axis(i),
+    )
+}
+
+/// The world motion axis of a joint of `kind` placed at `x` with world axis `a`
+/// ([`world_motion_axis`]).
+#[inline(always)]
+fn motion_axis(
+    kind: JointType,
+    x: &rac_kinematics::Se3,
+    a: &nalgebra::Vector3<f64>,
+) -> Vector6<f64> {
+    match kind {
         JointType::Prismatic => Vector6::new(a.x, a.y, a.z, 0.0, 0.0, 0.0),
         _ => {
-            let l = data.kin.world_from_joint(i).translation.cross(&a);
+            let l = x.translation.cross(a);
             Vector6::new(l.x, l.y, l.z, a.x, a.y, a.z)
         }
     }
@@ -72,13 +94,17 @@ fn dot6(a: &Vector6<f64>, b: &Vector6<f64>) -> f64 {
 /// inertias go straight into the composite pass's lanes (`data.ycrb_lanes`), not through
 /// `data.ycrb`: the same numbers without a store and a reload in another layout.
 pub(crate) fn crba_passes(model: &Model, data: &mut Data) {
-    let bodies = model.body_inertias();
-    for i in 0..model.nv() {
-        data.psi[i] = world_motion_axis(model, data, i);
-        data.ycrb_lanes[i] = Lanes::from(&OriginInertia::from_body(
-            &bodies[i],
-            data.kin.world_from_joint(i),
-        ));
+    // Every array cut to the joint count first: the loop's indices need no bounds checks.
+    let n = model.nv();
+    let (joints, bodies) = (&model.joints()[..n], &model.body_inertias()[..n]);
+    let (world, axes) = (
+        &data.kin.world_from_joints()[..n],
+        &data.kin.world_axes()[..n],
+    );
+    let (psi, lanes) = (&mut data.psi[..n], &mut data.ycrb_lanes[..n]);
+    for i in 0..n {
+        psi[i] = motion_axis(joints[i].kind, &world[i], &axes[i]);
+        lanes[i] = Lanes::from(&OriginInertia::from_body(&bodies[i], &world[i]));
     }
     mass_matrix_from_world_inertias(model, data);
 }

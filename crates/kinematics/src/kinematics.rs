@@ -139,6 +139,28 @@ impl Data {
         }
     }
 
+    /// Every joint's world placement ([`Data::world_from_joint`] for each), at the last `q`:
+    /// for a loop over the joints that indexes the slice without a check per joint.
+    #[inline]
+    pub fn world_from_joints(&self) -> &[Se3] {
+        debug_assert!(
+            self.world_valid,
+            "world placements read after local_placements_unchecked"
+        );
+        &self.world
+    }
+
+    /// Every joint's unit axis in world coordinates ([`Data::world_axis`] for each), at the
+    /// last `q`.
+    #[inline]
+    pub fn world_axes(&self) -> &[Vector3<f64>] {
+        debug_assert!(
+            self.world_valid,
+            "world placements read after local_placements_unchecked"
+        );
+        &self.axes
+    }
+
     /// Joint `j`'s unit axis in world coordinates, at the last `q`.
     #[inline]
     pub fn world_axis(&self, j: usize) -> &Vector3<f64> {

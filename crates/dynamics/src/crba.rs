@@ -36,17 +36,35 @@ pub(crate) fn world_axes_and_inertias(
     bodies: &[rac_kinematics::Inertia],
     data: &mut Data,
 ) {
-    // Every array cut to the joint count first: the loop's indices need no bounds checks.
+    world_bodies(
+        model,
+        bodies,
+        &data.kin,
+        &mut data.psi,
+        &mut data.ycrb,
+        |y| y,
+    );
+}
+
+/// Each joint's world motion axis into `psi` and its body's world inertia about the origin,
+/// as `store` turns it, into `out`, after placements. Every array is cut to the joint count
+/// first: the loop's indices need no bounds checks.
+#[inline(always)]
+fn world_bodies<T>(
+    model: &Model,
+    bodies: &[rac_kinematics::Inertia],
+    kin: &rac_kinematics::Data,
+    psi: &mut [Vector6<f64>],
+    out: &mut [T],
+    store: impl Fn(OriginInertia) -> T,
+) {
     let n = model.nv();
     let (joints, bodies) = (&model.joints()[..n], &bodies[..n]);
-    let (world, axes) = (
-        &data.kin.world_from_joints()[..n],
-        &data.kin.world_axes()[..n],
-    );
-    let (psi, ycrb) = (&mut data.psi[..n], &mut data.ycrb[..n]);
+    let (world, axes) = (&kin.world_from_joints()[..n], &kin.world_axes()[..n]);
+    let (psi, out) = (&mut psi[..n], &mut out[..n]);
     for i in 0..n {
         psi[i] = motion_axis(joints[i].kind, &world[i], &axes[i]);
-        ycrb[i] = OriginInertia::from_body(&bodies[i], &world[i]);
+        out[i] = store(OriginInertia::from_body(&bodies[i], &world[i]));
     }
 }
 
@@ -94,18 +112,14 @@ fn dot6(a: &Vector6<f64>, b: &Vector6<f64>) -> f64 {
 /// inertias go straight into the composite pass's lanes (`data.ycrb_lanes`), not through
 /// `data.ycrb`: the same numbers without a store and a reload in another layout.
 pub(crate) fn crba_passes(model: &Model, data: &mut Data) {
-    // Every array cut to the joint count first: the loop's indices need no bounds checks.
-    let n = model.nv();
-    let (joints, bodies) = (&model.joints()[..n], &model.body_inertias()[..n]);
-    let (world, axes) = (
-        &data.kin.world_from_joints()[..n],
-        &data.kin.world_axes()[..n],
+    world_bodies(
+        model,
+        model.body_inertias(),
+        &data.kin,
+        &mut data.psi,
+        &mut data.ycrb_lanes,
+        |y| Lanes::from(&y),
     );
-    let (psi, lanes) = (&mut data.psi[..n], &mut data.ycrb_lanes[..n]);
-    for i in 0..n {
-        psi[i] = motion_axis(joints[i].kind, &world[i], &axes[i]);
-        lanes[i] = Lanes::from(&OriginInertia::from_body(&bodies[i], &world[i]));
-    }
     mass_matrix_from_world_inertias(model, data);
 }
 

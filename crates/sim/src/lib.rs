@@ -20,6 +20,7 @@
 
 mod contact;
 mod faults;
+mod format;
 mod paper;
 mod perturb;
 mod plant;

@@ -24,6 +24,7 @@ use crate::contact::{
     contact_pieces, may_touch,
 };
 use crate::faults::Fault;
+use crate::format::push_sci6;
 use crate::plant::{Plant, PlantConfig};
 use crate::sensors::{SensorConfig, Sensors};
 use crate::trajectory::{CartesianPath, FourierTrajectory, IkWorkspace, JointQuintic};
@@ -212,6 +213,51 @@ pub struct Record {
 }
 
 impl Record {
+    /// Whether `other` holds the same numbers bit for bit in every column and the same
+    /// counts (a NaN equals the same NaN): the determinism check of a rerun, stricter than
+    /// comparing the CSV text (rounded to 7 digits) and without formatting either record.
+    pub fn same_bits(&self, other: &Record) -> bool {
+        fn bits(a: &[f64], b: &[f64]) -> bool {
+            a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+        }
+        let columns = [
+            (&self.t, &other.t),
+            (&self.q, &other.q),
+            (&self.q_meas, &other.q_meas),
+            (&self.q_ref, &other.q_ref),
+            (&self.x_ref, &other.x_ref),
+            (&self.x, &other.x),
+            (&self.pos_err_mm, &other.pos_err_mm),
+            (&self.rot_err_deg, &other.rot_err_deg),
+            (&self.tau, &other.tau),
+            (&self.force, &other.force),
+            (&self.s, &other.s),
+            (&self.robust_force, &other.robust_force),
+            (&self.lyapunov, &other.lyapunov),
+            (&self.estimates, &other.estimates),
+            (&self.excitation, &other.excitation),
+            (&self.tau_meas, &other.tau_meas),
+            (&self.tau_pred, &other.tau_pred),
+            (&self.contact_force, &other.contact_force),
+            (&self.contact_depth, &other.contact_depth),
+            (&self.load_cell, &other.load_cell),
+            (&self.sigma_min, &other.sigma_min),
+        ];
+        let same_diverged = match (&self.diverged, &other.diverged) {
+            (None, None) => true,
+            (Some((t, why)), Some((u, because))) => t.to_bits() == u.to_bits() && why == because,
+            _ => false,
+        };
+        columns.iter().all(|(a, b)| bits(a, b))
+            && self.torque_saturated == other.torque_saturated
+            && self.robust_saturated == other.robust_saturated
+            && self.est_frozen == other.est_frozen
+            && self.carrying == other.carrying
+            && (self.n_est, self.controller_errors, self.nv)
+                == (other.n_est, other.controller_errors, other.nv)
+            && same_diverged
+    }
+
     /// Number of rows.
     pub fn len(&self) -> usize {
         self.t.len()
@@ -256,7 +302,8 @@ impl Record {
         // About 13 bytes a value (`-1.234567e-3,`).
         out.reserve(self.len() * h.len() * 13);
         // Written in place (no String per value): a record is tens of thousands of rows.
-        // `fmt::Write` into a String cannot fail.
+        // `fmt::Write` into a String cannot fail. The `{:.6e}` columns through
+        // `push_sci6` (the same bytes, about a third of the time: `crate::format`).
         let put = |out: &mut String, args: std::fmt::Arguments<'_>| {
             out.push(',');
             let _ = out.write_fmt(args);
@@ -274,26 +321,28 @@ impl Record {
                 (&self.s, 6),
                 (&self.load_cell, 6),
             ] {
-                for x in &v[r * w..(r + 1) * w] {
-                    put(&mut out, format_args!("{x:.6e}"));
+                for &x in &v[r * w..(r + 1) * w] {
+                    out.push(',');
+                    push_sci6(&mut out, x);
                 }
             }
             put(&mut out, format_args!("{:.4}", self.pos_err_mm[r]));
             put(&mut out, format_args!("{:.4}", self.rot_err_deg[r]));
-            put(&mut out, format_args!("{:.6e}", self.lyapunov[r]));
+            out.push(',');
+            push_sci6(&mut out, self.lyapunov[r]);
             put(&mut out, format_args!("{}", self.torque_saturated[r]));
             put(&mut out, format_args!("{}", self.robust_saturated[r]));
             put(&mut out, format_args!("{:.4}", self.contact_force[r]));
-            put(&mut out, format_args!("{:.6e}", self.contact_depth[r]));
+            out.push(',');
+            push_sci6(&mut out, self.contact_depth[r]);
             put(&mut out, format_args!("{:.5}", self.sigma_min[r]));
             put(&mut out, format_args!("{}", u8::from(self.carrying[r])));
-            put(
-                &mut out,
-                format_args!("{:.6e}", self.excitation.get(r).copied().unwrap_or(0.0)),
-            );
+            out.push(',');
+            push_sci6(&mut out, self.excitation.get(r).copied().unwrap_or(0.0));
             if self.n_est > 0 {
-                for x in &self.estimates[r * self.n_est..(r + 1) * self.n_est] {
-                    put(&mut out, format_args!("{x:.6e}"));
+                for &x in &self.estimates[r * self.n_est..(r + 1) * self.n_est] {
+                    out.push(',');
+                    push_sci6(&mut out, x);
                 }
             }
             out.push('\n');

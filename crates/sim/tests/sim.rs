@@ -501,6 +501,21 @@ fn same_seed_same_record() {
     .expect("run");
     assert_eq!(a.q, b.q);
     assert_eq!(a.tau_meas, b.tau_meas);
+    assert!(a.same_bits(&b), "every column, bit for bit");
+    // One bit of one entry, a NaN against the same NaN and against another, a count.
+    let mut d = b.clone();
+    let k = d.q.len() / 2;
+    d.q[k] = f64::from_bits(d.q[k].to_bits() ^ 1);
+    assert!(!a.same_bits(&d), "a flipped last bit is a difference");
+    let (mut e, mut f) = (a.clone(), a.clone());
+    e.sigma_min[0] = f64::NAN;
+    f.sigma_min[0] = f64::NAN;
+    assert!(e.same_bits(&f), "the same NaN is the same bits");
+    f.sigma_min[0] = -f64::NAN;
+    assert!(!e.same_bits(&f), "another NaN is not");
+    let mut g = a.clone();
+    g.controller_errors += 1;
+    assert!(!a.same_bits(&g), "the counts are compared too");
     let c = run(&quick_scenario(
         Law::RobustAdaptive(suited(1e-3)),
         1e-3,
@@ -552,6 +567,7 @@ fn stepping_to_the_end_gives_the_record_of_run_bit_for_bit() {
         "the hit is in the window"
     );
     let stepped = sim.finish();
+    assert!(whole.same_bits(&stepped));
     assert_eq!(whole.to_csv(), stepped.to_csv());
     for (a, b) in [
         (&whole.q, &stepped.q),

@@ -275,7 +275,7 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
         .position(|s| *s == probe)
         .ok_or_else(|| anyhow::anyhow!("the probe row is in the table"))?;
     let (again, rec_again) = setup.run_with_record(&probe)?;
-    let identical = again == results[idx] && rec_again.to_csv() == records[idx].to_csv();
+    let identical = again == results[idx] && rec_again.same_bits(&records[idx]);
     checks.push(Check::below(
         "determinism: rerun of RA (physical est.) 1 ms differs from the table row",
         f64::from(u8::from(!identical)),

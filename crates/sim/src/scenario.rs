@@ -220,41 +220,73 @@ impl Record {
         fn bits(a: &[f64], b: &[f64]) -> bool {
             a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
         }
+        // Every field by name: a column added to the record and not compared here is a
+        // compile error.
+        let Record {
+            t,
+            q,
+            q_meas,
+            q_ref,
+            x_ref,
+            x,
+            pos_err_mm,
+            rot_err_deg,
+            tau,
+            force,
+            s,
+            robust_force,
+            lyapunov,
+            torque_saturated,
+            robust_saturated,
+            estimates,
+            n_est,
+            est_frozen,
+            excitation,
+            tau_meas,
+            tau_pred,
+            contact_force,
+            contact_depth,
+            load_cell,
+            sigma_min,
+            carrying,
+            controller_errors,
+            diverged,
+            nv,
+        } = self;
         let columns = [
-            (&self.t, &other.t),
-            (&self.q, &other.q),
-            (&self.q_meas, &other.q_meas),
-            (&self.q_ref, &other.q_ref),
-            (&self.x_ref, &other.x_ref),
-            (&self.x, &other.x),
-            (&self.pos_err_mm, &other.pos_err_mm),
-            (&self.rot_err_deg, &other.rot_err_deg),
-            (&self.tau, &other.tau),
-            (&self.force, &other.force),
-            (&self.s, &other.s),
-            (&self.robust_force, &other.robust_force),
-            (&self.lyapunov, &other.lyapunov),
-            (&self.estimates, &other.estimates),
-            (&self.excitation, &other.excitation),
-            (&self.tau_meas, &other.tau_meas),
-            (&self.tau_pred, &other.tau_pred),
-            (&self.contact_force, &other.contact_force),
-            (&self.contact_depth, &other.contact_depth),
-            (&self.load_cell, &other.load_cell),
-            (&self.sigma_min, &other.sigma_min),
+            (t, &other.t),
+            (q, &other.q),
+            (q_meas, &other.q_meas),
+            (q_ref, &other.q_ref),
+            (x_ref, &other.x_ref),
+            (x, &other.x),
+            (pos_err_mm, &other.pos_err_mm),
+            (rot_err_deg, &other.rot_err_deg),
+            (tau, &other.tau),
+            (force, &other.force),
+            (s, &other.s),
+            (robust_force, &other.robust_force),
+            (lyapunov, &other.lyapunov),
+            (estimates, &other.estimates),
+            (excitation, &other.excitation),
+            (tau_meas, &other.tau_meas),
+            (tau_pred, &other.tau_pred),
+            (contact_force, &other.contact_force),
+            (contact_depth, &other.contact_depth),
+            (load_cell, &other.load_cell),
+            (sigma_min, &other.sigma_min),
         ];
-        let same_diverged = match (&self.diverged, &other.diverged) {
+        let same_diverged = match (diverged, &other.diverged) {
             (None, None) => true,
             (Some((t, why)), Some((u, because))) => t.to_bits() == u.to_bits() && why == because,
             _ => false,
         };
         columns.iter().all(|(a, b)| bits(a, b))
-            && self.torque_saturated == other.torque_saturated
-            && self.robust_saturated == other.robust_saturated
-            && self.est_frozen == other.est_frozen
-            && self.carrying == other.carrying
-            && (self.n_est, self.controller_errors, self.nv)
-                == (other.n_est, other.controller_errors, other.nv)
+            && *torque_saturated == other.torque_saturated
+            && *robust_saturated == other.robust_saturated
+            && *est_frozen == other.est_frozen
+            && *carrying == other.carrying
+            && (*n_est, *controller_errors, *nv) == (other.n_est, other.controller_errors, other.nv)
             && same_diverged
     }
 

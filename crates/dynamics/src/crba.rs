@@ -59,12 +59,17 @@ fn world_bodies<T>(
     store: impl Fn(OriginInertia) -> T,
 ) {
     let n = model.nv();
+    // The model's own bodies carry their principal-axes flags; any others (an estimate)
+    // take the general product.
+    let own = std::ptr::eq(bodies, model.body_inertias());
+    let principal = &model.principal_axes()[..n];
     let (joints, bodies) = (&model.joints()[..n], &bodies[..n]);
     let (world, axes) = (&kin.world_from_joints()[..n], &kin.world_axes()[..n]);
     let (psi, out) = (&mut psi[..n], &mut out[..n]);
     for i in 0..n {
         psi[i] = motion_axis(joints[i].kind, &world[i], &axes[i]);
-        out[i] = store(OriginInertia::from_body(&bodies[i], &world[i]));
+        let y = OriginInertia::from_body_principal(&bodies[i], &world[i], own && principal[i]);
+        out[i] = store(y);
     }
 }
 

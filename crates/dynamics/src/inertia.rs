@@ -31,6 +31,15 @@ impl OriginInertia {
     /// the parallel-axis term entry by entry.
     #[inline]
     pub fn from_body(b: &Inertia, x: &Se3) -> Self {
+        Self::from_body_principal(b, x, false)
+    }
+
+    /// [`Self::from_body`] for a body known to lie along its principal axes when
+    /// `principal` ([`rac_kinematics::Model::principal_axes`]): `R I` is then `R`'s columns
+    /// scaled, without the products with the zero off-diagonal entries, which only ever
+    /// added `±0` — the same numbers, an exact zero's sign aside.
+    #[inline]
+    pub fn from_body_principal(b: &Inertia, x: &Se3, principal: bool) -> Self {
         let c = x.transform_point(&b.com);
         let r = &x.rotation;
         let m = b.mass;
@@ -38,12 +47,7 @@ impl OriginInertia {
         let col = |k: usize| f64x4::from([r[(0, k)], r[(1, k)], r[(2, k)], 0.0]);
         let (r0, r1, r2) = (col(0), col(1), col(2));
         let ic = &b.rot_inertia;
-        let a = |l: usize| {
-            r0 * f64x4::splat(ic[(0, l)])
-                + r1 * f64x4::splat(ic[(1, l)])
-                + r2 * f64x4::splat(ic[(2, l)])
-        };
-        let (a0, a1, a2) = (a(0), a(1), a(2));
+        let [a0, a1, a2] = rotated_columns([r0, r1, r2], ic, principal);
         let w = |q: usize| {
             (a0 * f64x4::splat(r[(q, 0)])
                 + a1 * f64x4::splat(r[(q, 1)])
@@ -121,6 +125,28 @@ impl OriginInertia {
                 x[(r + 3, c + 3)] = self.io[(r, c)];
             }
         }
+    }
+}
+
+/// The columns of `R I` from `R`'s columns `r` (four lanes, three used): with `principal`
+/// (`I`'s off-diagonal entries zero), `R`'s columns scaled, which is every entry of the
+/// product but for the `±0` that the zeros' products add; otherwise the product, column `l`
+/// as `(r₀ I₀ₗ + r₁ I₁ₗ) + r₂ I₂ₗ`.
+#[inline(always)]
+fn rotated_columns(r: [f64x4; 3], i: &Matrix3<f64>, principal: bool) -> [f64x4; 3] {
+    let [r0, r1, r2] = r;
+    if principal {
+        [
+            r0 * f64x4::splat(i[(0, 0)]),
+            r1 * f64x4::splat(i[(1, 1)]),
+            r2 * f64x4::splat(i[(2, 2)]),
+        ]
+    } else {
+        std::array::from_fn(|l| {
+            r0 * f64x4::splat(i[(0, l)])
+                + r1 * f64x4::splat(i[(1, l)])
+                + r2 * f64x4::splat(i[(2, l)])
+        })
     }
 }
 
@@ -316,6 +342,7 @@ fn skew_times(w: &Vector3<f64>, a: &Matrix3<f64>) -> Matrix3<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Rotation3;
 
     /// Matrix of `m ↦ v ×ₘ m` (`[linear; angular]`).
     fn motion_cross_matrix(v: &Motion) -> Matrix6<f64> {
@@ -342,6 +369,51 @@ mod tests {
         x.fixed_view_mut::<3, 3>(3, 0).copy_from(&(-fl));
         x.fixed_view_mut::<3, 3>(3, 3).copy_from(&(-fa));
         x
+    }
+
+    #[test]
+    fn a_principal_body_rotates_as_the_full_product_does() {
+        // Rotations with negative entries and with exact zeros (where the products with the
+        // zeros could change a sign), and a body off its joint.
+        let rotations = [
+            Rotation3::from_euler_angles(0.3, -1.1, 2.4),
+            Rotation3::from_euler_angles(std::f64::consts::FRAC_PI_2, 0.0, -0.7),
+            Rotation3::identity(),
+        ];
+        let body = Inertia {
+            mass: 2.5,
+            com: Vector3::new(0.01, -0.2, 0.05),
+            rot_inertia: Matrix3::from_diagonal(&Vector3::new(0.0507, 0.0726, 0.0325)),
+        };
+        assert!(body.is_principal());
+        for rot in rotations {
+            let r = rot.matrix();
+            let col = |k: usize| f64x4::from([r[(0, k)], r[(1, k)], r[(2, k)], 0.0]);
+            let cols = [col(0), col(1), col(2)];
+            let fast = rotated_columns(cols, &body.rot_inertia, true);
+            let full = rotated_columns(cols, &body.rot_inertia, false);
+            for (a, b) in fast.iter().zip(&full) {
+                // Equal as numbers (an exact zero may differ in its sign only).
+                assert_eq!(a.to_array(), b.to_array());
+            }
+            let x = Se3 {
+                rotation: *r,
+                translation: Vector3::new(0.3, 0.1, -0.4),
+            };
+            let (y, general) = (
+                OriginInertia::from_body_principal(&body, &x, true),
+                OriginInertia::from_body(&body, &x),
+            );
+            assert_eq!((y.m, y.h, y.io), (general.m, general.h, general.io));
+            let c = x.transform_point(&body.com);
+            let expected = r * body.rot_inertia * r.transpose()
+                + (Matrix3::identity() * c.norm_squared() - c * c.transpose()) * body.mass;
+            assert!(
+                (y.io - expected).amax() < 1e-15,
+                "{}",
+                (y.io - expected).amax()
+            );
+        }
     }
 
     #[test]

@@ -198,6 +198,9 @@ pub struct Model {
     pub(crate) name: String,
     pub(crate) joints: Vec<Joint>,
     pub(crate) bodies: Vec<Inertia>,
+    /// For each body, whether its rotational inertia has no off-diagonal products (its frame
+    /// along the principal axes): kept with `bodies` by every constructor and `with_*`.
+    pub(crate) principal: Vec<bool>,
     pub(crate) base_inertia: Inertia,
     pub(crate) frames: Vec<Frame>,
     pub(crate) collisions: Vec<Collision>,
@@ -281,6 +284,14 @@ impl Model {
     #[inline]
     pub fn body_inertias(&self) -> &[Inertia] {
         &self.bodies
+    }
+
+    /// For each body in joint order, whether its rotational inertia's off-diagonal products
+    /// are all zero (the body frame along its principal axes, as the RV-4F's and the UR5's
+    /// URDFs give every body): the dynamics then rotate it to world axes with fewer products.
+    #[inline]
+    pub fn principal_axes(&self) -> &[bool] {
+        &self.principal
     }
 
     /// Inertia of the links fixed to the base (does not enter the dynamics).
@@ -426,6 +437,7 @@ impl Model {
             b.check(&format!("body of joint `{}`", j.name))?;
         }
         self.bodies.copy_from_slice(bodies);
+        self.principal = self.bodies.iter().map(Inertia::is_principal).collect();
         Ok(self)
     }
 
@@ -439,7 +451,10 @@ impl Model {
         inertia.check(&format!("payload on `{}`", f.name))?;
         let in_joint = inertia.transformed(&f.joint_from_frame);
         match f.parent {
-            Some(j) => self.bodies[j.0] = self.bodies[j.0].add(&in_joint),
+            Some(j) => {
+                self.bodies[j.0] = self.bodies[j.0].add(&in_joint);
+                self.principal[j.0] = self.bodies[j.0].is_principal();
+            }
             None => self.base_inertia = self.base_inertia.add(&in_joint),
         }
         Ok(self)

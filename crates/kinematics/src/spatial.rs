@@ -390,6 +390,22 @@ impl Default for Inertia {
 }
 
 impl Inertia {
+    /// Whether every off-diagonal product of the rotational inertia is zero: the body frame
+    /// lies along the principal axes ([`crate::Model::principal_axes`]).
+    pub fn is_principal(&self) -> bool {
+        let i = &self.rot_inertia;
+        [
+            i[(1, 0)],
+            i[(2, 0)],
+            i[(2, 1)],
+            i[(0, 1)],
+            i[(0, 2)],
+            i[(1, 2)],
+        ]
+        .iter()
+        .all(|&x| x == 0.0)
+    }
+
     /// Checks that the inertia is physical: finite, mass ≥ 0 (and > 0 when the rotational
     /// inertia is non-zero), rotational inertia symmetric positive semi-definite and
     /// satisfying the triangle inequality. `element` names it in the error.

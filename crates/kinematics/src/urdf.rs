@@ -617,6 +617,7 @@ fn build(robot: &urdf_rs::Robot, options: &LoadOptions) -> Result<Model, Error> 
         revolute,
         trig_slot,
         joints,
+        principal: bodies.iter().map(Inertia::is_principal).collect(),
         bodies,
         base_inertia,
         frames,

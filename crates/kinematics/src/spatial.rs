@@ -394,16 +394,7 @@ impl Inertia {
     /// lies along the principal axes ([`crate::Model::principal_axes`]).
     pub fn is_principal(&self) -> bool {
         let i = &self.rot_inertia;
-        [
-            i[(1, 0)],
-            i[(2, 0)],
-            i[(2, 1)],
-            i[(0, 1)],
-            i[(0, 2)],
-            i[(1, 2)],
-        ]
-        .iter()
-        .all(|&x| x == 0.0)
+        (0..3).all(|r| (0..3).all(|c| r == c || i[(r, c)] == 0.0))
     }
 
     /// Checks that the inertia is physical: finite, mass ≥ 0 (and > 0 when the rotational

@@ -244,6 +244,39 @@ fn a_simulation_step_does_not_allocate() {
 }
 
 #[test]
+fn a_forked_simulation_steps_without_allocating() {
+    // The fault suite's forks (`Simulation::fork_with_faults`): a copy of the run at 3.5 s
+    // with a torque spike at 3.6 s, stepped to the end. Its record keeps the original's room.
+    use rac_experiment::{Controller, Fault, PaperSetup, RunSpec, Simulation};
+    let setup = PaperSetup::rv4f().expect("setup");
+    let spec = RunSpec {
+        duration: 5.0,
+        collision: None,
+        ..RunSpec::paper_cycle(Controller::RaWrench, 1e-3, 1)
+    };
+    let mut sim = Simulation::new(&setup.scenario(&spec).expect("scenario")).expect("sim");
+    while sim.time() < 3.5 {
+        sim.step().expect("warm-up");
+    }
+    let spike = [Fault::TorqueSpike {
+        at: 3.6,
+        joint: 1,
+        value: 600.0,
+    }];
+    let mut fork = sim.fork_with_faults(&spike).expect("fork");
+    let n = allocations_in(|| {
+        while !fork.is_done() {
+            fork.step().expect("step");
+        }
+    });
+    assert_eq!(fork.record().len(), 5000, "the fork ran to the end");
+    assert_eq!(
+        n, 0,
+        "1500 ticks of a forked simulation allocated {n} times"
+    );
+}
+
+#[test]
 fn a_simulation_step_in_contact_does_not_allocate() {
     // The collision of the paper cycle (from about 4.08 s): parry's queries run in the
     // simulation's kept scratch (`rac_sim::NarrowPhase`), whose buffers have mostly grown by

@@ -1,9 +1,10 @@
 //! The fault suite of `cargo xtask verify`'s `faults` scenario: each fault injected into the
 //! paper cycle, and a fault run scored against the same run without the fault.
 
-use rac_sim::{Fault, Record};
+use rac_sim::{Fault, Record, Simulation};
 use serde::{Deserialize, Serialize};
 
+use crate::robot::PaperSetup;
 use crate::spec::{Collision, RunSpec, T_HIT};
 
 /// How long after a fault ends the tool must be back within [`RECOVERY_MARGIN_MM`] of the
@@ -99,6 +100,48 @@ pub fn suite(period: f64) -> Vec<FaultCase> {
             end: T_HIT + 0.75,
         },
     ]
+}
+
+/// The healthy run of `base` and the run of every case of `cases` on it (`case.spec(base)`),
+/// as simulations to be stepped to their ends, which give bit for bit the records of
+/// running each spec from the start. A case that differs from `base` in its faults only
+/// starts as a fork of the healthy run at the first tick one of its faults reaches
+/// ([`Simulation::fork_with_faults`]): the ticks before it, which are the healthy run's, are
+/// simulated once for all such cases (with the suite's faults at 2 and 3 s of an 8 s run,
+/// 28 % of the suite's simulated time). A case with its own collision starts from tick
+/// zero. The healthy simulation is returned stepped as far as the last fork; the cases'
+/// come in `cases`' order. Nothing here runs in parallel: the caller steps them as it likes.
+pub fn suite_simulations(
+    setup: &PaperSetup,
+    base: &RunSpec,
+    cases: &[FaultCase],
+) -> Result<(Simulation, Vec<Simulation>), crate::Error> {
+    let healthy = setup.scenario(base)?;
+    let period = healthy.control_period;
+    let mut sim = Simulation::new(&healthy)?;
+    let mut order: Vec<usize> = (0..cases.len()).collect();
+    // Forks in the order of their first faults, the healthy run stepped forward between.
+    let first = |c: &FaultCase| {
+        c.faults
+            .iter()
+            .map(|f| f.start())
+            .fold(f64::INFINITY, f64::min)
+    };
+    order.sort_by(|&a, &b| first(&cases[a]).total_cmp(&first(&cases[b])));
+    let mut out: Vec<Option<Simulation>> = (0..cases.len()).map(|_| None).collect();
+    for i in order {
+        let case = &cases[i];
+        if case.collision.is_some() || case.faults.is_empty() {
+            out[i] = Some(Simulation::new(&setup.scenario(&case.spec(base))?)?);
+            continue;
+        }
+        while !sim.is_done() && !case.faults.iter().any(|f| f.reached(sim.tick(), period)) {
+            sim.step()?;
+        }
+        out[i] = Some(sim.fork_with_faults(&case.faults)?);
+    }
+    let forks = out.into_iter().flatten().collect();
+    Ok((sim, forks))
 }
 
 /// How a run survived a fault.

@@ -960,6 +960,14 @@ impl ContactAnchors {
         }
     }
 
+    /// A copy with the same room (`clone` keeps only the pairs held): a forked simulation's
+    /// steps do not allocate either.
+    pub(crate) fn copy_with_room(&self) -> Self {
+        let mut pairs = Vec::with_capacity(self.pairs.capacity());
+        pairs.extend_from_slice(&self.pairs);
+        Self { pairs }
+    }
+
     /// Number of pairs anchored.
     pub fn len(&self) -> usize {
         self.pairs.len()

@@ -98,6 +98,22 @@ impl Fault {
         }
     }
 
+    /// Whether the control tick `tick` (sample time `tick · period`) is at or after the
+    /// fault's start by the simulator's rule: a fault "at" `t` from the tick whose sample
+    /// time is the first at or after `t` (half a period's tolerance for the rounding of `t`),
+    /// a jitter from the ticks whose sample time is at or after `from`. The simulator applies
+    /// no fault at a tick this is `false` for, and a fault once reached stays reached: the
+    /// ticks before the first it is `true` for are those of the run without the fault
+    /// ([`crate::Simulation::fork_with_faults`]).
+    #[inline]
+    pub fn reached(&self, tick: usize, period: f64) -> bool {
+        let t = tick as f64 * period;
+        match *self {
+            Fault::Jitter { from, .. } => t >= from,
+            _ => reached_at(tick, period, self.start()),
+        }
+    }
+
     /// When it ends (s), for a control period `period`.
     pub fn end(&self, period: f64) -> f64 {
         match *self {
@@ -140,4 +156,11 @@ impl Fault {
             _ => Ok(()),
         }
     }
+}
+
+/// Whether tick `tick` of period `period` is at or after a fault "at" `a` (the first tick
+/// whose sample time is at or after `a`, with half a period's tolerance for rounding).
+#[inline]
+pub(crate) fn reached_at(tick: usize, period: f64, a: f64) -> bool {
+    tick as f64 * period >= a - 0.5 * period
 }

@@ -213,6 +213,79 @@ pub struct Record {
 }
 
 impl Record {
+    /// A copy with every column's room kept (`clone` keeps only the rows): a forked
+    /// [`Simulation`] records its later ticks without allocating, as the original would.
+    fn copy_with_room(&self) -> Record {
+        fn room<T: Clone>(v: &[T], capacity: usize) -> Vec<T> {
+            let mut out = Vec::with_capacity(capacity.max(v.len()));
+            out.extend_from_slice(v);
+            out
+        }
+        // Every field by name, as in `same_bits`.
+        let Record {
+            t,
+            q,
+            q_meas,
+            q_ref,
+            x_ref,
+            x,
+            pos_err_mm,
+            rot_err_deg,
+            tau,
+            force,
+            s,
+            robust_force,
+            lyapunov,
+            torque_saturated,
+            robust_saturated,
+            estimates,
+            n_est,
+            est_frozen,
+            excitation,
+            tau_meas,
+            tau_pred,
+            contact_force,
+            contact_depth,
+            load_cell,
+            sigma_min,
+            carrying,
+            controller_errors,
+            diverged,
+            nv,
+        } = self;
+        Record {
+            t: room(t, t.capacity()),
+            q: room(q, q.capacity()),
+            q_meas: room(q_meas, q_meas.capacity()),
+            q_ref: room(q_ref, q_ref.capacity()),
+            x_ref: room(x_ref, x_ref.capacity()),
+            x: room(x, x.capacity()),
+            pos_err_mm: room(pos_err_mm, pos_err_mm.capacity()),
+            rot_err_deg: room(rot_err_deg, rot_err_deg.capacity()),
+            tau: room(tau, tau.capacity()),
+            force: room(force, force.capacity()),
+            s: room(s, s.capacity()),
+            robust_force: room(robust_force, robust_force.capacity()),
+            lyapunov: room(lyapunov, lyapunov.capacity()),
+            torque_saturated: room(torque_saturated, torque_saturated.capacity()),
+            robust_saturated: room(robust_saturated, robust_saturated.capacity()),
+            estimates: room(estimates, estimates.capacity()),
+            n_est: *n_est,
+            est_frozen: room(est_frozen, est_frozen.capacity()),
+            excitation: room(excitation, excitation.capacity()),
+            tau_meas: room(tau_meas, tau_meas.capacity()),
+            tau_pred: room(tau_pred, tau_pred.capacity()),
+            contact_force: room(contact_force, contact_force.capacity()),
+            contact_depth: room(contact_depth, contact_depth.capacity()),
+            load_cell: room(load_cell, load_cell.capacity()),
+            sigma_min: room(sigma_min, sigma_min.capacity()),
+            carrying: room(carrying, carrying.capacity()),
+            controller_errors: *controller_errors,
+            diverged: diverged.clone(),
+            nv: *nv,
+        }
+    }
+
     /// Whether `other` holds the same numbers bit for bit in every column and the same
     /// counts (a NaN equals the same NaN): the determinism check of a rerun, stricter than
     /// comparing the CSV text (rounded to 7 digits) and without formatting either record.
@@ -604,12 +677,14 @@ impl std::fmt::Debug for JointReference {
     }
 }
 
+#[derive(Clone)]
 enum Est {
     None,
     Paper(Box<PaperEstimator>),
     Physical(Box<PhysicalEstimator>),
 }
 
+#[derive(Clone)]
 enum Ctl {
     Task(Box<TaskController>),
     Joint(Box<JointComputedTorque>),
@@ -995,6 +1070,81 @@ impl Simulation {
         &self.rec
     }
 
+    /// A copy of this simulation from its next tick on, with `faults` in place of its
+    /// scenario's: it continues the run of the scenario with `faults`, bit for bit, as long
+    /// as no fault of either list has reached a tick simulated already ([`Fault::reached`]),
+    /// which is checked. For fault studies: the run without the fault is simulated up to
+    /// the fault once, and each faulty run continues from there instead of from the start.
+    /// The copy has the original's room (its record's columns), so its steps do not allocate
+    /// either; parry's scratch is fresh (it carries nothing from one query to the next).
+    ///
+    /// # Errors
+    /// [`Error::Config`] when a fault of either list has reached a simulated tick (naming
+    /// it), or when a new fault is invalid for the robot; `self` is unchanged.
+    pub fn fork_with_faults(&self, faults: &[Fault]) -> Result<Simulation, Error> {
+        let period = self.sc.control_period;
+        for f in faults {
+            f.validate(self.plant.model().nv())?;
+        }
+        if let Some(last) = self.k.checked_sub(1)
+            && let Some(f) = self
+                .sc
+                .faults
+                .iter()
+                .chain(faults)
+                .find(|f| f.reached(last, period))
+        {
+            return Err(Error::Config(format!(
+                "cannot fork at tick {} ({} s): the fault {} (from {} s) acted already",
+                self.k,
+                self.time(),
+                f.name(),
+                f.start()
+            )));
+        }
+        let mut sc = self.sc.clone();
+        sc.faults = faults.to_vec();
+        Ok(Simulation {
+            sc,
+            tip: self.tip,
+            ctl_tip: self.ctl_tip,
+            substeps: self.substeps,
+            ticks: self.ticks,
+            k: self.k,
+            done: self.done,
+            plant: self.plant.clone(),
+            sensors: self.sensors.clone(),
+            ctl: self.ctl.clone(),
+            est: self.est.clone(),
+            ctl_data: self.ctl_data.clone(),
+            body: self.body.clone(),
+            other: self.other.clone(),
+            kin: self.kin.clone(),
+            qb: self.qb.clone(),
+            vb: self.vb.clone(),
+            ab: self.ab.clone(),
+            placed_state: self.placed_state.clone(),
+            placed_valid: self.placed_valid,
+            qd: self.qd.clone(),
+            vd: self.vd.clone(),
+            ad: self.ad.clone(),
+            tau_pred: self.tau_pred.clone(),
+            tau: self.tau.clone(),
+            rv_ref: self.rv_ref,
+            tool: self.tool.clone(),
+            near: self.near,
+            anchors: self.anchors.copy_with_room(),
+            anchors_before: self.anchors_before.copy_with_room(),
+            narrow: NarrowPhase::default(),
+            q_save: self.q_save.clone(),
+            v_save: self.v_save.clone(),
+            q_glitch: self.q_glitch.clone(),
+            tau_prev: self.tau_prev.clone(),
+            fault_rng: self.fault_rng.clone(),
+            rec: self.rec.copy_with_room(),
+        })
+    }
+
     /// Ends the run and hands over its record.
     pub fn finish(self) -> Record {
         self.rec
@@ -1013,7 +1163,7 @@ impl Simulation {
         let t = self.k as f64 * period;
         let rec = &mut self.rec;
         let k = self.k;
-        let at = |a: f64| k as f64 * period >= a - 0.5 * period;
+        let at = |a: f64| crate::faults::reached_at(k, period, a);
         let active =
             |a: f64, ticks: usize| at(a) && (k as f64) < (a / period).round() + ticks as f64;
         let once = |a: f64| active(a, 1);
@@ -1153,8 +1303,8 @@ impl Simulation {
         // previous torque held over the first part), so the delay is exact.
         let mut delay = 0.0;
         for f in &sc.faults {
-            if let Fault::Jitter { from, to, fraction } = *f
-                && t >= from
+            if let Fault::Jitter { to, fraction, .. } = *f
+                && f.reached(k, period)
                 && t < to
             {
                 let u: f64 = rand::Rng::random_range(&mut self.fault_rng, 0.0..=2.0 * fraction);

@@ -6,6 +6,7 @@ use std::fmt::Write as _;
 
 use rac_experiment::faults::{
     FAULT_RUN_S, FaultOutcome, RECOVERY_LIMIT_S, RECOVERY_MARGIN_MM, score, suite,
+    suite_simulations,
 };
 use rac_experiment::{Controller, PaperSetup, RunSpec};
 use rayon::prelude::*;
@@ -31,36 +32,46 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
     let setup = PaperSetup::rv4f()?;
     // Both periods, in `--quick` too (the 7.1 ms runs are the cheap ones).
     let periods: Vec<f64> = vec![1e-3, rac_sim::RV4F_CYCLE];
-    // (period, controller, case index or None for the healthy run)
-    let mut jobs = Vec::new();
-    for &p in &periods {
-        for c in CONTROLLERS {
-            jobs.push((p, c, None));
-            for i in 0..suite(p).len() {
-                jobs.push((p, c, Some(i)));
-            }
-        }
-    }
-    let spec_of = |p: f64, c: Controller, i: Option<usize>| -> RunSpec {
-        let base = RunSpec {
-            duration: FAULT_RUN_S,
-            ..RunSpec::paper_cycle(c, p, args.seed)
-        };
-        match i {
-            Some(i) => suite(p)[i].spec(&base),
-            None => base,
-        }
+    // One group a period and controller: the healthy run and every case on it. The cases
+    // that change only the faults continue the healthy run from their first fault's tick
+    // (`suite_simulations`: bit for bit their runs from the start), so the seconds before it
+    // are simulated once a group.
+    let groups: Vec<(f64, Controller)> = periods
+        .iter()
+        .flat_map(|&p| CONTROLLERS.map(|c| (p, c)))
+        .collect();
+    let base_of = |p: f64, c: Controller| RunSpec {
+        duration: FAULT_RUN_S,
+        ..RunSpec::paper_cycle(c, p, args.seed)
     };
-    let records: Vec<anyhow::Result<rac_experiment::Record>> = jobs
+    let grouped: Vec<anyhow::Result<Vec<rac_experiment::Record>>> = groups
         .par_iter()
-        .with_max_len(1) // one run a job (see `common::par_with_bar`)
-        .map(|&(p, c, i)| {
-            let sc = setup.scenario(&spec_of(p, c, i))?;
-            Ok(rac_sim::run(&sc)?)
+        .with_max_len(1) // one group a job (see `common::par_with_bar`)
+        .map(|&(p, c)| {
+            let (healthy, forks) = suite_simulations(&setup, &base_of(p, c), &suite(p))?;
+            std::iter::once(healthy)
+                .chain(forks)
+                .collect::<Vec<_>>()
+                .into_par_iter()
+                .with_max_len(1)
+                .map(|mut sim| {
+                    while !sim.is_done() {
+                        sim.step()?;
+                    }
+                    Ok(sim.finish())
+                })
+                .collect()
         })
         .collect();
-    let records: Vec<rac_experiment::Record> =
-        records.into_iter().collect::<anyhow::Result<_>>()?;
+    // (period, controller, case index or None for the healthy run), as the records come.
+    let mut jobs = Vec::new();
+    let mut records = Vec::new();
+    for (&(p, c), group) in groups.iter().zip(grouped) {
+        for (k, record) in group?.into_iter().enumerate() {
+            jobs.push((p, c, k.checked_sub(1)));
+            records.push(record);
+        }
+    }
     let find = |p: f64, c: Controller, i: Option<usize>| {
         jobs.iter()
             .position(|j| j.0 == p && j.1 == c && j.2 == i)

@@ -213,77 +213,40 @@ pub struct Record {
 }
 
 impl Record {
-    /// A copy with every column's room kept (`clone` keeps only the rows): a forked
-    /// [`Simulation`] records its later ticks without allocating, as the original would.
-    fn copy_with_room(&self) -> Record {
-        fn room<T: Clone>(v: &[T], capacity: usize) -> Vec<T> {
-            let mut out = Vec::with_capacity(capacity.max(v.len()));
-            out.extend_from_slice(v);
-            out
+    /// Room for `rows` more rows in every column a tick appends to (`nv` and `n_est` set):
+    /// [`Simulation::new`] makes the whole run's room with it, and a fork
+    /// ([`Simulation::fork_with_faults`]) the rest of the run's, so that no step allocates.
+    fn reserve_rows(&mut self, rows: usize) {
+        let (n, n_est) = (self.nv, self.n_est);
+        let width = |w: usize| rows * w;
+        for (column, w) in [
+            (&mut self.t, 1),
+            (&mut self.q, n),
+            (&mut self.q_meas, n),
+            (&mut self.x_ref, 6),
+            (&mut self.x, 6),
+            (&mut self.pos_err_mm, 1),
+            (&mut self.rot_err_deg, 1),
+            (&mut self.tau, n),
+            (&mut self.force, 6),
+            (&mut self.s, 6),
+            (&mut self.robust_force, 6),
+            (&mut self.lyapunov, 1),
+            (&mut self.tau_meas, n),
+            (&mut self.tau_pred, n),
+            (&mut self.contact_force, 1),
+            (&mut self.contact_depth, 1),
+            (&mut self.sigma_min, 1),
+            (&mut self.excitation, 1),
+            (&mut self.estimates, n_est),
+            (&mut self.load_cell, 6),
+        ] {
+            column.reserve_exact(width(w));
         }
-        // Every field by name, as in `same_bits`.
-        let Record {
-            t,
-            q,
-            q_meas,
-            q_ref,
-            x_ref,
-            x,
-            pos_err_mm,
-            rot_err_deg,
-            tau,
-            force,
-            s,
-            robust_force,
-            lyapunov,
-            torque_saturated,
-            robust_saturated,
-            estimates,
-            n_est,
-            est_frozen,
-            excitation,
-            tau_meas,
-            tau_pred,
-            contact_force,
-            contact_depth,
-            load_cell,
-            sigma_min,
-            carrying,
-            controller_errors,
-            diverged,
-            nv,
-        } = self;
-        Record {
-            t: room(t, t.capacity()),
-            q: room(q, q.capacity()),
-            q_meas: room(q_meas, q_meas.capacity()),
-            q_ref: room(q_ref, q_ref.capacity()),
-            x_ref: room(x_ref, x_ref.capacity()),
-            x: room(x, x.capacity()),
-            pos_err_mm: room(pos_err_mm, pos_err_mm.capacity()),
-            rot_err_deg: room(rot_err_deg, rot_err_deg.capacity()),
-            tau: room(tau, tau.capacity()),
-            force: room(force, force.capacity()),
-            s: room(s, s.capacity()),
-            robust_force: room(robust_force, robust_force.capacity()),
-            lyapunov: room(lyapunov, lyapunov.capacity()),
-            torque_saturated: room(torque_saturated, torque_saturated.capacity()),
-            robust_saturated: room(robust_saturated, robust_saturated.capacity()),
-            estimates: room(estimates, estimates.capacity()),
-            n_est: *n_est,
-            est_frozen: room(est_frozen, est_frozen.capacity()),
-            excitation: room(excitation, excitation.capacity()),
-            tau_meas: room(tau_meas, tau_meas.capacity()),
-            tau_pred: room(tau_pred, tau_pred.capacity()),
-            contact_force: room(contact_force, contact_force.capacity()),
-            contact_depth: room(contact_depth, contact_depth.capacity()),
-            load_cell: room(load_cell, load_cell.capacity()),
-            sigma_min: room(sigma_min, sigma_min.capacity()),
-            carrying: room(carrying, carrying.capacity()),
-            controller_errors: *controller_errors,
-            diverged: diverged.clone(),
-            nv: *nv,
-        }
+        self.torque_saturated.reserve_exact(rows);
+        self.robust_saturated.reserve_exact(rows);
+        self.est_frozen.reserve_exact(rows);
+        self.carrying.reserve_exact(rows);
     }
 
     /// Whether `other` holds the same numbers bit for bit in every column and the same
@@ -891,26 +854,7 @@ impl Simulation {
             n_est,
             ..Default::default()
         };
-        let cap = |w: usize| Vec::with_capacity(ticks * w);
-        (rec.t, rec.q, rec.q_meas, rec.x_ref, rec.x) = (cap(1), cap(n), cap(n), cap(6), cap(6));
-        (rec.pos_err_mm, rec.rot_err_deg, rec.tau, rec.force, rec.s) =
-            (cap(1), cap(1), cap(n), cap(6), cap(6));
-        rec.robust_force = cap(6);
-        (
-            rec.lyapunov,
-            rec.tau_meas,
-            rec.tau_pred,
-            rec.contact_force,
-            rec.contact_depth,
-            rec.sigma_min,
-        ) = (cap(1), cap(n), cap(n), cap(1), cap(1), cap(1));
-        rec.torque_saturated = Vec::with_capacity(ticks);
-        rec.robust_saturated = Vec::with_capacity(ticks);
-        rec.est_frozen = Vec::with_capacity(ticks);
-        rec.carrying = Vec::with_capacity(ticks);
-        rec.excitation = cap(1);
-        rec.estimates = cap(n_est);
-        rec.load_cell = cap(6);
+        rec.reserve_rows(ticks);
         let tool =
             match (&sc.tracking, &sc.joint_reference) {
                 (_, Some(r)) => Some(r.tool.clone()),
@@ -1075,8 +1019,9 @@ impl Simulation {
     /// as no fault of either list has reached a tick simulated already ([`Fault::reached`]),
     /// which is checked. For fault studies: the run without the fault is simulated up to
     /// the fault once, and each faulty run continues from there instead of from the start.
-    /// The copy has the original's room (its record's columns), so its steps do not allocate
-    /// either; parry's scratch is fresh (it carries nothing from one query to the next).
+    /// The copy has room for the rest of the run (its record's columns), so its steps do not
+    /// allocate either; parry's scratch is fresh (it carries nothing from one query to the
+    /// next).
     ///
     /// # Errors
     /// [`Error::Config`] when a fault of either list has reached a simulated tick (naming
@@ -1141,7 +1086,11 @@ impl Simulation {
             q_glitch: self.q_glitch.clone(),
             tau_prev: self.tau_prev.clone(),
             fault_rng: self.fault_rng.clone(),
-            rec: self.rec.copy_with_room(),
+            rec: {
+                let mut rec = self.rec.clone();
+                rec.reserve_rows(self.ticks.saturating_sub(self.k));
+                rec
+            },
         })
     }
 

@@ -799,3 +799,85 @@ fn task_space_pair_equals_the_two_bundles() {
         );
     }
 }
+
+#[test]
+fn the_bundle_without_coriolis_is_the_full_bundle_less_its_velocity_products() {
+    let mut models = bundled_models();
+    let panda = rac_tests::repo_root().join("tests/reference/urdf/panda.urdf");
+    models.push((
+        "panda".into(),
+        Model::from_urdf_path(&panda).expect("panda"),
+    ));
+    // The damped inverse too: a threshold above every state's margin.
+    let damped = TaskSpaceConfig {
+        singular_threshold: 10.0,
+        ..Default::default()
+    };
+    for (name, model) in models {
+        let tip = model
+            .frames()
+            .iter()
+            .rposition(|f| f.parent.is_some())
+            .map(rac_kinematics::FrameId)
+            .expect("a frame on a body");
+        let (mut full, mut lean) = (Data::new(&model), Data::new(&model));
+        for cfg in [TaskSpaceConfig::default(), damped] {
+            for (q, v, _) in states(&model, 41) {
+                // The lean bundle first into a workspace that holds a full one of another
+                // state: nothing of that one may survive.
+                task_space(&model, &mut lean, tip, &v, &q, &cfg).expect("full, other state");
+                let a = task_space(&model, &mut full, tip, &q, &v, &cfg).expect("full");
+                let b =
+                    rac_dynamics::task_space_without_coriolis(&model, &mut lean, tip, &q, &v, &cfg)
+                        .expect("without coriolis");
+                assert!(a.coriolis && !b.coriolis, "{name}: the flag");
+                assert_eq!(a.placement, b.placement, "{name}: pose");
+                assert_eq!(a.velocity, b.velocity, "{name}: twist");
+                assert_eq!(a.jacobian, b.jacobian, "{name}: J");
+                assert_eq!(a.lambda, b.lambda, "{name}: Λ");
+                assert_eq!(a.p, b.p, "{name}: p");
+                assert_eq!(a.j_inv, b.j_inv, "{name}: J⁻¹");
+                assert_eq!(a.sigma_min, b.sigma_min, "{name}: σ");
+                assert_eq!(
+                    (a.damped, a.damping),
+                    (b.damped, b.damping),
+                    "{name}: damping"
+                );
+                assert!(
+                    b.mu.iter().all(|x| *x == 0.0)
+                        && b.jacobian_dot.iter().all(|x| *x == 0.0)
+                        && b.bias_acceleration.iter().all(|x| *x == 0.0),
+                    "{name}: the terms not computed are zero"
+                );
+                if model.nv() == 6 && a.velocity.norm() > 0.0 {
+                    assert!(a.mu.iter().any(|x| *x != 0.0), "{name}: μ computed");
+                }
+                assert_eq!(full.mass_matrix(), lean.mass_matrix(), "{name}: M");
+                assert_eq!(full.gravity(), lean.gravity(), "{name}: g");
+                assert!(lean.coriolis().iter().all(|x| *x == 0.0), "{name}: C zero");
+            }
+        }
+        // Bad input is refused as by the full bundle, the workspace left as it was.
+        let before = lean.task_space().clone();
+        let (q, v, _) = &states(&model, 42)[0];
+        let mut bad = q.clone();
+        bad[0] = f64::NAN;
+        let cfg = TaskSpaceConfig::default();
+        assert!(
+            rac_dynamics::task_space_without_coriolis(&model, &mut lean, tip, &bad, v, &cfg)
+                .is_err(),
+            "{name}: NaN q"
+        );
+        assert!(
+            rac_dynamics::task_space_without_coriolis(&model, &mut lean, tip, q, &v[1..], &cfg)
+                .is_err(),
+            "{name}: short v"
+        );
+        let after = lean.task_space();
+        assert_eq!(after.lambda, before.lambda, "{name}: refused, Λ changed");
+        assert_eq!(
+            after.jacobian, before.jacobian,
+            "{name}: refused, J changed"
+        );
+    }
+}

@@ -77,6 +77,8 @@ fn dynamics_does_not_allocate() {
                 joint_torque_regressor(&model, &mut d, &q, &v, &a).expect("Y");
                 task_space(&model, &mut d, tip, &q, &v, &cfg).expect("task");
                 task_space(&model, &mut d, tip, &q, &v, &exact).expect("task exact");
+                rac_dynamics::task_space_without_coriolis(&model, &mut d, tip, &q, &v, &cfg)
+                    .expect("task without C");
             }
         });
         assert_eq!(count, 0, "{file}: dynamics allocated {count} times");
@@ -227,8 +229,13 @@ fn a_simulation_step_does_not_allocate() {
     // then count. The second robot is left out here (the test below has it).
     use rac_experiment::{Controller, PaperSetup, RunSpec};
     let setup = PaperSetup::rv4f().expect("setup");
-    // The physical estimator alone and with its wrench estimate.
-    for ctl in [Controller::RaPhysical, Controller::RaWrench] {
+    // The physical estimator alone and with its wrench estimate; the task-space PD (its
+    // bundle without the Coriolis terms).
+    for ctl in [
+        Controller::RaPhysical,
+        Controller::RaWrench,
+        Controller::PdGravity,
+    ] {
         let spec = RunSpec {
             duration: 5.0,
             collision: None,

@@ -5,6 +5,7 @@
 use nalgebra::{DVector, Matrix6, Vector6};
 use rac_dynamics::{
     Data, TaskSpaceConfig, TaskSpaceModel, friction_torque, gravity, task_space, task_space_pair,
+    task_space_without_coriolis,
 };
 use rac_kinematics::{FrameId, Inertia, Model};
 
@@ -523,6 +524,17 @@ impl TaskController {
                 v,
                 &self.cfg.task,
             ),
+            // A task-space PD reads no velocity-product term (`K s` and `Ĝ` take `J`, `Λ̂`,
+            // `p̂` and `ĝ`): its bundle skips `C`, `J̇` and `μ`, the same numbers otherwise.
+            None if matches!(self.cfg.law, Law::TaskPd { .. }) => task_space_without_coriolis(
+                &self.model,
+                &mut self.data,
+                self.tip,
+                q,
+                v,
+                &self.cfg.task,
+            )
+            .map(|_| ()),
             None => {
                 task_space(&self.model, &mut self.data, self.tip, q, v, &self.cfg.task).map(|_| ())
             }

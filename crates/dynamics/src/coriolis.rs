@@ -64,6 +64,33 @@ pub(crate) fn mass_coriolis_gravity_sweep(model: &Model, data: &mut Data, v: &[f
     data.factorized = false;
 }
 
+/// `M` and `g` of [`mass_coriolis_gravity_sweep`] without `C` (and without the bodies'
+/// velocities and axis derivatives it needs): the same operations on the same composites,
+/// so the same `M` and `g` bit for bit, at about a third of the work. `data.c` is zeroed.
+pub(crate) fn mass_gravity_sweep(model: &Model, data: &mut Data) {
+    let n = model.nv();
+    let a0 = Motion::new(-model.gravity(), Vector3::zeros()).to_vector();
+    for j in (0..n).rev() {
+        let ic = data.ycrb[j];
+        let lanes = Lanes::from(&ic);
+        let psi_j = data.psi[j];
+        let f2 = lanes.mul_motion(&psi_j);
+        data.m[(j, j)] = psi_j.dot(&f2) + model.joints()[j].armature;
+        data.g[j] = psi_j.dot(&lanes.mul_motion(&a0));
+        let support = model.support(JointId(j));
+        for &i in &support[..support.len() - 1] {
+            let mij = data.psi[i].dot(&f2);
+            data.m[(i, j)] = mij;
+            data.m[(j, i)] = mij;
+        }
+        if let Some(p) = model.joints()[j].parent {
+            data.ycrb[p.0].add_assign(&ic);
+        }
+    }
+    data.c.as_mut_slice().fill(0.0);
+    data.factorized = false;
+}
+
 /// `M`, `C` and `g` of `estimated` as `nominal`'s plus the share of body `k`, whose inertia
 /// (world, about the origin) differs from the one `nominal` was swept with by `dy`. The
 /// sweep is linear in the inertias, and body `k` enters only the composites of the joints

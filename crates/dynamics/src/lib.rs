@@ -5,7 +5,8 @@
 //! matrix ([`crba`]) with a tree-sparse factorisation and `M⁻¹`, the Christoffel-consistent
 //! Coriolis matrix ([`coriolis_matrix`]), forward dynamics ([`aba`]), the inertial-parameter
 //! regressor ([`joint_torque_regressor`]) and the task-space bundle ([`task_space`]; with
-//! an estimated model beside the nominal one, [`task_space_pair`] shares the kinematics).
+//! an estimated model beside the nominal one, [`task_space_pair`] shares the kinematics;
+//! for a law without velocity products, [`task_space_without_coriolis`] skips `C`, `J̇`, `μ`).
 //!
 //! Every algorithm is a free function on `&Model` and a `&mut Data` allocated once by
 //! [`Data::new`]; none allocates. The checked entry points reject wrong lengths and NaN.
@@ -67,7 +68,10 @@ pub use rnea::{
     energy, gravity, nonlinear_effects, rnea, rnea_with_external_forces,
     rnea_with_external_forces_from_placements, world_force_in_joint_frame,
 };
-pub use task::{TaskSpaceConfig, task_space, task_space_pair, task_space_with_inertias};
+pub use task::{
+    TaskSpaceConfig, task_space, task_space_pair, task_space_with_inertias,
+    task_space_without_coriolis,
+};
 pub use task_types::{TaskSpace, TaskSpaceModel};
 // What this API mentions from rac-kinematics and nalgebra, so a user of this crate alone
 // names them from here (the kinematics workspace, a name this crate's `Data` takes, is

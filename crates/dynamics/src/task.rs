@@ -9,8 +9,9 @@ use rac_kinematics::{
 
 use crate::coriolis::{
     mass_coriolis_gravity_one_body, mass_coriolis_gravity_passes, mass_coriolis_gravity_sweep,
+    mass_gravity_sweep,
 };
-use crate::crba::{factorize_mass_matrix, solve_column};
+use crate::crba::{factorize_mass_matrix, solve_column, world_axes_and_inertias};
 use crate::data::Data;
 use crate::error::Error;
 use crate::inertia::OriginInertia;
@@ -102,6 +103,37 @@ pub fn task_space_with_inertias<'d>(
     v: &[f64],
     cfg: &TaskSpaceConfig,
 ) -> Result<&'d TaskSpace, Error> {
+    bundle(model, bodies, data, frame, q, v, cfg, true)
+}
+
+/// [`task_space`] without the velocity-product terms: FK, the frame Jacobian, `ẋ = J q̇`,
+/// `M`, `g`, `Λ`, `p`, `J⁻¹` and the singular-value margin, the same numbers bit for bit,
+/// but no `C`, `J̇`, `J̇ q̇` or `μ` — which are left zero, with [`TaskSpace::coriolis`] false
+/// (and `Data::coriolis` zero). For a law that needs none of them (a task-space PD with
+/// gravity compensation): the Coriolis sweep and `J̇` are about a fifth of the bundle.
+pub fn task_space_without_coriolis<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    frame: FrameId,
+    q: &[f64],
+    v: &[f64],
+    cfg: &TaskSpaceConfig,
+) -> Result<&'d TaskSpace, Error> {
+    bundle(model, model.body_inertias(), data, frame, q, v, cfg, false)
+}
+
+/// The bundle with (`coriolis`) or without the velocity-product terms.
+#[allow(clippy::too_many_arguments)]
+fn bundle<'d>(
+    model: &Model,
+    bodies: &[rac_kinematics::Inertia],
+    data: &'d mut Data,
+    frame: FrameId,
+    q: &[f64],
+    v: &[f64],
+    cfg: &TaskSpaceConfig,
+    coriolis: bool,
+) -> Result<&'d TaskSpace, Error> {
     cfg.validate()?;
     check_bodies(model, bodies)?;
     check_vector("q", q, model.nq())?;
@@ -116,23 +148,36 @@ pub fn task_space_with_inertias<'d>(
         return Err(Error::FrameOnBase(f.name.clone()));
     }
     forward_kinematics_unchecked(model, &mut data.kin, q);
-    velocities_unchecked(model, &mut data.kin, v);
-    mass_coriolis_gravity_passes(model, bodies, data, v);
+    if coriolis {
+        velocities_unchecked(model, &mut data.kin, v);
+        mass_coriolis_gravity_passes(model, bodies, data, v);
+    } else {
+        world_axes_and_inertias(model, bodies, data);
+        mass_gravity_sweep(model, data);
+    }
     let t = &mut data.task;
     t.placement = *data.kin.world_from_frame(frame);
     frame_jacobian_unchecked(model, &data.kin, frame, &mut t.jacobian);
-    frame_jacobian_time_variation_unchecked(model, &data.kin, frame, &mut t.jacobian_dot);
     // ẋ = J q̇ and the bias J̇ q̇ from the two Jacobians just formed (the bias as a product:
     // kinematics' own frame_acceleration_bias would walk the chain's cross products again).
     t.velocity = Vector6::zeros();
     t.bias_acceleration = Vector6::zeros();
-    for (k, vk) in v.iter().enumerate() {
-        t.velocity += t.jacobian.column(k) * *vk;
-        t.bias_acceleration += t.jacobian_dot.column(k) * *vk;
+    if coriolis {
+        frame_jacobian_time_variation_unchecked(model, &data.kin, frame, &mut t.jacobian_dot);
+        for (k, vk) in v.iter().enumerate() {
+            t.velocity += t.jacobian.column(k) * *vk;
+            t.bias_acceleration += t.jacobian_dot.column(k) * *vk;
+        }
+    } else {
+        t.jacobian_dot.fill(0.0);
+        for (k, vk) in v.iter().enumerate() {
+            t.velocity += t.jacobian.column(k) * *vk;
+        }
     }
+    t.coriolis = coriolis;
     if model.nv() == 6 {
         square_inverse(&mut data.task, cfg);
-        square_task_space(data);
+        square_task_space(data, coriolis);
     } else {
         redundant_task_space(model, data, cfg)?;
     }
@@ -195,7 +240,7 @@ pub fn task_space_pair(
     }
     estimated.task.copy_kinematics_from(&nominal.task);
     if model.nv() == 6 {
-        square_task_space(estimated);
+        square_task_space(estimated, true);
     } else {
         redundant_task_space(model, estimated, cfg)?;
     }
@@ -308,18 +353,23 @@ fn inverse6(a: &Matrix6<f64>) -> Option<Matrix6<f64>> {
     Some(Matrix6::from_fn(|r, k| rows[r][k + 6]))
 }
 
-/// `Λ = J⁻ᵀ M J⁻¹`, `μ = J⁻ᵀ (C − M J⁻¹ J̇) J⁻¹`, `p = J⁻ᵀ g` from the `J⁻¹` in `data.task`.
-fn square_task_space(data: &mut Data) {
+/// `Λ = J⁻ᵀ M J⁻¹`, `μ = J⁻ᵀ (C − M J⁻¹ J̇) J⁻¹` (zero without `coriolis`), `p = J⁻ᵀ g` from
+/// the `J⁻¹` in `data.task`.
+fn square_task_space(data: &mut Data, coriolis: bool) {
     let t = &mut data.task;
-    let jd = Matrix6::from_fn(|r, c| t.jacobian_dot[(r, c)]);
     let m = Matrix6::from_fn(|r, c| data.m[(r, c)]);
-    let cm = Matrix6::from_fn(|r, c| data.c[(r, c)]);
     let g = Vector6::from_fn(|r, _| data.g[r]);
     let j_inv = t.j_inv;
     let jit = j_inv.transpose();
     let m_jinv = mul6(&m, &j_inv);
     t.lambda = mul6(&jit, &m_jinv);
-    t.mu = mul6(&mul6(&jit, &(cm - mul6(&m_jinv, &jd))), &j_inv);
+    t.mu = if coriolis {
+        let jd = Matrix6::from_fn(|r, c| t.jacobian_dot[(r, c)]);
+        let cm = Matrix6::from_fn(|r, c| data.c[(r, c)]);
+        mul6(&mul6(&jit, &(cm - mul6(&m_jinv, &jd))), &j_inv)
+    } else {
+        Matrix6::zeros()
+    };
     t.p = jit * g;
 }
 

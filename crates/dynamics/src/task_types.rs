@@ -60,6 +60,11 @@ pub struct TaskSpace {
     pub damping: f64,
     /// Whether nv = 6 (then `μ`, `p`, `J⁻¹` are meaningful).
     pub square: bool,
+    /// Whether the velocity-product terms were computed: `J̇`, `J̇ q̇`, `μ` (and the joint
+    /// space `C` in the `Data`). False after
+    /// [`task_space_without_coriolis`](crate::task_space_without_coriolis), which leaves them
+    /// zero, and before any bundle was computed.
+    pub coriolis: bool,
 }
 
 impl TaskSpace {
@@ -90,6 +95,7 @@ impl TaskSpace {
         self.damped = o.damped;
         self.damping = o.damping;
         self.square = o.square;
+        self.coriolis = o.coriolis;
     }
 
     pub(crate) fn new(n: usize) -> Self {
@@ -108,6 +114,7 @@ impl TaskSpace {
             damped: false,
             damping: 0.0,
             square: n == 6,
+            coriolis: false,
         }
     }
 }

@@ -281,6 +281,32 @@ fn a_forked_simulation_steps_without_allocating() {
         n, 0,
         "1500 ticks of a forked simulation allocated {n} times"
     );
+    // A run without the payload forked before the pick into one with it
+    // (`Simulation::fork_with_payload`), stepped through the pick to the end.
+    let bare = RunSpec {
+        payload: 0.0,
+        ..spec.clone()
+    };
+    let mut sim = Simulation::new(&setup.scenario(&bare).expect("scenario")).expect("sim");
+    while sim.time() < setup.cycle.pick - 0.01 {
+        sim.step().expect("warm-up");
+    }
+    let payload = Some((
+        rac_experiment::payload_inertia(rac_experiment::PAYLOAD_KG),
+        setup.cycle.pick,
+        setup.cycle.release,
+    ));
+    let mut fork = sim.fork_with_payload(payload).expect("fork");
+    let n = allocations_in(|| {
+        while !fork.is_done() {
+            fork.step().expect("step");
+        }
+    });
+    assert!(
+        fork.record().carrying.iter().any(|c| *c),
+        "the fork carried the payload"
+    );
+    assert_eq!(n, 0, "a payload fork's ticks allocated {n} times");
 }
 
 #[test]

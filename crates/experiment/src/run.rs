@@ -2,7 +2,7 @@
 
 use rac_dynamics::TaskSpaceConfig;
 use rac_sim::{
-    EstimatorChoice, Intruder, PlantConfig, Record, Scenario, SensorConfig, Tracking,
+    EstimatorChoice, Intruder, PlantConfig, Record, Scenario, SensorConfig, Simulation, Tracking,
     paper_intruder, perturbed,
 };
 use serde::{Deserialize, Serialize};
@@ -113,13 +113,7 @@ impl PaperSetup {
             torque_limits: spec.torque_limits,
             estimator,
             q0: self.cycle.q0.clone(),
-            payload: (spec.payload > 0.0).then(|| {
-                (
-                    payload_inertia(spec.payload),
-                    self.cycle.pick,
-                    self.cycle.release,
-                )
-            }),
+            payload: self.payload(spec.payload),
             intruder,
             plant: PlantConfig::default(),
             sensors,
@@ -131,6 +125,50 @@ impl PaperSetup {
         };
         scenario.joint_reference = Some(self.joint_reference(&scenario)?);
         Ok((scenario, budget))
+    }
+
+    /// The scenario's payload of `mass` kg (none for 0): picked and released on the cycle.
+    fn payload(&self, mass: f64) -> Option<(rac_kinematics::Inertia, f64, f64)> {
+        (mass > 0.0).then(|| (payload_inertia(mass), self.cycle.pick, self.cycle.release))
+    }
+
+    /// The runs of `spec` with each of `payloads` (kg, 0 for none) in its place, as
+    /// simulations that share the part of the cycle before the pick: nothing in a run
+    /// depends on its payload until then (`RunSpec::payload` enters only the scenario's
+    /// payload), so the first run is simulated up to the last tick before the pick and the
+    /// others are forks of it there ([`Simulation::fork_with_payload`], bit for bit their
+    /// runs from the start). Returns each run's spec and simulation in `payloads`' order,
+    /// the first stepped as far as the fork; nothing here runs in parallel. With one payload
+    /// (or a run that ends before the pick) it is the plain simulation of the spec.
+    pub fn payload_simulations(
+        &self,
+        spec: &RunSpec,
+        payloads: &[f64],
+    ) -> Result<Vec<(RunSpec, Simulation)>, Error> {
+        let specs: Vec<RunSpec> = payloads
+            .iter()
+            .map(|&payload| RunSpec {
+                payload,
+                ..spec.clone()
+            })
+            .collect();
+        for s in &specs {
+            s.validate()?;
+        }
+        let Some(first) = specs.first() else {
+            return Ok(Vec::new());
+        };
+        let mut sim = Simulation::new(&self.scenario(first)?)?;
+        let period = first.period;
+        while !sim.is_done() && (sim.tick() as f64 * period) < self.cycle.pick {
+            sim.step()?;
+        }
+        let mut out = Vec::with_capacity(specs.len());
+        for s in &specs[1..] {
+            out.push((s.clone(), sim.fork_with_payload(self.payload(s.payload))?));
+        }
+        out.insert(0, (first.clone(), sim));
+        Ok(out)
     }
 
     /// Runs `spec` and keeps its record.

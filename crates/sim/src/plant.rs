@@ -340,6 +340,13 @@ impl Plant {
         self.carrying = carrying;
     }
 
+    /// The robot with the payload attached replaced by `loaded` (the same robot with another
+    /// payload; the caller keeps the joint count). For a forked simulation.
+    pub(crate) fn replace_loaded(&mut self, loaded: Model) {
+        debug_assert_eq!(loaded.nv(), self.unloaded.nv());
+        self.loaded = loaded;
+    }
+
     /// Whether the payload is attached.
     pub fn carrying(&self) -> bool {
         self.carrying

@@ -1049,7 +1049,55 @@ impl Simulation {
         }
         let mut sc = self.sc.clone();
         sc.faults = faults.to_vec();
-        Ok(Simulation {
+        Ok(self.copy_with(sc))
+    }
+
+    /// A copy of this simulation from its next tick on, with `payload` (inertia in the tool
+    /// frame, pick and release times; `None`: no payload) in place of its scenario's: it
+    /// continues the run of the scenario with that payload, bit for bit, as long as neither
+    /// payload's pick has been reached at a tick simulated already, which is checked (until
+    /// the pick nothing in a run depends on the payload). For studies with and without a
+    /// payload: the part before the pick is simulated once. As with [`Self::fork_with_faults`],
+    /// the copy's steps do not allocate.
+    ///
+    /// # Errors
+    /// [`Error::Config`] when a simulated tick started at or after either payload's pick time
+    /// (or a pick time is NaN); the model's error when the payload's inertia cannot be
+    /// attached; `self` is unchanged either way.
+    pub fn fork_with_payload(
+        &self,
+        payload: Option<(Inertia, f64, f64)>,
+    ) -> Result<Simulation, Error> {
+        let loaded = match &payload {
+            Some((p, _, _)) => self.sc.truth.clone().with_payload(self.tip, p)?,
+            None => self.sc.truth.clone(),
+        };
+        if let Some(last) = self.k.checked_sub(1) {
+            let t = last as f64 * self.sc.control_period;
+            for (p, whose) in [(&self.sc.payload, "the run's"), (&payload, "the new")] {
+                // Reached, or a NaN pick (never reached, but nothing to stand behind).
+                if let Some((_, pick, _)) = p
+                    && (t >= *pick || pick.is_nan())
+                {
+                    return Err(Error::Config(format!(
+                        "cannot fork at tick {} ({} s) with another payload: {whose} payload's pick at {pick} s was reached",
+                        self.k,
+                        self.time(),
+                    )));
+                }
+            }
+        }
+        let mut sc = self.sc.clone();
+        sc.payload = payload;
+        let mut sim = self.copy_with(sc);
+        sim.plant.replace_loaded(loaded);
+        Ok(sim)
+    }
+
+    /// Every field of this simulation copied, with `sc` as its scenario: a fresh parry
+    /// scratch and the record's room reserved for the rest of the run.
+    fn copy_with(&self, sc: Scenario) -> Simulation {
+        Simulation {
             sc,
             tip: self.tip,
             ctl_tip: self.ctl_tip,
@@ -1091,7 +1139,7 @@ impl Simulation {
                 rec.reserve_rows(self.ticks.saturating_sub(self.k));
                 rec
             },
-        })
+        }
     }
 
     /// Ends the run and hands over its record.

@@ -16,19 +16,25 @@ pub fn above_bars(f: impl FnOnce()) {
     bars().suspend(f);
 }
 
-/// Maps `f` over `specs` on the worker pool with a progress bar; keeps the order.
-fn par_with_bar<T: Send>(
-    specs: &[RunSpec],
-    label: &str,
-    f: impl Fn(&RunSpec) -> Result<T, rac_experiment::Error> + Sync,
-) -> anyhow::Result<Vec<T>> {
-    let bar = bars().add(ProgressBar::new(specs.len() as u64));
+/// A progress bar of `runs` runs among the scenarios' bars.
+fn new_bar(label: &str, runs: usize) -> ProgressBar {
+    let bar = bars().add(ProgressBar::new(runs as u64));
     bar.set_style(
         ProgressStyle::with_template("{msg:>12} [{bar:40}] {pos}/{len} runs ({elapsed})")
             .unwrap_or_else(|_| ProgressStyle::default_bar())
             .progress_chars("=> "),
     );
     bar.set_message(label.to_string());
+    bar
+}
+
+/// Maps `f` over `specs` on the worker pool with a progress bar; keeps the order.
+fn par_with_bar<T: Send>(
+    specs: &[RunSpec],
+    label: &str,
+    f: impl Fn(&RunSpec) -> Result<T, rac_experiment::Error> + Sync,
+) -> anyhow::Result<Vec<T>> {
+    let bar = new_bar(label, specs.len());
     // One run a job: rayon otherwise hands each worker a few long chunks of runs, and a
     // worker whose chunk ends first has nothing left to take while the other works through
     // its own (the full robustness study ran on one core for its last 17 s of 75).
@@ -100,25 +106,72 @@ impl Shared {
         self.remember(key, &r);
         Ok(r)
     }
-
-    /// `spec`'s result and record (always a new run: records are not kept).
-    fn run_with_record(
-        &self,
-        spec: &RunSpec,
-    ) -> Result<(RunResult, Record), rac_experiment::Error> {
-        let (r, rec) = self.setup.run_with_record(spec)?;
-        self.remember(Self::key(spec), &r);
-        Ok((r, rec))
-    }
 }
 
-/// Runs every spec with its record.
-pub fn run_all(
+/// Runs every spec with its record, the specs that differ only in their payload as one
+/// group: the part
+/// of the cycle before the pick, where nothing depends on the payload, is simulated once
+/// and the group's runs continue from there in parallel
+/// (`PaperSetup::payload_simulations`, bit for bit their runs from the start). The same
+/// results and records as each spec run alone (`PaperSetup::run_with_record`), in `specs`'
+/// order; each result is remembered for the other scenarios.
+pub fn run_all_sharing_the_pick(
     shared: &Shared,
     specs: &[RunSpec],
     label: &str,
 ) -> anyhow::Result<Vec<(RunResult, Record)>> {
-    par_with_bar(specs, label, |s| shared.run_with_record(s))
+    // Groups by the spec without its payload, in the order of their first spec.
+    let mut groups: Vec<(String, Vec<usize>)> = Vec::new();
+    for (i, spec) in specs.iter().enumerate() {
+        let key = serde_json::to_string(&RunSpec {
+            payload: 0.0,
+            ..spec.clone()
+        })?;
+        match groups.iter_mut().find(|(k, _)| *k == key) {
+            Some((_, members)) => members.push(i),
+            None => groups.push((key, vec![i])),
+        }
+    }
+    let bar = new_bar(label, specs.len());
+    let grouped: Vec<anyhow::Result<Vec<(usize, RunResult, Record)>>> = groups
+        .par_iter()
+        .with_max_len(1) // one group a job (see `par_with_bar`)
+        .map(|(_, members)| {
+            let payloads: Vec<f64> = members.iter().map(|&i| specs[i].payload).collect();
+            let sims = shared
+                .setup
+                .payload_simulations(&specs[members[0]], &payloads)?;
+            members
+                .iter()
+                .copied()
+                .zip(sims)
+                .collect::<Vec<_>>()
+                .into_par_iter()
+                .with_max_len(1)
+                .map(|(i, (spec, mut sim))| {
+                    while !sim.is_done() {
+                        sim.step()?;
+                    }
+                    let rec = sim.finish();
+                    let r = shared.setup.result(&spec, &rec)?;
+                    shared.remember(Shared::key(&spec), &r);
+                    bar.inc(1);
+                    Ok((i, r, rec))
+                })
+                .collect()
+        })
+        .collect();
+    bar.finish_and_clear();
+    bars().remove(&bar);
+    let mut out: Vec<Option<(RunResult, Record)>> = specs.iter().map(|_| None).collect();
+    for group in grouped {
+        for (i, r, rec) in group? {
+            out[i] = Some((r, rec));
+        }
+    }
+    out.into_iter()
+        .map(|x| x.ok_or_else(|| anyhow::anyhow!("a run of the group is missing")))
+        .collect()
 }
 
 /// Every spec's result (records dropped as soon as summarised; a spec another scenario ran
@@ -226,9 +279,38 @@ mod tests {
         assert_ne!(other[0], first[0]);
         // A run with its record is remembered too, with the same result.
         let c = short(9);
-        let mut with_record = run_all(shared, std::slice::from_ref(&c), "test")?;
+        let mut with_record = run_all_sharing_the_pick(shared, std::slice::from_ref(&c), "test")?;
         let (r, _) = with_record.remove(0);
         assert_eq!(shared.known(&Shared::key(&c)), Some(r));
+        Ok(())
+    }
+
+    #[test]
+    fn runs_sharing_the_pick_are_the_runs_alone_in_order() -> anyhow::Result<()> {
+        let shared = rv4f()?;
+        let past_pick = |controller, seed, payload| RunSpec {
+            duration: shared.setup.cycle.pick + 0.3,
+            payload,
+            ..RunSpec::paper_cycle(controller, 1e-3, seed)
+        };
+        // Two groups interleaved, one of them of three payloads, and a spec alone.
+        let specs = [
+            past_pick(Controller::RaPhysical, 21, 2.0),
+            past_pick(Controller::PdGravity, 21, 2.0),
+            past_pick(Controller::RaPhysical, 21, 0.0),
+            past_pick(Controller::PdGravity, 21, 0.0),
+            past_pick(Controller::RaPhysical, 21, 1.0),
+            past_pick(Controller::RaPhysical, 22, 2.0),
+        ];
+        let shared_runs = run_all_sharing_the_pick(shared, &specs, "test")?;
+        assert_eq!(shared_runs.len(), specs.len());
+        for (spec, (r, rec)) in specs.iter().zip(&shared_runs) {
+            let (alone, alone_rec) = shared.setup.run_with_record(spec)?;
+            assert_eq!(r, &alone, "{spec:?}");
+            assert!(rec.same_bits(&alone_rec), "{spec:?}: record");
+            assert_eq!(shared.known(&Shared::key(spec)).as_ref(), Some(r));
+        }
+        assert_ne!(shared_runs[0].0.summary, shared_runs[2].0.summary);
         Ok(())
     }
 }

@@ -9,7 +9,9 @@ use rac_experiment::{
     Controller, PaperSetup, Preset, RECOVERY_BAND_MM, Record, RunResult, RunSpec, T_HIT, metrics,
 };
 
-use super::common::{self, Shared, mean, mean_spread, opt, results_of, run_all, sig};
+use super::common::{
+    self, Shared, mean, mean_spread, opt, results_of, run_all_sharing_the_pick, sig,
+};
 use super::plot::{Chart, Series, save};
 use super::{Args, Check, Outcome, Verdict};
 
@@ -102,7 +104,8 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
         (0..3).map(|k| args.seed + k).collect()
     };
     let specs = ablation_specs(&seeds);
-    let runs = run_all(shared, &specs, "paper")?;
+    // The runs with and without the payload share the cycle up to the pick.
+    let runs = run_all_sharing_the_pick(shared, &specs, "paper")?;
     let (results, records): (Vec<RunResult>, Vec<Record>) = runs.into_iter().unzip();
     let rows = Rows { results: &results };
     let mut report = String::new();

@@ -20,6 +20,10 @@
 //! solves. A W-method keeps its order (3) with this approximate Jacobian (the inertial,
 //! Coriolis, gravity and contact terms are left out of `J`, and the time dependence of the
 //! contact forces with it); `crates/sim/tests/sim.rs` measures the order and the stability.
+//! Four stages are the least a W-method of order 3 needs: with three, the order conditions
+//! for an arbitrary Jacobian leave `bᵀΓΓ𝟙 = γ²/2 ≠ 0` (ROS3Pw, three stages, is third
+//! order only with the exact Jacobian and measured second order with this one:
+//! `docs/perf.md`).
 //!
 //! **Two of the four stages without ABA.** A stage needs only `M(qₙ) a` of its acceleration
 //! `a = M(qᵢ)⁻¹ (τ − h(qᵢ, q̇ᵢ) + Jᵀf)`. The first two stages take `a` from ABA; the last two

@@ -630,22 +630,33 @@ fn close_to_scale(a: &[f64], b: &[f64], tol: f64) -> bool {
     a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() <= tol * scale)
 }
 
-#[test]
-fn task_space_pair_equals_the_two_bundles() {
+/// Every bundled model and the Panda (a branching tree, nine joints).
+fn models_and_panda() -> Vec<(String, Model)> {
     let mut models = bundled_models();
     let panda = rac_tests::repo_root().join("tests/reference/urdf/panda.urdf");
     models.push((
         "panda".into(),
         Model::from_urdf_path(&panda).expect("panda"),
     ));
+    models
+}
+
+/// The model's last frame on a body.
+fn last_body_frame(model: &Model) -> rac_kinematics::FrameId {
+    model
+        .frames()
+        .iter()
+        .rposition(|f| f.parent.is_some())
+        .map(rac_kinematics::FrameId)
+        .expect("a frame on a body")
+}
+
+#[test]
+fn task_space_pair_equals_the_two_bundles() {
+    let panda = rac_tests::repo_root().join("tests/reference/urdf/panda.urdf");
     let cfg = TaskSpaceConfig::default();
-    for (name, model) in models {
-        let tip = model
-            .frames()
-            .iter()
-            .rposition(|f| f.parent.is_some())
-            .map(rac_kinematics::FrameId)
-            .expect("a frame on a body");
+    for (name, model) in models_and_panda() {
+        let tip = last_body_frame(&model);
         // An estimate: the last body heavier, its centre of mass moved, its inertia scaled
         // (a payload estimate: one body's share added to the nominal M, C, g, equal to the
         // separate sweep to rounding); the same with the first body changed too (the
@@ -802,24 +813,13 @@ fn task_space_pair_equals_the_two_bundles() {
 
 #[test]
 fn the_bundle_without_coriolis_is_the_full_bundle_less_its_velocity_products() {
-    let mut models = bundled_models();
-    let panda = rac_tests::repo_root().join("tests/reference/urdf/panda.urdf");
-    models.push((
-        "panda".into(),
-        Model::from_urdf_path(&panda).expect("panda"),
-    ));
     // The damped inverse too: a threshold above every state's margin.
     let damped = TaskSpaceConfig {
         singular_threshold: 10.0,
         ..Default::default()
     };
-    for (name, model) in models {
-        let tip = model
-            .frames()
-            .iter()
-            .rposition(|f| f.parent.is_some())
-            .map(rac_kinematics::FrameId)
-            .expect("a frame on a body");
+    for (name, model) in models_and_panda() {
+        let tip = last_body_frame(&model);
         let (mut full, mut lean) = (Data::new(&model), Data::new(&model));
         for cfg in [TaskSpaceConfig::default(), damped] {
             for (q, v, _) in states(&model, 41) {

@@ -110,7 +110,7 @@ pub fn task_space_with_inertias<'d>(
 /// `M`, `g`, `Λ`, `p`, `J⁻¹` and the singular-value margin, the same numbers bit for bit,
 /// but no `C`, `J̇`, `J̇ q̇` or `μ` — which are left zero, with [`TaskSpace::coriolis`] false
 /// (and `Data::coriolis` zero). For a law that needs none of them (a task-space PD with
-/// gravity compensation): the Coriolis sweep and `J̇` are about a fifth of the bundle.
+/// gravity compensation), whose simulated paper cycle this makes 12 % faster (`docs/perf.md`).
 pub fn task_space_without_coriolis<'d>(
     model: &Model,
     data: &'d mut Data,

@@ -40,7 +40,7 @@
 
 use nalgebra::DVector;
 use rac_dynamics::{Data, aba_with_external_forces_from_placements, energy};
-use rac_kinematics::{Force, Model};
+use rac_kinematics::{Force, Model, Se3};
 
 use crate::Error;
 
@@ -130,6 +130,12 @@ pub struct Plant {
     exact: [DVector<f64>; 2],
     z: DVector<f64>,
     resid: DVector<f64>,
+    /// The state `data`'s kinematics were placed at by [`Plant::frame_placement`] (joints
+    /// and frames), and whether the payload was attached then: the next step's first stage,
+    /// at the same state of the same model, reuses them. `None` once anything else used
+    /// `data` or a step began.
+    placed: Option<bool>,
+    placed_q: DVector<f64>,
 }
 
 /// `out = M x` column by column: `out = M₀ x₀`, then `out += M_j x_j` in column order, the
@@ -327,6 +333,8 @@ impl Plant {
             exact: [z(), z()],
             z: z(),
             resid: z(),
+            placed: None,
+            placed_q: z(),
         })
     }
 
@@ -349,6 +357,27 @@ impl Plant {
     pub(crate) fn replace_loaded(&mut self, loaded: Model) {
         debug_assert_eq!(loaded.nv(), self.unloaded.nv());
         self.loaded = loaded;
+    }
+
+    /// The world placement of frame `frame` of the model simulated now at the plant's state
+    /// `q` (its forward kinematics, joints and frames). The next step's first stage, at the
+    /// same state, takes its placements from here instead of computing them again (the same
+    /// numbers: the same model at the same `q`, compared bit for bit).
+    ///
+    /// # Errors
+    /// A non-finite `q` or a frame not in the model (kinematics errors); nothing is kept then.
+    pub fn frame_placement(&mut self, frame: rac_kinematics::FrameId) -> Result<Se3, Error> {
+        self.placed = None;
+        let model = if self.carrying {
+            &self.loaded
+        } else {
+            &self.unloaded
+        };
+        rac_kinematics::check_frame(model, frame)?;
+        rac_kinematics::forward_kinematics(model, &mut self.data.kin, self.q.as_slice())?;
+        copy_into(&mut self.placed_q, &self.q);
+        self.placed = Some(self.carrying);
+        Ok(*self.data.kin.world_from_frame(frame))
     }
 
     /// Whether the payload is attached.
@@ -453,6 +482,15 @@ impl Plant {
         } else {
             &self.unloaded
         };
+        // The first stage, at `q`, may take its placements from `frame_placement` (every
+        // integrator's first stage is at the step's start, `self.q`).
+        let placed = self.placed == Some(self.carrying)
+            && self
+                .placed_q
+                .iter()
+                .zip(self.q.iter())
+                .all(|(a, b)| a.to_bits() == b.to_bits());
+        self.placed = None;
         let forces = &mut self.forces;
         // Whether this step's later stages may have external forces (the callback's answer
         // at the first stage).
@@ -473,7 +511,13 @@ impl Plant {
             // Every integrator's first stage is at the step's start, and only there.
             let first = stage_time == 0.0;
             if first || later_forces {
-                rac_kinematics::forward_kinematics_unchecked(model, &mut data.kin, q.as_slice());
+                if !(first && placed) {
+                    rac_kinematics::forward_kinematics_unchecked(
+                        model,
+                        &mut data.kin,
+                        q.as_slice(),
+                    );
+                }
                 rac_kinematics::velocities_unchecked(model, &mut data.kin, v.as_slice());
                 let later = fext(model, &data.kin, stage_time, forces);
                 if first {
@@ -724,6 +768,7 @@ impl Plant {
 
     /// Kinetic + potential energy of the current state.
     pub fn energy(&mut self) -> Result<f64, Error> {
+        self.placed = None;
         let model = if self.carrying {
             &self.loaded
         } else {

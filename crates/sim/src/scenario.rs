@@ -1516,13 +1516,9 @@ impl Simulation {
             return Ok(StepStatus::Diverged);
         }
         // Record the state reached at the end of the period: the tool pose (its velocity is
-        // not recorded, so the joints' velocities are not computed).
-        rac_kinematics::forward_kinematics(
-            self.plant.model(),
-            &mut self.kin,
-            self.plant.q.as_slice(),
-        )?;
-        let x = *self.kin.world_from_frame(self.tip);
+        // not recorded, so the joints' velocities are not computed), placed in the plant's
+        // own workspace, where the next period's first plant stage finds those placements.
+        let x = self.plant.frame_placement(self.tip)?;
         let next_ref = match &sc.tracking {
             Tracking::Tool { path, .. } => {
                 match self.tool.as_ref().and_then(|r| r.at_end.get(self.k)) {

@@ -1304,3 +1304,79 @@ fn the_direct_contact_declines_non_finite_and_degenerate_input() {
         );
     }
 }
+
+#[test]
+fn a_frame_placement_before_a_step_changes_nothing_and_goes_stale_with_the_state() {
+    // `Plant::frame_placement` leaves the placements at `q` for the next step's first stage:
+    // the same steps bit for bit as without it, and a `q` moved in between (or the payload
+    // switched) is placed again, never read from before.
+    let m = model("rv4f.urdf");
+    let loaded = m
+        .clone()
+        .with_payload(
+            m.frame_id("tcp").expect("tcp"),
+            &Inertia::new(
+                2.0,
+                Vector3::new(0.0, 0.0, 0.05),
+                nalgebra::Matrix3::identity() * 1e-3,
+            ),
+        )
+        .expect("payload");
+    let tcp = m.frame_id("tcp").expect("tcp");
+    let q0 = [0.2, 0.4, 1.2, 0.3, 0.8, 0.1];
+    let tau = DVector::from_column_slice(&[1.0, -2.0, 0.5, 0.1, 0.2, -0.1]);
+    for integ in [
+        Integrator::RosenbrockW,
+        Integrator::Rk4,
+        Integrator::SemiImplicitEuler,
+    ] {
+        let cfg = PlantConfig {
+            integrator: integ,
+            ..Default::default()
+        };
+        let mut plain = Plant::new(&m, &loaded, &q0, cfg.clone()).expect("plant");
+        let mut placed = plain.clone();
+        let mut kin = Data::new(&m);
+        for k in 0..200 {
+            // Now and then the payload switches, and the state is moved by hand.
+            let carrying = (k / 50) % 2 == 1;
+            let x = placed.frame_placement(tcp).expect("placement");
+            // The placement is the kinematics' own.
+            rac_kinematics::forward_kinematics(placed.model(), &mut kin, placed.q.as_slice())
+                .expect("fk");
+            assert_eq!(
+                x,
+                *kin.world_from_frame(tcp),
+                "{integ:?}, step {k}: the placement"
+            );
+            if k % 37 == 5 {
+                for p in [&mut plain, &mut placed] {
+                    p.q[2] += 1e-3;
+                }
+            }
+            if k % 50 == 49 {
+                for p in [&mut plain, &mut placed] {
+                    p.set_carrying(!carrying);
+                }
+            }
+            plain.step(&tau, &mut |_, _, _, _| false).expect("step");
+            placed.step(&tau, &mut |_, _, _, _| false).expect("step");
+            assert!(
+                plain
+                    .q
+                    .iter()
+                    .zip(placed.q.iter())
+                    .all(|(a, b)| a.to_bits() == b.to_bits())
+                    && plain
+                        .v
+                        .iter()
+                        .zip(placed.v.iter())
+                        .all(|(a, b)| a.to_bits() == b.to_bits()),
+                "{integ:?}, step {k}: the placed plant left the plain one"
+            );
+        }
+        // A NaN state is refused and nothing is kept.
+        placed.q[0] = f64::NAN;
+        assert!(placed.frame_placement(tcp).is_err());
+    }
+}

@@ -19,6 +19,14 @@
 //!
 //! Outside the workspace (its `exclude`), so that the workspace's tests do not build it; it
 //! builds the crates from this checkout with the repository's `.cargo/config.toml`.
+//!
+//! `cycle:CONTROLLER` (`pd`, `ra_paper`, `ra_physical`, `ra_wrench`): `N` runs of the paper's
+//! 12 s cycle at 1 ms with that controller, seed 1, as `cargo xtask verify` runs it (the
+//! URDF argument is not read: the bundled RV-4F). A whole closed loop runs the controllers'
+//! Coriolis sweep, whose x86-64-v3 code has a store valgrind 3.19 does not decode; build
+//! for counting it with `RUSTFLAGS="-C target-cpu=x86-64-v2"` (and a `CARGO_TARGET_DIR` of
+//! its own, so that the repository's build is left as it is). The instructions of one cycle
+//! are the difference of `N` = 2 and `N` = 1.
 
 use rac_dynamics::nalgebra::DVector;
 use rac_dynamics::{
@@ -31,13 +39,31 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let [_, urdf, n, op] = args.as_slice() else {
         return Err("usage: rac-instructions URDF N OPERATION".into());
     };
-    let model = Model::from_urdf_path(urdf)?;
     let n: usize = n.parse()?;
+    let mut sum = 0.0;
+    if let Some(ctl) = op.strip_prefix("cycle:") {
+        use rac_experiment::{Controller, PaperSetup, RunSpec};
+        let ctl = match ctl {
+            "pd" => Controller::PdGravity,
+            "ra_paper" => Controller::RaPaper,
+            "ra_physical" => Controller::RaPhysical,
+            "ra_wrench" => Controller::RaWrench,
+            other => return Err(format!("unknown controller `{other}`").into()),
+        };
+        let setup = PaperSetup::rv4f()?;
+        let scenario = setup.scenario(&RunSpec::paper_cycle(ctl, 1e-3, 1))?;
+        for _ in 0..n {
+            let record = rac_sim::run(&scenario)?;
+            sum += record.x.last().copied().unwrap_or(0.0);
+        }
+        println!("{sum}");
+        return Ok(());
+    }
+    let model = Model::from_urdf_path(urdf)?;
     let mut data = Data::new(&model);
     let nq = model.nq();
     let forces = vec![Force::zero(); nq];
     let zero = vec![0.0; nq];
-    let mut sum = 0.0;
     let state = |k: usize| -> (Vec<f64>, Vec<f64>) {
         let q = (0..nq).map(|i| 0.1 * ((k + i) % 7) as f64 - 0.3).collect();
         let v = (0..nq).map(|i| 0.05 * ((k + 2 * i) % 5) as f64).collect();

@@ -357,6 +357,7 @@ impl Plant {
     pub(crate) fn replace_loaded(&mut self, loaded: Model) {
         debug_assert_eq!(loaded.nv(), self.unloaded.nv());
         self.loaded = loaded;
+        self.placed = None;
     }
 
     /// The world placement of frame `frame` of the model simulated now at the plant's state

@@ -464,9 +464,25 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
         holds: ra_rms < 0.99 * ad,
     });
 
-    chatter(shared, &seeds, &rows, &mut report, &mut verdicts)?;
+    // `--quick` runs what its gates read: the per-axis layer's runs (the chatter's
+    // evidence) and Table 1's gains (a finding) gate nothing and are the full run's.
+    chatter(
+        shared,
+        &seeds,
+        args.quick,
+        &rows,
+        &mut report,
+        &mut verdicts,
+    )?;
     verdicts.push(rac_goal);
-    table1(shared, &seeds, &mut report)?;
+    if args.quick {
+        writeln!(
+            report,
+            "\n## Table 1's gains on this model (finding, not a gate)\n\nIn the full run only (`cargo xtask verify`): `--quick` runs what its gates read.\n"
+        )?;
+    } else {
+        table1(shared, &seeds, &mut report)?;
+    }
     figures(out, setup, &specs, &records, seeds[0], &mut report)?;
     std::fs::write(
         out.join("results.json"),
@@ -488,10 +504,13 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
 /// The robust term's chatter: the per-axis boundary layer (the ablation) against the suited
 /// design's layer sized for the coupled in-layer loop (`BoundaryLayer::Coupled`, the rows of
 /// the tables above), every controller at its equal-feedback budget, 1 ms with the payload.
-/// The smoothness gates are in `run`; this is the evidence and a verdict.
+/// The smoothness gates are in `run`; this is the evidence and a verdict. `quick` leaves out
+/// the per-axis layer's runs (the verdict then rests on the suited rows alone, as it does in
+/// the full run; only its evidence is shorter).
 fn chatter(
     shared: &Shared,
     seeds: &[u64],
+    quick: bool,
     rows: &Rows<'_>,
     report: &mut String,
     verdicts: &mut Vec<Verdict>,
@@ -506,20 +525,24 @@ fn chatter(
             });
         }
     }
-    let res = results_of(shared, &specs, "chatter")?;
     let setup = &shared.setup;
     let per_axis_budget = setup.budget(&specs[0])?;
     let coupled = setup.budget(&RunSpec {
         preset: Preset::Suited,
         ..specs[0].clone()
     })?;
+    let res = if quick {
+        Vec::new()
+    } else {
+        results_of(shared, &specs, "chatter")?
+    };
     let (Some(per_axis), Some(cpl)) = (per_axis_budget.suited.as_ref(), coupled.suited.as_ref())
     else {
         anyhow::bail!("suited budgets carry their derivation")
     };
     writeln!(
         report,
-        "\n## The robust term's chatter (1 ms, 2 kg payload)\n\nThe robust term is diagonal but the RV-4F's task inertia is strongly coupled at the flange: a force on one axis alone accelerates it by (Λ̂⁻¹)_kk, {} times 1/Λ̂_kk on [x, y, z, rx, ry, rz]. Sized per axis (β(Δ_k+η)/Φ_k = ω_r Λ̂_kk), the fastest mode of the in-layer robust loop runs at {} 1/s = {}·ω_r, past the sampled loop's stability limit of {} 1/s, so the term acts as a relay: a limit cycle. The suited design sizes the layer for the coupled loop (D shaped by 1/(Λ̂⁻¹)_kk and scaled to λ_max(Λ̂⁻¹D) = ω_r = {} 1/s): the rows of the tables above. The per-axis layer, every controller again at its equal-feedback budget (PD: K = (ω_K + ω_r) Λ̂):\n",
+        "\n## The robust term's chatter (1 ms, 2 kg payload)\n\nThe robust term is diagonal but the RV-4F's task inertia is strongly coupled at the flange: a force on one axis alone accelerates it by (Λ̂⁻¹)_kk, {} times 1/Λ̂_kk on [x, y, z, rx, ry, rz]. Sized per axis (β(Δ_k+η)/Φ_k = ω_r Λ̂_kk), the fastest mode of the in-layer robust loop runs at {} 1/s = {}·ω_r, past the sampled loop's stability limit of {} 1/s, so the term acts as a relay: a limit cycle. The suited design sizes the layer for the coupled loop (D shaped by 1/(Λ̂⁻¹)_kk and scaled to λ_max(Λ̂⁻¹D) = ω_r = {} 1/s): the rows of the tables above. {}\n",
         per_axis
             .coupling
             .iter()
@@ -530,10 +553,11 @@ fn chatter(
         sig(per_axis.robust_rate / (per_axis.loop_rate / 2.0), 3),
         sig(per_axis.rate_limit, 4),
         sig(cpl.robust_rate, 4),
-    )?;
-    writeln!(
-        report,
-        "| controller | RMS mm | max deg | saturated % | s sign changes/s | robust-term sign changes/s | torque power > 50 Hz % | torque TV N·m/s |\n|---|---|---|---|---|---|---|---|"
+        if quick {
+            "The per-axis layer's runs are the full run's (`cargo xtask verify`): they gate nothing, and `--quick` runs what its gates read."
+        } else {
+            "The per-axis layer, every controller again at its equal-feedback budget (PD: K = (ω_K + ω_r) Λ̂):"
+        },
     )?;
     let vals = |ctl: Controller, f: &dyn Fn(&RunResult) -> f64| -> Vec<f64> {
         res.iter()
@@ -541,7 +565,13 @@ fn chatter(
             .map(f)
             .collect()
     };
-    for ctl in Controller::ALL {
+    if !quick {
+        writeln!(
+            report,
+            "| controller | RMS mm | max deg | saturated % | s sign changes/s | robust-term sign changes/s | torque power > 50 Hz % | torque TV N·m/s |\n|---|---|---|---|---|---|---|---|"
+        )?;
+    }
+    for ctl in Controller::ALL.into_iter().filter(|_| !quick) {
         let v = |f: &dyn Fn(&RunResult) -> f64| mean_spread(&vals(ctl, f));
         writeln!(
             report,
@@ -568,29 +598,50 @@ fn chatter(
         r.summary.hf_torque_ratio
     }));
     let ra_chatter = mean(&vals(Controller::RaPhysical, &|r| r.summary.rms_mm));
-    writeln!(
-        report,
-        "\nWith the per-axis layer RA (physical est.) has {} % of its torque power above 50 Hz and {} mm RMS; with the suited (coupled) layer {} % (PD: {} %) and {} mm RMS against PD's {} mm at the same budget: ratio {}.",
-        sig(100.0 * hf_chatter, 3),
-        sig(ra_chatter, 4),
+    let coupled_text = format!(
+        "the suited (coupled) layer {} % (PD: {} %) and {} mm RMS against PD's {} mm at the same budget: ratio {}.",
         sig(100.0 * hf_smooth, 3),
         sig(100.0 * hf_pd, 3),
         sig(ra, 4),
         sig(pd, 4),
         sig(ra / pd, 3)
-    )?;
+    );
+    let coupled_measured = format!(
+        "RA's RMS is {} mm against PD's {} mm (ratio {}, 1 ms, payload, equal feedback)",
+        sig(ra, 4),
+        sig(pd, 4),
+        sig(ra / pd, 3)
+    );
+    // The per-axis layer's figures where they were run (not in `--quick`).
+    let (text, measured) = if quick {
+        (
+            format!("With {coupled_text}"),
+            format!(
+                "sized for the coupled loop (the suited design), {} % of RA's torque power lies above 50 Hz (PD {} %), and {coupled_measured}; the per-axis layer's runs are the full run's",
+                sig(100.0 * hf_smooth, 3),
+                sig(100.0 * hf_pd, 3),
+            ),
+        )
+    } else {
+        (
+            format!(
+                "With the per-axis layer RA (physical est.) has {} % of its torque power above 50 Hz and {} mm RMS; with {coupled_text}",
+                sig(100.0 * hf_chatter, 3),
+                sig(ra_chatter, 4),
+            ),
+            format!(
+                "sized per axis, {} % of RA's torque power lies above 50 Hz (PD {} %); sized for the coupled loop (the suited design), {} %, and {coupled_measured}",
+                sig(100.0 * hf_chatter, 3),
+                sig(100.0 * hf_pd, 3),
+                sig(100.0 * hf_smooth, 3),
+            ),
+        )
+    };
+    writeln!(report, "\n{text}")?;
     verdicts.push(Verdict {
         claim: "… and it keeps that advantage with a robust term that does not chatter".into(),
         paper: "sat(s/Φ) is there to prevent chattering (Eq. 28)".into(),
-        measured: format!(
-            "sized per axis, {} % of RA's torque power lies above 50 Hz (PD {} %); sized for the coupled loop (the suited design), {} %, and RA's RMS is {} mm against PD's {} mm (ratio {}, 1 ms, payload, equal feedback)",
-            sig(100.0 * hf_chatter, 3),
-            sig(100.0 * hf_pd, 3),
-            sig(100.0 * hf_smooth, 3),
-            sig(ra, 4),
-            sig(pd, 4),
-            sig(ra / pd, 3)
-        ),
+        measured,
         holds: ra / pd <= 0.5,
     });
     Ok(())

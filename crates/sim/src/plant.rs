@@ -185,22 +185,22 @@ fn mass_times_fixed<const N: usize>(m: &[f64], x: &[f64], o: &mut [f64]) -> bool
     true
 }
 
-/// `y += a x` entry by entry: nalgebra's `y.axpy(a, x, 1.0)` (`a x + 1·y`, the same numbers)
+/// `y += a x` on the first `n` entries: nalgebra's `y.axpy(a, x, 1.0)` (`a x + 1·y`, the same numbers)
 /// as a plain loop over the slices. nalgebra's strided loop is generic, so it compiles into
 /// this crate with its per-entry index arithmetic, which the test profile (`cargo xtask
 /// verify`'s) checks for overflow: the plant's stage loop ran 28 % slower for it there.
-#[inline]
-fn add_scaled(y: &mut DVector<f64>, a: f64, x: &DVector<f64>) {
-    for (y, x) in y.as_mut_slice().iter_mut().zip(x.as_slice()) {
+#[inline(always)]
+fn add_scaled(y: &mut DVector<f64>, a: f64, x: &DVector<f64>, n: usize) {
+    for (y, x) in y.as_mut_slice()[..n].iter_mut().zip(&x.as_slice()[..n]) {
         *y += a * x;
     }
 }
 
-/// `y = x` (both of the plant's size), as a slice copy: nalgebra's generic `copy_from` has
+/// `y = x` on the first `n` entries, as a slice copy: nalgebra's generic `copy_from` has
 /// the same overflow-checked index arithmetic in the test profile as its `axpy`.
-#[inline]
-fn copy_into(y: &mut DVector<f64>, x: &DVector<f64>) {
-    y.as_mut_slice().copy_from_slice(x.as_slice());
+#[inline(always)]
+fn copy_into(y: &mut DVector<f64>, x: &DVector<f64>, n: usize) {
+    y.as_mut_slice()[..n].copy_from_slice(&x.as_slice()[..n]);
 }
 
 /// Stages of [`Integrator::RosenbrockW`].
@@ -376,7 +376,7 @@ impl Plant {
         };
         rac_kinematics::check_frame(model, frame)?;
         rac_kinematics::forward_kinematics(model, &mut self.data.kin, self.q.as_slice())?;
-        copy_into(&mut self.placed_q, &self.q);
+        copy_into(&mut self.placed_q, &self.q, self.q.len());
         self.placed = Some(self.carrying);
         Ok(*self.data.kin.world_from_frame(frame))
     }
@@ -391,15 +391,19 @@ impl Plant {
         &self.cfg
     }
 
-    /// Friction and limit-stop torques at `(q, q̇)` into `out` (added).
+    /// Friction and limit-stop torques at `(q, q̇)` of the `n` joints into `out` (added).
+    #[inline(always)]
     fn passive_torque(
         model: &Model,
         cfg: &PlantConfig,
         q: &DVector<f64>,
         v: &DVector<f64>,
         out: &mut DVector<f64>,
+        n: usize,
     ) {
-        for (i, j) in model.joints().iter().enumerate() {
+        let (joints, q, v) = (&model.joints()[..n], &q.as_slice()[..n], &v.as_slice()[..n]);
+        let out = &mut out.as_mut_slice()[..n];
+        for (i, j) in joints.iter().enumerate() {
             let mut t = 0.0;
             if cfg.friction {
                 t -= j.damping * v[i]
@@ -416,7 +420,8 @@ impl Plant {
     }
 
     /// The passive torques' Jacobian at `(q, q̇)`, negated: damping `D = −∂τ/∂q̇` and
-    /// stiffness `K = −∂τ/∂q` per joint (both diagonal, both non-negative).
+    /// stiffness `K = −∂τ/∂q` per joint (both diagonal, both non-negative), `n` joints.
+    #[inline(always)]
     fn passive_jacobian(
         model: &Model,
         cfg: &PlantConfig,
@@ -424,8 +429,11 @@ impl Plant {
         v: &DVector<f64>,
         damping: &mut [f64],
         stiffness: &mut [f64],
+        n: usize,
     ) {
-        for (i, j) in model.joints().iter().enumerate() {
+        let (joints, q, v) = (&model.joints()[..n], &q.as_slice()[..n], &v.as_slice()[..n]);
+        let (damping, stiffness) = (&mut damping[..n], &mut stiffness[..n]);
+        for (i, j) in joints.iter().enumerate() {
             let mut d = 0.0;
             let mut k = 0.0;
             if cfg.friction {
@@ -478,6 +486,33 @@ impl Plant {
         if !(dt > 0.0 && dt.is_finite()) {
             return Err(Error::Config(format!("plant step {dt} must be positive")));
         }
+        let n = self.q.len();
+        if tau.len() != n {
+            return Err(Error::Config(format!(
+                "plant torque has {} entries for {n} joints",
+                tau.len()
+            )));
+        }
+        // The arms rac ships with the joint count a constant, so that the stages' vector
+        // operations unroll (no loop and no `memcpy` call for six numbers); any other the
+        // same body.
+        match n {
+            6 => self.step_sized(6, integrator, dt, tau, fext),
+            7 => self.step_sized(7, integrator, dt, tau, fext),
+            n => self.step_sized(n, integrator, dt, tau, fext),
+        }
+    }
+
+    /// [`Plant::step_with`] on `n` joints (the state's length), after its checks.
+    #[inline(always)]
+    fn step_sized(
+        &mut self,
+        n: usize,
+        integrator: Integrator,
+        dt: f64,
+        tau: &DVector<f64>,
+        fext: &mut ExternalForces<'_>,
+    ) -> Result<(), Error> {
         let model = if self.carrying {
             &self.loaded
         } else {
@@ -504,8 +539,8 @@ impl Plant {
                          tau_total: &mut DVector<f64>,
                          out: &mut DVector<f64>|
          -> Result<(), Error> {
-            copy_into(tau_total, tau);
-            Self::passive_torque(model, &self.cfg, q, v, tau_total);
+            copy_into(tau_total, tau, n);
+            Self::passive_torque(model, &self.cfg, q, v, tau_total, n);
             for f in forces.iter_mut() {
                 *f = Force::zero();
             }
@@ -539,7 +574,7 @@ impl Plant {
                         tau_total.as_slice(),
                         forces,
                     )?;
-                    copy_into(out, a);
+                    copy_into(out, a, n);
                 }
                 Some(z) => {
                     // The dynamics' residual τ − (M z + h − Jᵀ f) at the predicted z.
@@ -574,8 +609,8 @@ impl Plant {
                     &mut self.tau_total,
                     a,
                 )?;
-                add_scaled(&mut self.v, dt, a);
-                add_scaled(&mut self.q, dt, &self.v);
+                add_scaled(&mut self.v, dt, a, n);
+                add_scaled(&mut self.q, dt, &self.v, n);
             }
             Integrator::RosenbrockW => {
                 // y = (q, v), f = (v, a), J = [[0, I], [−M⁻¹K, −M⁻¹D]] (module doc). In the
@@ -604,8 +639,9 @@ impl Plant {
                     &self.v,
                     &mut self.shift,
                     &mut self.stiffness,
+                    n,
                 );
-                for (s, k) in self.shift.iter_mut().zip(&self.stiffness) {
+                for (s, k) in self.shift[..n].iter_mut().zip(&self.stiffness[..n]) {
                     *s = gh * *s + gh * gh * k;
                 }
                 rac_dynamics::factorize_mass_matrix_plus_diagonal(
@@ -617,11 +653,11 @@ impl Plant {
                 // Stages 1 and 2 by ABA; stages 3 and 4 from a predicted acceleration `z`
                 // (module doc): `M(qₙ) f ≈ M(qₙ) z + (τ − RNEA(q, q̇, z))`, to O(h³).
                 for i in 0..STAGES {
-                    copy_into(&mut self.tmp_q, &self.q);
-                    copy_into(&mut self.tmp_v, &self.v);
+                    copy_into(&mut self.tmp_q, &self.q, n);
+                    copy_into(&mut self.tmp_v, &self.v, n);
                     for j in 0..i {
-                        add_scaled(&mut self.tmp_q, tab.a[i][j], &uq[j]);
-                        add_scaled(&mut self.tmp_v, tab.a[i][j], &uv[j]);
+                        add_scaled(&mut self.tmp_q, tab.a[i][j], &uq[j], n);
+                        add_scaled(&mut self.tmp_v, tab.a[i][j], &uv[j], n);
                     }
                     let predicted = i >= 2;
                     if !predicted {
@@ -636,13 +672,14 @@ impl Plant {
                                 &mut self.acc,
                             )?;
                         }
-                        copy_into(&mut self.exact[i], &self.acc);
+                        copy_into(&mut self.exact[i], &self.acc, n);
                     } else {
                         // z: the line through the first two stages' accelerations, at this
                         // stage's time.
                         let [a0, a1] = &self.exact;
                         let w = tab.alpha[i] / tab.alpha[1];
-                        for ((z, x0), x1) in self.z.iter_mut().zip(a0.iter()).zip(a1.iter()) {
+                        let (a0, a1) = (&a0.as_slice()[..n], &a1.as_slice()[..n]);
+                        for ((z, x0), x1) in self.z.as_mut_slice()[..n].iter_mut().zip(a0).zip(a1) {
                             *z = x0 + w * (x1 - x0);
                         }
                         accel(
@@ -654,39 +691,39 @@ impl Plant {
                             &mut self.tau_total,
                             &mut self.resid,
                         )?;
-                        copy_into(&mut self.acc, &self.z);
+                        copy_into(&mut self.acc, &self.z, n);
                     }
                     // The residual (rq, rv) in (tmp_v, acc).
                     for j in 0..i {
-                        add_scaled(&mut self.tmp_v, tab.c[i][j] / dt, &uq[j]);
-                        add_scaled(&mut self.acc, tab.c[i][j] / dt, &uv[j]);
+                        add_scaled(&mut self.tmp_v, tab.c[i][j] / dt, &uq[j], n);
+                        add_scaled(&mut self.acc, tab.c[i][j] / dt, &uv[j], n);
                     }
                     let (kq, kv) = (&mut uq[i], &mut uv[i]);
                     mass_times(self.data.mass_matrix(), &self.acc, kv);
                     if predicted {
-                        for (x, r) in kv.as_mut_slice().iter_mut().zip(self.resid.as_slice()) {
+                        let r = &self.resid.as_slice()[..n];
+                        for (x, r) in kv.as_mut_slice()[..n].iter_mut().zip(r) {
                             *x += r;
                         }
                     }
-                    let r = self.tmp_v.as_slice();
-                    for ((x, k), r) in kv.as_mut_slice().iter_mut().zip(&self.stiffness).zip(r) {
+                    let (r, stiffness) = (&self.tmp_v.as_slice()[..n], &self.stiffness[..n]);
+                    for ((x, k), r) in kv.as_mut_slice()[..n].iter_mut().zip(stiffness).zip(r) {
                         *x -= gh * k * r;
                     }
                     rac_dynamics::solve_mass_matrix(model, &self.data, kv)?;
                     // uv = γh z, uq = γh (rq + uv), entry by entry.
-                    for ((q, v), r) in kq
-                        .as_mut_slice()
+                    for ((q, v), r) in kq.as_mut_slice()[..n]
                         .iter_mut()
-                        .zip(kv.as_mut_slice())
-                        .zip(self.tmp_v.as_slice())
+                        .zip(&mut kv.as_mut_slice()[..n])
+                        .zip(&self.tmp_v.as_slice()[..n])
                     {
                         *v *= gh;
                         *q = (r + *v) * gh;
                     }
                 }
                 for j in 0..STAGES {
-                    add_scaled(&mut self.q, tab.m[j], &uq[j]);
-                    add_scaled(&mut self.v, tab.m[j], &uv[j]);
+                    add_scaled(&mut self.q, tab.m[j], &uq[j], n);
+                    add_scaled(&mut self.v, tab.m[j], &uv[j], n);
                 }
             }
             Integrator::Rk4 => {
@@ -701,10 +738,10 @@ impl Plant {
                     a1,
                 )?;
                 // stage 2
-                copy_into(&mut self.tmp_q, &self.q);
-                add_scaled(&mut self.tmp_q, dt / 2.0, &self.v);
-                copy_into(v2, &self.v);
-                add_scaled(v2, dt / 2.0, a1);
+                copy_into(&mut self.tmp_q, &self.q, n);
+                add_scaled(&mut self.tmp_q, dt / 2.0, &self.v, n);
+                copy_into(v2, &self.v, n);
+                add_scaled(v2, dt / 2.0, a1, n);
                 accel(
                     &mut self.data,
                     dt / 2.0,
@@ -715,10 +752,10 @@ impl Plant {
                     a2,
                 )?;
                 // stage 3
-                copy_into(&mut self.tmp_q, &self.q);
-                add_scaled(&mut self.tmp_q, dt / 2.0, v2);
-                copy_into(v3, &self.v);
-                add_scaled(v3, dt / 2.0, a2);
+                copy_into(&mut self.tmp_q, &self.q, n);
+                add_scaled(&mut self.tmp_q, dt / 2.0, v2, n);
+                copy_into(v3, &self.v, n);
+                add_scaled(v3, dt / 2.0, a2, n);
                 accel(
                     &mut self.data,
                     dt / 2.0,
@@ -729,10 +766,10 @@ impl Plant {
                     a3,
                 )?;
                 // stage 4
-                copy_into(&mut self.tmp_q, &self.q);
-                add_scaled(&mut self.tmp_q, dt, v3);
-                copy_into(v4, &self.v);
-                add_scaled(v4, dt, a3);
+                copy_into(&mut self.tmp_q, &self.q, n);
+                add_scaled(&mut self.tmp_q, dt, v3, n);
+                copy_into(v4, &self.v, n);
+                add_scaled(v4, dt, a3, n);
                 accel(
                     &mut self.data,
                     dt,
@@ -743,16 +780,16 @@ impl Plant {
                     a4,
                 )?;
                 // q += dt/6 (v + 2 v2 + 2 v3 + v4), v += dt/6 (a1 + 2 a2 + 2 a3 + a4)
-                copy_into(&mut self.tmp_v, &self.v);
-                add_scaled(&mut self.tmp_v, 2.0, v2);
-                add_scaled(&mut self.tmp_v, 2.0, v3);
-                add_scaled(&mut self.tmp_v, 1.0, v4);
-                add_scaled(&mut self.q, dt / 6.0, &self.tmp_v);
-                copy_into(&mut self.tmp_v, a1);
-                add_scaled(&mut self.tmp_v, 2.0, a2);
-                add_scaled(&mut self.tmp_v, 2.0, a3);
-                add_scaled(&mut self.tmp_v, 1.0, a4);
-                add_scaled(&mut self.v, dt / 6.0, &self.tmp_v);
+                copy_into(&mut self.tmp_v, &self.v, n);
+                add_scaled(&mut self.tmp_v, 2.0, v2, n);
+                add_scaled(&mut self.tmp_v, 2.0, v3, n);
+                add_scaled(&mut self.tmp_v, 1.0, v4, n);
+                add_scaled(&mut self.q, dt / 6.0, &self.tmp_v, n);
+                copy_into(&mut self.tmp_v, a1, n);
+                add_scaled(&mut self.tmp_v, 2.0, a2, n);
+                add_scaled(&mut self.tmp_v, 2.0, a3, n);
+                add_scaled(&mut self.tmp_v, 1.0, a4, n);
+                add_scaled(&mut self.v, dt / 6.0, &self.tmp_v, n);
             }
         }
         if !self

@@ -51,6 +51,49 @@ fn energy_drift_with_rk4_is_below_1e_6_joule_per_second() {
     }
 }
 
+/// A torque of the wrong length or a step that is not positive is refused with a typed
+/// error before anything moves: the state, bit for bit, and the next step are as if the
+/// refused call had not been made (every integrator; the planar arm and the RV-4F).
+#[test]
+fn a_bad_torque_or_step_is_refused_and_leaves_the_plant_as_it_was() {
+    for (file, q0) in [
+        ("planar2.urdf", vec![0.3, -0.5]),
+        ("rv4f.urdf", vec![0.2, 0.4, 1.2, 0.3, 0.8, 0.1]),
+    ] {
+        let m = model(file);
+        for integrator in [
+            Integrator::RosenbrockW,
+            Integrator::Rk4,
+            Integrator::SemiImplicitEuler,
+        ] {
+            let mut refused = free_plant(&m, &q0, integrator, true);
+            let mut plain = refused.clone();
+            let tau = DVector::from_element(m.nv(), 0.5);
+            for bad in [DVector::zeros(m.nv() + 1), DVector::zeros(m.nv() - 1)] {
+                let e = refused.step(&bad, &mut |_, _, _, _| false);
+                assert!(
+                    matches!(e, Err(Error::Config(ref s)) if s.contains("torque")),
+                    "{file} {integrator:?}: {e:?}"
+                );
+            }
+            for dt in [0.0, -1e-3, f64::NAN, f64::INFINITY] {
+                let e = refused.step_by(dt, &tau, &mut |_, _, _, _| false);
+                assert!(
+                    matches!(e, Err(Error::Config(_))),
+                    "{file} {integrator:?}: {dt}"
+                );
+            }
+            for p in [&mut refused, &mut plain] {
+                p.step(&tau, &mut |_, _, _, _| false).expect("step");
+            }
+            let bits = |p: &Plant| -> Vec<u64> {
+                p.q.iter().chain(p.v.iter()).map(|x| x.to_bits()).collect()
+            };
+            assert_eq!(bits(&refused), bits(&plain), "{file} {integrator:?}");
+        }
+    }
+}
+
 /// A callback that answers `false` at a step's first stage is not asked again within the
 /// step, and the step is the same, bit for bit, as with one that answers `true` and adds no
 /// force: the later stages' leaner kinematics (joints only) change nothing the dynamics

@@ -23,10 +23,15 @@
 //! `cycle:CONTROLLER` (`pd`, `ra_paper`, `ra_physical`, `ra_wrench`): `N` runs of the paper's
 //! 12 s cycle at 1 ms with that controller, seed 1, as `cargo xtask verify` runs it (the
 //! URDF argument is not read: the bundled RV-4F). A whole closed loop runs the controllers'
-//! Coriolis sweep, whose x86-64-v3 code has a store valgrind 3.19 does not decode; build
-//! for counting it with `RUSTFLAGS="-C target-cpu=x86-64-v2"` (and a `CARGO_TARGET_DIR` of
-//! its own, so that the repository's build is left as it is). The instructions of one cycle
-//! are the difference of `N` = 2 and `N` = 1.
+//! Coriolis sweep, whose VEX-encoded code holds a register-to-register `vmovq` (`c5 79 d6`)
+//! valgrind 3.19 does not decode; build for counting it with `RUSTFLAGS="-C
+//! target-cpu=x86-64-v2"` (and a `CARGO_TARGET_DIR` of its own, so that the repository's
+//! build is left as it is). Plain x86-64-v2 has no FMA: every `mul_add` there is a call into
+//! a software `fma`, so FMA-heavy code (the estimators' least squares) counts several times
+//! its share of a v3 build's. `-C target-feature=+avx,+fma` on top of v2 counts `pd` and
+//! `ra_paper` with the v3 build's arithmetic (742 M instructions a `ra_paper` cycle against
+//! v2's 865 M, 2026-12-24), but the physical estimator's one-body sweep has the same `vmovq`
+//! there. The instructions of one cycle are the difference of `N` = 2 and `N` = 1.
 
 use rac_dynamics::nalgebra::DVector;
 use rac_dynamics::{

@@ -27,12 +27,17 @@ fn free_plant(m: &Model, q0: &[f64], integrator: Integrator, friction: bool) -> 
     Plant::new(m, m, q0, cfg).expect("plant")
 }
 
-#[test]
-fn energy_drift_with_rk4_is_below_1e_6_joule_per_second() {
-    for (file, q0) in [
+/// The planar arm and the RV-4F with a start pose each, for the plant's tests.
+fn arms() -> [(&'static str, Vec<f64>); 2] {
+    [
         ("planar2.urdf", vec![0.3, -0.5]),
         ("rv4f.urdf", vec![0.2, 0.4, 1.2, 0.3, 0.8, 0.1]),
-    ] {
+    ]
+}
+
+#[test]
+fn energy_drift_with_rk4_is_below_1e_6_joule_per_second() {
+    for (file, q0) in arms() {
         let m = model(file);
         let mut p = free_plant(&m, &q0, Integrator::Rk4, false);
         let zero = DVector::zeros(m.nv());
@@ -56,10 +61,7 @@ fn energy_drift_with_rk4_is_below_1e_6_joule_per_second() {
 /// refused call had not been made (every integrator; the planar arm and the RV-4F).
 #[test]
 fn a_bad_torque_or_step_is_refused_and_leaves_the_plant_as_it_was() {
-    for (file, q0) in [
-        ("planar2.urdf", vec![0.3, -0.5]),
-        ("rv4f.urdf", vec![0.2, 0.4, 1.2, 0.3, 0.8, 0.1]),
-    ] {
+    for (file, q0) in arms() {
         let m = model(file);
         for integrator in [
             Integrator::RosenbrockW,

@@ -1,8 +1,8 @@
 //! Scenario `estimation`: Table 2 and Fig. 5 as the paper defines them, from
 //! `rac_experiment::identification` — three tests (seeds and exciting trajectories differ),
 //! the a-priori RAE of each estimator's joint-torque prediction against the measured τ*, a
-//! cross-validation (parameters frozen at the end of test k predict test k+1), and whether
-//! the estimates converge.
+//! cross-validation (parameters frozen at the end of test k predict test k+1; the full run
+//! only, as no check reads it), and whether the estimates converge.
 
 use std::fmt::Write as _;
 
@@ -46,9 +46,11 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
         .collect::<anyhow::Result<Vec<_>>>()?
         .into_iter()
         .unzip();
+    // The cross-validation is a table no check reads: `--quick` runs what its gates read.
     let cross: Vec<anyhow::Result<Vec<Vec<f64>>>> = (0..tests.len())
         .into_par_iter()
         .with_max_len(1)
+        .filter(|_| !args.quick)
         .map(|k| {
             let next = &specs[(k + 1) % specs.len()];
             cross_validate(&setup, next, &trained[k]).map_err(anyhow::Error::from)
@@ -102,10 +104,17 @@ pub fn run(args: &Args, out: &std::path::Path) -> anyhow::Result<Outcome> {
         )?;
         writeln!(report, "| paper (Table 2) | {} |\n", row(&PAPER_TABLE2))?;
     }
-    writeln!(
-        report,
-        "## Cross-validation: parameters frozen at the end of test k predict test k+1\n\n| estimator | k → k+1 | joint 1 | joint 2 | joint 3 | joint 4 | joint 5 | joint 6 |\n|---|---|---|---|---|---|---|---|"
-    )?;
+    if args.quick {
+        writeln!(
+            report,
+            "## Cross-validation: parameters frozen at the end of test k predict test k+1\n\nIn the full run only (`cargo xtask verify`): no check reads it, and `--quick` runs what its gates read."
+        )?;
+    } else {
+        writeln!(
+            report,
+            "## Cross-validation: parameters frozen at the end of test k predict test k+1\n\n| estimator | k → k+1 | joint 1 | joint 2 | joint 3 | joint 4 | joint 5 | joint 6 |\n|---|---|---|---|---|---|---|---|"
+        )?;
+    }
     for (e, name) in ESTIMATORS.iter().enumerate() {
         for (k, c) in cross.iter().enumerate() {
             writeln!(

@@ -29,8 +29,8 @@ pub struct Args {
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Shorter runs (for CI): every gate, on fewer seeds, draws, periods and samples and
-    /// shorter estimation tests; what gates nothing (Table 1's gains, the per-axis layer's chatter runs) is the full
-    /// run's.
+    /// shorter estimation tests; what gates nothing (Table 1's gains, the per-axis layer's
+    /// chatter runs, the estimators' cross-validation) is the full run's.
     #[arg(long)]
     pub quick: bool,
     /// Worker threads for parallel runs (default: all cores).

@@ -476,6 +476,11 @@ impl Plant {
 
     /// [`Plant::step_by`] with `integrator` instead of the configured one (the simulator
     /// takes the refined steps near a contact with RK4: see [`crate::CONTACT_STEP`]).
+    ///
+    /// # Errors
+    /// [`Error::Config`] for a step that is not positive and finite or a torque that is not
+    /// one finite value a joint, with the plant left as it was; [`Error::Diverged`] when the
+    /// state the step reached is not finite.
     pub fn step_with(
         &mut self,
         integrator: Integrator,
@@ -491,6 +496,12 @@ impl Plant {
             return Err(Error::Config(format!(
                 "plant torque has {} entries for {n} joints",
                 tau.len()
+            )));
+        }
+        if let Some(i) = tau.iter().position(|t| !t.is_finite()) {
+            return Err(Error::Config(format!(
+                "plant torque of joint {i} is {}, not finite",
+                tau[i]
             )));
         }
         // The arms rac ships with the joint count a constant, so that the stages' vector

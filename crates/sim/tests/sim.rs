@@ -56,8 +56,8 @@ fn energy_drift_with_rk4_is_below_1e_6_joule_per_second() {
     }
 }
 
-/// A torque of the wrong length or a step that is not positive is refused with a typed
-/// error before anything moves: the state, bit for bit, and the next step are as if the
+/// A torque of the wrong length or not finite, or a step that is not positive, is refused
+/// with a typed error before anything moves: the state, bit for bit, and the next step are as if the
 /// refused call had not been made (every integrator; the planar arm and the RV-4F).
 #[test]
 fn a_bad_torque_or_step_is_refused_and_leaves_the_plant_as_it_was() {
@@ -71,7 +71,16 @@ fn a_bad_torque_or_step_is_refused_and_leaves_the_plant_as_it_was() {
             let mut refused = free_plant(&m, &q0, integrator, true);
             let mut plain = refused.clone();
             let tau = DVector::from_element(m.nv(), 0.5);
-            for bad in [DVector::zeros(m.nv() + 1), DVector::zeros(m.nv() - 1)] {
+            let mut nan = DVector::zeros(m.nv());
+            nan[m.nv() - 1] = f64::NAN;
+            let mut inf = DVector::zeros(m.nv());
+            inf[0] = f64::INFINITY;
+            for bad in [
+                DVector::zeros(m.nv() + 1),
+                DVector::zeros(m.nv() - 1),
+                nan,
+                inf,
+            ] {
                 let e = refused.step(&bad, &mut |_, _, _, _| false);
                 assert!(
                     matches!(e, Err(Error::Config(ref s)) if s.contains("torque")),

@@ -570,21 +570,21 @@ fn chatter(
             report,
             "| controller | RMS mm | max deg | saturated % | s sign changes/s | robust-term sign changes/s | torque power > 50 Hz % | torque TV N·m/s |\n|---|---|---|---|---|---|---|---|"
         )?;
-    }
-    for ctl in Controller::ALL.into_iter().filter(|_| !quick) {
-        let v = |f: &dyn Fn(&RunResult) -> f64| mean_spread(&vals(ctl, f));
-        writeln!(
-            report,
-            "| {} | {} | {} | {} | {} | {} | {} | {} |",
-            ctl.name(),
-            v(&|r| r.summary.rms_mm),
-            v(&|r| r.summary.max_deg),
-            v(&|r| r.summary.saturated_pct),
-            v(&|r| r.summary.chatter),
-            v(&|r| r.summary.robust_chatter),
-            v(&|r| 100.0 * r.summary.hf_torque_ratio),
-            v(&|r| r.summary.torque_tv),
-        )?;
+        for ctl in Controller::ALL {
+            let v = |f: &dyn Fn(&RunResult) -> f64| mean_spread(&vals(ctl, f));
+            writeln!(
+                report,
+                "| {} | {} | {} | {} | {} | {} | {} | {} |",
+                ctl.name(),
+                v(&|r| r.summary.rms_mm),
+                v(&|r| r.summary.max_deg),
+                v(&|r| r.summary.saturated_pct),
+                v(&|r| r.summary.chatter),
+                v(&|r| r.summary.robust_chatter),
+                v(&|r| 100.0 * r.summary.hf_torque_ratio),
+                v(&|r| r.summary.torque_tv),
+            )?;
+        }
     }
     let ra = rows.mean(Controller::RaPhysical, p1, pl, &|r| r.summary.rms_mm);
     let pd = rows.mean(Controller::PdGravity, p1, pl, &|r| r.summary.rms_mm);
